@@ -1,0 +1,98 @@
+"""Registries of scenarios and planners under versioned string ids (Gymnasium style).
+
+Entries are ``"module:attribute"`` strings, imported only when used, so ``cmpbench list`` does
+not import torch models, OMPL and pybullet at once. Third-party packages add entries through
+the entry-point groups ``cmpbench.planners`` and ``cmpbench.scenarios``::
+
+    [project.entry-points."cmpbench.planners"]
+    my-planner = "my_package.my_planner:MyPlanner"
+"""
+from __future__ import annotations
+
+import difflib
+import importlib
+from importlib.metadata import entry_points
+from typing import Any
+
+from cmpbench.types import CmpbenchError
+
+_BUILTIN_SCENARIOS = {
+    "sphere-v1": "scenarios.sphere:SphereScenario",
+    "bunny-v1": "scenarios.bunny:BunnyScenario",
+    "geometric-v1": "scenarios.geometric:GeometricScenario",
+    "geometric-obstacles-v1": "scenarios.geometric:GeometricObstaclesScenario",
+    "cup-v1": "scenarios.ur5e:CupScenario",
+    "door-v1": "scenarios.ur5e:DoorScenario",
+}
+_BUILTIN_PLANNERS = {
+    "great-circle": "planners.great_circle:GreatCirclePlanner",
+    "straight-projection": "planners.straight_projection:StraightProjectionPlanner",
+    "euclid-tangent": "planners.euclid_tangent:EuclidTangentPlanner",
+    "ompl-rrtconnect": "planners.ompl_constrained:OMPLRRTConnect",
+    "ompl-prm": "planners.ompl_constrained:OMPLPRM",
+    "heat-method": "planners.heat_method:HeatMethodPlanner",
+    "cntfields": "planners.cntfields:CNTFieldsPlanner",
+    "cntfields-proj": "planners.cntfields:CNTFieldsProjPlanner",
+    "pntfields": "planners.cntfields:PNTFieldsPlanner",
+    "compnetx": "planners.compnetx:CoMPNetXPlanner",
+}
+
+
+class _Registry:
+    def __init__(self, kind: str, group: str, builtins: dict[str, str]) -> None:
+        self.kind, self.group = kind, group
+        self._targets = dict(builtins)
+        self._loaded_entry_points = False
+
+    def _entries(self) -> dict[str, str]:
+        if not self._loaded_entry_points:
+            for ep in entry_points(group=self.group):
+                self._targets.setdefault(ep.name, ep.value)
+            self._loaded_entry_points = True
+        return self._targets
+
+    def register(self, id: str, target: str | type) -> None:
+        """Register ``id`` → a class or ``"module:attribute"``; an id may be registered once."""
+        if id in self._entries():
+            raise CmpbenchError(f"{self.kind} id {id!r} is already registered to {self._targets[id]}")
+        self._targets[id] = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
+
+    def ids(self) -> list[str]:
+        return sorted(self._entries())
+
+    def target(self, id: str) -> str:
+        entries = self._entries()
+        if id not in entries:
+            close = difflib.get_close_matches(id, entries, n=3, cutoff=0.5)
+            hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+            raise CmpbenchError(f"unknown {self.kind} id {id!r}{hint} (`cmpbench list` shows them all)")
+        return entries[id]
+
+    def resolve(self, id: str) -> type:
+        return import_target(self.target(id))
+
+
+def import_target(target: str) -> Any:
+    module, _, attr = target.partition(":")
+    obj = importlib.import_module(module)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+scenarios = _Registry("scenario", "cmpbench.scenarios", _BUILTIN_SCENARIOS)
+planners = _Registry("planner", "cmpbench.planners", _BUILTIN_PLANNERS)
+
+
+def make_scenario(id: str, **kwargs: Any):
+    """Instantiate a registered scenario by id, e.g. ``make_scenario("bunny-v1")``."""
+    return scenarios.resolve(id)(**kwargs)
+
+
+def make_planner(id: str, **params: Any):
+    """Instantiate a registered planner by id with its parameters."""
+    cls = planners.resolve(id)
+    try:
+        return cls(**params)
+    except TypeError as err:
+        raise CmpbenchError(f"bad parameters for planner {id!r}: {err}") from None

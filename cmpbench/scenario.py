@@ -1,0 +1,170 @@
+"""The scenario interface (SPEC §3.1).
+
+A scenario is a box-bounded configuration space ``Q ⊂ R^m``, a constraint manifold ``M`` given
+both as a distance ``d_M(q)`` and as implicit rows ``F(q) = 0`` with their Jacobian, obstacles,
+and frozen queries. Everything that takes configurations is batched: arrays ``[N, m]``.
+
+Subclasses implement the abstract members; the base class supplies what can be derived from
+them once for everyone (numpy/torch dispatch of ``d_M``, Newton projection, tangent projection,
+frozen query loading with a sha256 check, a default 3-D render for point scenarios).
+"""
+from __future__ import annotations
+
+import abc
+import hashlib
+import json
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch
+
+from cmpbench.types import CmpbenchError, Query
+
+QUERY_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "queries"
+SPLITS = ("test", "train", "warmup")
+
+
+class Scenario(abc.ABC):
+    id: ClassVar[str]
+    #: Feature tags planners can require, e.g. ``{"implicit_constraint", "mesh_surface"}``.
+    capabilities: ClassVar[frozenset[str]] = frozenset({"implicit_constraint"})
+    #: sha256 of the committed query file; a mismatch at load is an error, never a silent change.
+    query_sha256: ClassVar[str | None] = None
+
+    dim: int                 # m
+    constraint_dim: int      # k, rows of F
+    bounds: np.ndarray       # [m, 2] lower/upper
+    tolerance: float         # δ: max d_M along a densified path for success
+    resolution: float        # C-space step of the validator's densification
+    goal_radius: float       # endpoints must be this close (C-space norm) to the query's
+
+    # ----------------------------------------------------------------- manifold distance
+    @abc.abstractmethod
+    def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
+        """``d_M(q) ≥ 0`` for ``q`` of shape ``[N, m]``, differentiable in ``q``."""
+
+    def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
+        """Override where a faster non-differentiable path exists (the validator uses this)."""
+        with torch.no_grad():
+            return self.manifold_distance_torch(torch.as_tensor(q, dtype=torch.float64)).numpy()
+
+    def manifold_distance(self, q):
+        """``d_M`` for numpy (→ numpy) or torch (→ torch, differentiable) input ``[N, m]``."""
+        if isinstance(q, torch.Tensor):
+            return self.manifold_distance_torch(q)
+        q = _as_batch(q, self.dim)
+        return np.asarray(self.manifold_distance_numpy(q), dtype=np.float64)
+
+    # ---------------------------------------------------------------- implicit constraint
+    @abc.abstractmethod
+    def constraint(self, q: np.ndarray) -> np.ndarray:
+        """``F(q)``: shape ``[k]`` for ``q`` of shape ``[m]``, ``[N, k]`` for ``[N, m]``."""
+
+    @abc.abstractmethod
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``∂F/∂q``: ``[k, m]`` for ``[m]``, ``[N, k, m]`` for ``[N, m]``."""
+
+    def project(self, q: np.ndarray, *, tol: float | None = None, max_iter: int = 50) -> tuple[np.ndarray, bool]:
+        """Gauss-Newton projection of one state onto ``F = 0`` (what OMPL's projected space
+        does). Returns the state and whether ``‖F‖`` fell below ``tol``. Override with a
+        closed form where one exists."""
+        tol = self.tolerance * 1e-3 if tol is None else tol
+        q = np.array(q, dtype=np.float64)
+        for _ in range(max_iter):
+            f = np.atleast_1d(self.constraint(q))
+            if np.linalg.norm(f) < tol:
+                return q, True
+            jac = np.atleast_2d(self.constraint_jacobian(q))
+            q = q - np.linalg.lstsq(jac, f, rcond=None)[0]
+        return q, bool(np.linalg.norm(np.atleast_1d(self.constraint(q))) < tol)
+
+    def tangent_projection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Remove from ``v`` its part along the constraint normals at ``q``: ``(I − J⁺J) v``,
+        batched over ``[N, m]``."""
+        q, v = _as_batch(q, self.dim), _as_batch(v, self.dim)
+        jac = self.constraint_jacobian(q).reshape(len(q), -1, self.dim)
+        normal_part = np.linalg.pinv(jac) @ (jac @ v[:, :, None])
+        return v - normal_part[:, :, 0]
+
+    # ------------------------------------------------------------------ obstacles/validity
+    def clearance(self, q: torch.Tensor) -> torch.Tensor:
+        """Signed obstacle clearance ``d_c(q)`` (> 0 free), batched torch; may be conservative.
+        Scenarios without obstacles report +inf."""
+        return torch.full(q.shape[:1], float("inf"), dtype=q.dtype, device=q.device)
+
+    def in_bounds(self, q: np.ndarray) -> np.ndarray:
+        q = _as_batch(q, self.dim)
+        return np.all((q >= self.bounds[:, 0]) & (q <= self.bounds[:, 1]), axis=1)
+
+    def collision_free(self, q: np.ndarray) -> np.ndarray:
+        """Exact collision check ``[N] bool``; scenarios with obstacles override."""
+        return np.ones(len(_as_batch(q, self.dim)), dtype=bool)
+
+    def is_valid(self, q: np.ndarray) -> np.ndarray:
+        """Bounds and collisions (not the manifold), ``[N] bool``: what the validator checks."""
+        q = _as_batch(q, self.dim)
+        ok = self.in_bounds(q)
+        if ok.any():
+            ok[ok] = self.collision_free(q[ok])
+        return ok
+
+    @abc.abstractmethod
+    def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``[n, m]`` valid configurations on the manifold (``d_M ≈ 0``)."""
+
+    # -------------------------------------------------------------------------- queries
+    @property
+    def query_file(self) -> Path:
+        return QUERY_DIR / f"{self.id}.json"
+
+    def generate_queries(self) -> dict:
+        """Rebuild the query file's content deterministically from its seed (for the
+        reproducibility test and for ``cmpbench queries --regenerate``)."""
+        raise NotImplementedError(f"{self.id} has no query generator")
+
+    def queries(self, split: str = "test") -> list[Query]:
+        if split not in SPLITS:
+            raise CmpbenchError(f"unknown query split {split!r}; use one of {', '.join(SPLITS)}")
+        data = load_query_file(self.query_file, self.query_sha256)
+        return [Query(id=r["id"], start=np.asarray(r["start"], float), goal=np.asarray(r["goal"], float),
+                      split=split, meta=r.get("meta", {})) for r in data["splits"].get(split, [])]
+
+    # -------------------------------------------------------------------------- render
+    def render(self, paths: list[np.ndarray], file: str | Path, *, title: str | None = None) -> None:
+        """Matplotlib 3-D picture of manifold samples and paths (point scenarios)."""
+        from cmpbench.report.figures import render_point_scenario
+
+        render_point_scenario(self, paths, file, title=title)
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.id}>"
+
+
+def _as_batch(q, dim: int) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 1:
+        q = q[None]
+    if q.ndim != 2 or q.shape[1] != dim:
+        raise CmpbenchError(f"expected configurations of shape [N, {dim}], got {list(q.shape)}")
+    return q
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def dump_queries(content: dict) -> bytes:
+    """Canonical bytes of a query file, so that regenerating it reproduces it exactly."""
+    return (json.dumps(content, indent=1, sort_keys=True) + "\n").encode()
+
+
+def load_query_file(path: Path, sha256: str | None) -> dict:
+    if not path.exists():
+        raise CmpbenchError(f"query file {path.name} is missing; regenerate it with "
+                            f"`cmpbench queries {path.stem} --write`")
+    digest = file_sha256(path)
+    if sha256 is not None and digest != sha256:
+        raise CmpbenchError(f"query file {path.name} has sha256 {digest[:12]}…, expected {sha256[:12]}…; "
+                            "the frozen queries were changed: restore the file from git")
+    return json.loads(path.read_text())

@@ -1,0 +1,1 @@
+"""Planner adapters, one module (or small package) per planner family."""
