@@ -1,0 +1,193 @@
+"""Conformance kits for third-party scenarios and planners (like scikit-learn's estimator checks).
+
+``check_scenario(scenario)`` and ``check_planner(planner, scenario)`` run every check and raise
+one :class:`ConformanceError` listing *all* failures, each with what was expected and how to
+fix it, so an adapter's author sees the whole list before running a benchmark::
+
+    from cmpbench.testing import check_planner
+    check_planner("my-planner", "sphere-v1")
+"""
+from __future__ import annotations
+
+import json
+import time
+from typing import Callable
+
+import numpy as np
+import torch
+
+from cmpbench.planner import Planner
+from cmpbench.registry import make_planner, make_scenario
+from cmpbench.scenario import Scenario
+from cmpbench.types import Budget, PlanResult
+from cmpbench.validator import check_query, validate
+
+
+class ConformanceError(AssertionError):
+    """One or more conformance checks failed; the message lists each with a fix."""
+
+
+def _run_checks(subject: str, checks: list[tuple[str, Callable[[], None]]]) -> None:
+    failures = []
+    for name, check in checks:
+        try:
+            check()
+        except Exception as err:  # every failure is collected, not just the first
+            failures.append(f"  - {name}: {type(err).__name__}: {err}")
+    if failures:
+        raise ConformanceError(f"{subject} fails {len(failures)} of {len(checks)} checks:\n" + "\n".join(failures))
+
+
+def _expect(cond: bool, msg: str) -> None:
+    if not cond:
+        raise AssertionError(msg)
+
+
+# --------------------------------------------------------------------------- scenarios
+def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> None:
+    """Check a scenario against the interface of SPEC §3.1."""
+    sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
+    rng = np.random.default_rng(seed)
+    state: dict = {}
+
+    def declared():
+        _expect(isinstance(sc.id, str) and sc.id, "set the class attribute `id`, e.g. 'my-scenario-v1'")
+        _expect(isinstance(sc.capabilities, frozenset), "`capabilities` must be a frozenset of strings")
+        _expect(np.shape(sc.bounds) == (sc.dim, 2) and np.all(sc.bounds[:, 0] < sc.bounds[:, 1]),
+                f"`bounds` must be [dim={sc.dim}, 2] with lower < upper, got shape {np.shape(sc.bounds)}")
+        for attr in ("tolerance", "resolution", "goal_radius"):
+            _expect(float(getattr(sc, attr)) > 0, f"declare a positive `{attr}`")
+        _expect(sc.constraint_dim >= 1, "`constraint_dim` (rows of F) must be ≥ 1")
+
+    def samples():
+        q = sc.sample_on_manifold(n, rng)
+        _expect(np.shape(q) == (n, sc.dim), f"sample_on_manifold(n) must return [n, {sc.dim}], got {np.shape(q)}")
+        state["q"] = q = np.asarray(q, dtype=np.float64)
+        d = sc.manifold_distance(q)
+        _expect(np.all(d <= 1e-5), f"samples must lie on the manifold (d_M ≤ 1e-5); max d_M = {d.max():.3g}")
+        _expect(sc.is_valid(q).all(), "samples must be valid: in bounds and collision-free (is_valid)")
+
+    def distance_numpy_torch():
+        q = state["q"] + 0.01 * rng.normal(size=state["q"].shape)
+        d_np = sc.manifold_distance(q)
+        _expect(d_np.shape == (n,), f"manifold_distance([N, m]) must return [N], got {d_np.shape}")
+        qt = torch.tensor(q, dtype=torch.float64, requires_grad=True)
+        d_t = sc.manifold_distance(qt)
+        _expect(isinstance(d_t, torch.Tensor), "manifold_distance(torch tensor) must return a torch tensor")
+        _expect(np.allclose(d_t.detach().numpy(), d_np, atol=1e-6),
+                "manifold_distance must agree between numpy and torch inputs (to 1e-6)")
+        d_t.sum().backward()
+        _expect(qt.grad is not None and torch.isfinite(qt.grad).all(),
+                "manifold_distance_torch must be differentiable with finite gradients")
+
+    def constraint_rows():
+        q = state["q"]
+        k, m = sc.constraint_dim, sc.dim
+        f1, j1 = np.asarray(sc.constraint(q[0])), np.asarray(sc.constraint_jacobian(q[0]))
+        _expect(f1.shape == (k,), f"constraint([m]) must return [k={k}], got {f1.shape}")
+        _expect(j1.shape == (k, m), f"constraint_jacobian([m]) must return [{k}, {m}], got {j1.shape}")
+        fn, jn = np.asarray(sc.constraint(q)), np.asarray(sc.constraint_jacobian(q))
+        _expect(fn.shape == (n, k) and jn.shape == (n, k, m), f"batched constraint/jacobian must return "
+                f"[N, {k}] and [N, {k}, {m}], got {fn.shape} and {jn.shape}")
+        _expect(np.abs(fn).max() < 1e-4, f"F(q) must vanish on manifold samples; max |F| = {np.abs(fn).max():.3g}")
+
+    def jacobian_matches_finite_differences():
+        h = 1e-6
+        for q in state["q"][:3]:
+            jac = np.asarray(sc.constraint_jacobian(q))
+            fd = np.stack([(np.asarray(sc.constraint(q + h * e)) - np.asarray(sc.constraint(q - h * e))) / (2 * h)
+                           for e in np.eye(sc.dim)], axis=1)
+            err = np.abs(jac - fd).max()
+            _expect(err < 1e-4 * max(1.0, np.abs(fd).max()), f"constraint_jacobian differs from central "
+                    f"finite differences by {err:.3g}; check its rows and column order")
+
+    def projection():
+        for q in state["q"][:4]:
+            p, ok = sc.project(q + 0.5 * sc.tolerance * rng.normal(size=sc.dim) / np.sqrt(sc.dim))
+            _expect(bool(ok), "project() failed on a point near the manifold")
+            d = float(sc.manifold_distance(np.asarray(p)[None])[0])
+            _expect(d < 1e-3 * sc.tolerance + 1e-9, f"project() result has d_M = {d:.3g}; it must land on the manifold")
+
+    def clearance():
+        q = np.concatenate([state["q"], sc.bounds[:, 0] + rng.random((64, sc.dim)) * np.ptp(sc.bounds, axis=1)])
+        c = sc.clearance(torch.tensor(q, dtype=torch.float64))
+        _expect(isinstance(c, torch.Tensor) and c.shape == (len(q),), "clearance([N, m] tensor) must return a [N] tensor")
+        free = sc.collision_free(q)
+        bad = (c.numpy() > 0) & ~free
+        _expect(not bad.any(), f"clearance() reports {int(bad.sum())} colliding configurations as free; "
+                "it must be conservative (≤ 0 wherever collision_free is False)")
+
+    def queries():
+        qs = sc.queries("test")
+        _expect(len(qs) > 0, "queries('test') is empty; commit a query file with a test split")
+        ids = [q.id for q in qs]
+        _expect(len(set(ids)) == len(ids), "query ids must be unique within a split")
+        for q in qs:
+            reason = check_query(sc, q)
+            _expect(reason is None, f"test query {q.id}: {reason}")
+
+    _run_checks(f"scenario {sc.id!r}", [
+        ("declared attributes", declared), ("on-manifold samples", samples),
+        ("manifold distance numpy/torch", distance_numpy_torch), ("constraint shapes", constraint_rows),
+        ("Jacobian vs finite differences", jacobian_matches_finite_differences), ("projection", projection),
+        ("conservative clearance", clearance), ("frozen test queries", queries)])
+
+
+# ---------------------------------------------------------------------------- planners
+def check_planner(planner: Planner | str, scenario: Scenario | str = "sphere-v1", *, n_queries: int = 2,
+                  budget_s: float = 5.0, deterministic: bool = True, seed: int = 0) -> None:
+    """Check a planner against the interface of SPEC §3.2 on a few of ``scenario``'s queries."""
+    pl = make_planner(planner) if isinstance(planner, str) else planner
+    sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
+    budget = Budget(time_s=budget_s)
+    queries = [q.with_seed(seed + i) for i, q in enumerate(sc.queries("test")[:n_queries])]
+    results: list[PlanResult] = []
+
+    def declared():
+        _expect(isinstance(type(pl).id, str) and type(pl).id, "set the class attribute `id` to the registered id")
+        _expect(isinstance(pl.capabilities, frozenset), "`capabilities` must be a frozenset of scenario capabilities")
+
+    def params_roundtrip():
+        params = pl.get_params()
+        _expect(isinstance(params, dict), "get_params() must return a dict")
+        json.dumps(params, default=str)
+        clone = type(pl)(**params)
+        _expect(clone.get_params() == params, "__init__ must store each parameter unchanged under its own name "
+                "(so type(p)(**p.get_params()) reproduces p); do work in setup(), not __init__")
+
+    def supports():
+        ok, reason = pl.supports(sc)
+        _expect(isinstance(ok, bool) and (ok or isinstance(reason, str)),
+                "supports() must return (bool, reason) with a reason string when False")
+        _expect(ok, f"planner does not support {sc.id}: {reason}; pick a scenario it supports for the check")
+
+    def setup_and_solve():
+        pl.setup(sc, seed=seed, device="cpu")
+        for q in queries:
+            start, goal = q.start.copy(), q.goal.copy()
+            t0 = time.perf_counter()
+            res = pl.solve(q, budget)
+            elapsed = time.perf_counter() - t0
+            _expect(isinstance(res, PlanResult), "solve() must return a cmpbench.PlanResult")
+            _expect(np.array_equal(q.start, start) and np.array_equal(q.goal, goal), "solve() must not modify the query")
+            _expect(elapsed <= budget.time_s * 1.5 + 1.0, f"solve() took {elapsed:.2f} s for a {budget.time_s} s "
+                    "budget; stop by yourself at budget.time_s")
+            _expect(isinstance(res.claimed_solved, bool), "PlanResult.claimed_solved must be a bool")
+            if res.waypoints is not None:
+                wp = np.asarray(res.waypoints)
+                _expect(wp.ndim == 2 and wp.shape[1] == sc.dim, f"waypoints must be [T, {sc.dim}], got {wp.shape}")
+            json.dumps(res.extras, default=float)
+            validate(sc, q, res.waypoints, res.claimed_solved)
+            results.append(res)
+
+    def seeded():
+        if not deterministic or not results:
+            return
+        again = pl.solve(queries[0], budget)
+        a, b = results[0].waypoints, again.waypoints
+        _expect((a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b)),
+                "the same query.seed must give the same path; seed every random generator from query.seed")
+
+    _run_checks(f"planner {type(pl).id!r} on {sc.id!r}", [
+        ("declared attributes", declared), ("parameters stored in __init__", params_roundtrip),
+        ("supports()", supports), ("setup() and solve()", setup_and_solve), ("seeded determinism", seeded)])
