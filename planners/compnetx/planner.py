@@ -1,0 +1,199 @@
+"""``compnetx``: bidirectional constrained tree search with a learned sample generator.
+
+The planning loop of CoMPNetX (Qureshi et al., T-RO 2021) on cmpbench's interface. Two trees
+grow from the start and the goal. In each iteration the active tree asks the network for the
+next state from its newest node towards the *other* tree's newest node (dropout on, so
+repeated asks give different samples), projects it onto the manifold and grows towards it with
+a constrained extension; the other tree then tries to connect greedily to the new node; the
+trees swap roles. With probability ``uniform_probability`` (default 0.1) an iteration uses a
+uniform on-manifold sample (``scenario.sample_on_manifold``) instead, so that the planner
+can still escape where the network keeps proposing blocked states (CoMPNetX likewise falls
+back on classical samples to stay probabilistically complete).
+
+Constrained extension (as in CBiRRT): move ``extend_step`` towards the sample, project with
+``scenario.project``, and accept the new state only if the projection converged, ``d_M`` is
+within the scenario's tolerance, the step made progress and did not jump, and the straight
+chord from the previous state is valid (``is_valid`` and ``d_M ≤ tolerance`` at the
+scenario's resolution). The returned path is the joined tree branches, densified so that no two
+states are more than ``resolution`` apart, every inserted state projected onto the manifold.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch
+
+from cmpbench.planner import Planner
+from cmpbench.scenario import Scenario
+from cmpbench.types import Budget, PlanResult, Query
+from planners.compnetx import training
+
+
+class _Tree:
+    """Nodes in a growing array with parent links; brute-force nearest neighbour (trees here
+    stay at thousands of nodes, where a vectorised scan beats building an index)."""
+
+    def __init__(self, root: np.ndarray) -> None:
+        self.nodes = np.empty((256, len(root)))
+        self.parent = np.empty(256, dtype=np.int64)
+        self.nodes[0], self.parent[0], self.n = root, -1, 1
+
+    def add(self, q: np.ndarray, parent: int) -> int:
+        if self.n == len(self.nodes):
+            self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes)])
+            self.parent = np.concatenate([self.parent, np.empty_like(self.parent)])
+        self.nodes[self.n], self.parent[self.n] = q, parent
+        self.n += 1
+        return self.n - 1
+
+    @property
+    def newest(self) -> np.ndarray:
+        return self.nodes[self.n - 1]
+
+    def nearest(self, q: np.ndarray) -> int:
+        return int(np.argmin(((self.nodes[:self.n] - q) ** 2).sum(axis=1)))
+
+    def branch(self, i: int) -> np.ndarray:
+        """States from the root to node ``i``."""
+        out = []
+        while i >= 0:
+            out.append(self.nodes[i])
+            i = int(self.parent[i])
+        return np.array(out[::-1])
+
+
+class CoMPNetXPlanner(Planner):
+    id = "compnetx"
+    capabilities: ClassVar[frozenset[str]] = frozenset({"implicit_constraint"})
+    learned = True
+
+    def __init__(self, checkpoint: str | None = None, uniform_probability: float = 0.1,
+                 extend_step: float | None = None, max_extend_steps: int = 50) -> None:
+        self.checkpoint = checkpoint                    # None: planners/checkpoints/compnetx/<scenario>.pt
+        self.uniform_probability = uniform_probability
+        self.extend_step = extend_step                  # None: the value stored with the model
+        self.max_extend_steps = max_extend_steps        # per extension (a connect may repeat them)
+
+    # ------------------------------------------------------------------------- training
+    @classmethod
+    def train(cls, scenario_id: str, *, device: str = "cpu", out: str | Path | None = None,
+              progress: bool = True, **overrides) -> Path:
+        """Generate expert data on the scenario's training queries, train the sample generator
+        and write its checkpoint (default ``planners/checkpoints/compnetx/<scenario>.pt``, or
+        ``out``: a file, or a directory to put ``<scenario>.pt`` in). Training runs on CPU;
+        ``device`` is accepted for the CLI's uniform signature."""
+        from cmpbench.registry import make_scenario
+        from planners.compnetx.data import generate_expert_paths, training_queries
+
+        torch.set_num_threads(1)
+        scenario = make_scenario(scenario_id)
+        config = training.make_config(scenario_id, **overrides)
+        queries = training_queries(scenario, config.n_queries, config.data_seed)
+        expert = generate_expert_paths(scenario_id, queries, planner_id=config.expert_planner,
+                                       planner_params=config.expert_params, time_s=config.expert_time_s,
+                                       workers=config.workers, seed=config.data_seed, progress=progress)
+        checkpoint = training.fit(scenario, config, expert, progress=progress)
+        path = Path(out) if out is not None else training.default_checkpoint_path(scenario_id)
+        if path.is_dir():
+            path = path / f"{scenario_id}.pt"
+        return training.save_checkpoint(checkpoint, path)
+
+    # ------------------------------------------------------------------------- planning
+    def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
+        super().setup(scenario, seed=seed, device=device)
+        path = Path(self.checkpoint) if self.checkpoint else training.default_checkpoint_path(scenario.id)
+        self.model, self.record = training.load_checkpoint(path, scenario)
+        self._step = float(self.extend_step or self.record["config"]["extend_step"])
+
+    def training_query_ids(self) -> set[str]:
+        record = getattr(self, "record", None)
+        return set(record["expert"]["query_ids"]) if record else set()
+
+    def solve(self, query: Query, budget: Budget) -> PlanResult:
+        deadline = time.perf_counter() + budget.time_s
+        rng = np.random.default_rng(query.seed)
+        generator = torch.Generator().manual_seed(int(query.seed))
+        trees = [_Tree(np.asarray(query.start, float)), _Tree(np.asarray(query.goal, float))]
+        start_tree = trees[0]
+        stats = {"iterations": 0, "network_samples": 0, "uniform_samples": 0, "projection_failures": 0}
+        max_iter = budget.max_iterations
+        while time.perf_counter() < deadline and (max_iter is None or stats["iterations"] < max_iter):
+            stats["iterations"] += 1
+            a, b = trees[0], trees[1]
+            if rng.random() < self.uniform_probability:
+                stats["uniform_samples"] += 1
+                sample = self.scenario.sample_on_manifold(1, rng)[0]
+            else:
+                stats["network_samples"] += 1
+                raw = self.model.sample(a.newest, b.newest, generator)[0].double().numpy()
+                sample, ok = self.scenario.project(raw)
+                if not ok:
+                    stats["projection_failures"] += 1
+                    trees.reverse()
+                    continue
+            i_new, grew, _ = self._extend(a, a.nearest(sample), sample, self.max_extend_steps)
+            if grew:
+                target = a.nodes[i_new]
+                j, _, reached = self._extend(b, b.nearest(target), target, None, deadline)
+                if reached:  # b's new node j equals a's node i_new: join without repeating it
+                    path = np.concatenate([a.branch(i_new), b.branch(j)[::-1][1:]])
+                    if a is not start_tree:
+                        path = path[::-1]
+                    return PlanResult(self._densify(path), True,
+                                      {**stats, "nodes": a.n + b.n, "tree_waypoints": len(path)})
+            trees.reverse()
+        reason = "time budget exhausted" if time.perf_counter() >= deadline else "iteration budget exhausted"
+        return PlanResult.failure(reason, **stats, nodes=trees[0].n + trees[1].n)
+
+    def _extend(self, tree: _Tree, i: int, target: np.ndarray, max_steps: int | None,
+                deadline: float | None = None) -> tuple[int, bool, bool]:
+        """Constrained extension of ``tree`` from node ``i`` towards ``target``; returns the last
+        node added (or ``i``), whether the tree grew and whether ``target`` was reached. ``max_steps=None`` is a greedy
+        connect, bounded by ``deadline``."""
+        sc, eps = self.scenario, self._step
+        q, start, steps = tree.nodes[i], i, 0
+        while max_steps is None or steps < max_steps:
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            gap = target - q
+            dist = float(np.linalg.norm(gap))
+            if dist < 1e-12:
+                return i, i != start, True
+            if dist <= eps:
+                if self._chord_ok(q, target):
+                    return tree.add(target.copy(), i), True, True
+                break
+            q_new, ok = sc.project(q + gap * (eps / dist))
+            if not ok or np.linalg.norm(target - q_new) >= dist or np.linalg.norm(q_new - q) > 2 * eps:
+                break
+            if not self._chord_ok(q, q_new):
+                break
+            i, q, steps = tree.add(q_new, i), q_new, steps + 1
+        return i, i != start, False
+
+    def _chord_ok(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """The straight chord ``a → b`` stays valid and within tolerance of the manifold, checked
+        at the scenario's resolution (the validator's densification)."""
+        sc = self.scenario
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / sc.resolution)))
+        pts = a + np.linspace(0.0, 1.0, k + 1)[:, None] * (b - a)
+        return bool(sc.is_valid(pts).all() and sc.manifold_distance(pts).max() <= sc.tolerance)
+
+    def _densify(self, path: np.ndarray) -> np.ndarray:
+        """Insert states so successive ones are at most ``resolution`` apart, each projected onto
+        the manifold; an inserted state keeps its (already checked) chord position if the
+        projected one is invalid."""
+        sc = self.scenario
+        out = [path[:1]]
+        for a, b in zip(path[:-1], path[1:]):
+            k = max(1, int(np.ceil(np.linalg.norm(b - a) / sc.resolution)))
+            chord = a + np.arange(1, k + 1)[:, None] / k * (b - a)
+            for j in range(k - 1):
+                proj, ok = sc.project(chord[j])
+                if ok and np.linalg.norm(proj - chord[j]) <= sc.resolution and sc.is_valid(proj[None])[0]:
+                    chord[j] = proj
+            out.append(chord)
+        return np.concatenate(out)
