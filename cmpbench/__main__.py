@@ -1,0 +1,3 @@
+from cmpbench.cli import main
+
+main()

@@ -1,0 +1,142 @@
+"""Command line: ``cmpbench list | run | report | validate | train | queries | export``.
+
+User errors (bad suite file, unknown id, existing results) print one line and exit with code 2,
+before anything is written.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from cmpbench.types import CmpbenchError
+
+
+def _list(args) -> None:
+    from cmpbench.registry import import_target, planners, scenarios
+
+    for title, reg in (("scenarios", scenarios), ("planners", planners)):
+        print(f"{title}:")
+        for id in reg.ids():
+            target = reg.target(id)
+            try:
+                obj = import_target(target)
+                doc = (obj.__doc__ or "").strip().splitlines()[0] if obj.__doc__ else ""
+                caps = ",".join(sorted(obj.capabilities))
+                print(f"  {id:<24} {caps:<34} {doc[:70]}")
+            except Exception as err:  # a broken entry is listed, not fatal
+                print(f"  {id:<24} (cannot import {target}: {type(err).__name__}: {err})")
+
+
+def _run(args) -> None:
+    from cmpbench.runner import run_suite, summary_line
+    from cmpbench.suite import load_suite
+
+    suite = load_suite(args.suite)
+    if args.device:
+        suite = dataclasses.replace(suite, device=args.device)
+    out = Path(args.out or Path("results") / suite.name)
+    run_suite(suite, out, resume=args.resume, jobs=args.jobs, executor=args.executor, argv=sys.argv)
+    print(summary_line(out))
+
+
+def _report(args) -> None:
+    from cmpbench.report import write_report
+
+    for path in write_report(Path(args.results), paper=args.paper):
+        print(path)
+
+
+def _validate(args) -> None:
+    from cmpbench.rescore import rescore
+
+    changed = rescore(Path(args.results))
+    print(f"re-scored {changed['n']} stored paths: {changed['same']} agree with runs.csv, "
+          f"{len(changed['differ'])} differ, {changed['missing']} rows have no stored path")
+    for line in changed["differ"][:20]:
+        print("  differs:", line)
+    if changed["differ"]:
+        sys.exit(1)
+
+
+def _train(args) -> None:
+    from cmpbench.registry import planners
+
+    cls = planners.resolve(args.planner)
+    if not hasattr(cls, "train"):
+        raise CmpbenchError(f"planner {args.planner!r} is not trained (it has no train method)")
+    ids = args.scenario or getattr(cls, "default_training_scenarios", [])
+    if not ids:
+        raise CmpbenchError("name the scenario to train on with --scenario ID")
+    for sid in ids:
+        print(cls.train(sid, device=args.device, out=Path(args.out) if args.out else None, progress=True))
+
+
+def _queries(args) -> None:
+    from cmpbench.queries import regenerated_bytes, write_query_file
+    from cmpbench.registry import make_scenario
+    from cmpbench.scenario import file_sha256
+
+    sc = make_scenario(args.scenario)
+    if args.write:
+        print(f"wrote {sc.query_file.name}; pin query_sha256 = {write_query_file(sc)!r}")
+    else:
+        same = sc.query_file.exists() and regenerated_bytes(sc) == sc.query_file.read_bytes()
+        print(f"{sc.query_file.name}: sha256 {file_sha256(sc.query_file)}; regenerates identically: {same}")
+        if not same:
+            sys.exit(1)
+
+
+def _export(args) -> None:
+    from cmpbench.report.ompl_db import export_ompl_database
+
+    print(export_ompl_database(Path(args.results), Path(args.db) if args.db else None))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="cmpbench", description="Constrained motion planning benchmark")
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="registered scenarios and planners").set_defaults(fn=_list)
+    r = sub.add_parser("run", help="run a suite file")
+    r.add_argument("suite")
+    r.add_argument("--out", help="results directory (default results/<suite name>)")
+    r.add_argument("--resume", action="store_true", help="continue a killed run, skipping finished rows")
+    r.add_argument("--jobs", type=int, default=1, help="shards run at once (1 keeps timings clean)")
+    r.add_argument("--executor", default="local", choices=["local", "ray"])
+    r.add_argument("--device", help="device for neural planners, e.g. cuda (overrides the suite)")
+    r.set_defaults(fn=_run)
+    rep = sub.add_parser("report", help="tables and figures from a results directory")
+    rep.add_argument("results")
+    rep.add_argument("--paper", action="store_true", help="add the paper's reported values beside ours")
+    rep.set_defaults(fn=_report)
+    v = sub.add_parser("validate", help="re-score stored paths without planning")
+    v.add_argument("results")
+    v.set_defaults(fn=_validate)
+    t = sub.add_parser("train", help="train a learned planner and write its checkpoint")
+    t.add_argument("planner")
+    t.add_argument("--scenario", action="append", help="scenario id (repeatable)")
+    t.add_argument("--device", default="cpu")
+    t.add_argument("--out", help="checkpoint path (default: the committed location)")
+    t.set_defaults(fn=_train)
+    q = sub.add_parser("queries", help="check (or --write) a scenario's frozen query file")
+    q.add_argument("scenario")
+    q.add_argument("--write", action="store_true")
+    q.set_defaults(fn=_queries)
+    e = sub.add_parser("export", help="export results to OMPL's benchmark database (Planner Arena)")
+    e.add_argument("results")
+    e.add_argument("--db")
+    e.set_defaults(fn=_export)
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    try:
+        args.fn(args)
+    except CmpbenchError as err:
+        print(f"cmpbench: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print("cmpbench: interrupted; rerun with --resume to continue", file=sys.stderr)
+        sys.exit(130)
