@@ -1,0 +1,377 @@
+"""``geometric-v1`` and ``geometric-obstacles-v1``: the sequenced manifolds of Englert et al. 2020
+("Sampling-based motion planning on sequenced manifolds"), as used by the C-NTFields paper
+(SPEC §4.2; units, tolerance and queries in ``scenarios/docs/geometric.md``).
+
+A point robot in ``Q = [-6, 6]³`` must stay on the union of three surfaces of revolution about
+the z-axis, visited in order from start to goal:
+
+0. ``upper``: the paraboloid ``z = 0.1 ρ² + 2`` for ``ρ ≥ 2``   (``ρ = √(x² + y²)``),
+1. ``cylinder``: ``ρ = 2`` for ``|z| ≤ 2.4``,
+2. ``lower``: the paraboloid ``z = −0.1 ρ² − 2`` for ``ρ ≥ 2``.
+
+Consecutive pieces meet in the circles ``ρ = 2, z = ±2.4``, so the union is one connected
+surface without boundary (the paraboloids open outward to infinity; ``Q`` clips them). The inner
+caps (``ρ < 2``) are not part of it: the start ``(3.5, 3.5, 4.45)`` lies on the outer part.
+
+Exact distances: a surface of revolution's closest point to ``q`` lies in ``q``'s meridian
+half-plane, so each piece reduces to a 2-D curve in ``(ρ, z)``. The cylinder piece is a segment
+(closed form). For the paraboloid piece the stationary points of ``(t − ρ)² + (0.1 t² + 2 − z)²``
+are the real roots of a depressed cubic, solved in closed form (Cardano / trigonometric) and
+polished by Newton steps; with the endpoint ``t = 2`` they are all the candidates for ``t ≥ 2``.
+
+Sign and constraint: the union splits R³ into an *outside* (``ρ > 2`` and ``|z| < 0.1 ρ² + 2``)
+and an inside, so the signed distance to the union (positive outside) is continuous. It is the
+one constraint row; its Jacobian is the outward unit vector ``±(q − p)/‖q − p‖`` (on the surface,
+the outward normal of the nearest piece). Gauss-Newton on it lands on ``p`` in one step.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from cmpbench.queries import query_record, random_pairs
+from cmpbench.scenario import Scenario, _as_batch
+from cmpbench.types import CmpbenchError
+from scenarios._closest import closest_point_distance
+
+A, C, R = 0.1, 2.0, 2.0          # paraboloids z = ±(A ρ² + C), cylinder ρ = R
+Z_EDGE = A * R**2 + C            # 2.4: height of the two transition circles
+HALF_WIDTH = 6.0                 # Q = [-6, 6]³
+START, GOAL = (3.5, 3.5, 4.45), (-3.5, -3.5, -4.45)
+#: (z-centre, half-size x, half-size y, half-size z) of the four boxes, centred on the z-axis.
+BOXES = ((2.0, 0.5, 3.0, 1.5), (2.0, 3.0, 0.5, 1.5), (-2.0, 0.5, 3.0, 1.5), (-2.0, 3.0, 0.5, 1.5))
+QUERY_SEED = 20261216
+MIN_SEPARATION = 2.0
+_ON_SURFACE = 1e-12
+
+
+def _meridian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``ρ`` and the unit radial direction ``[N, 2]`` (``+x`` on the axis, where any is closest)."""
+    rho = np.hypot(q[:, 0], q[:, 1])
+    safe = np.where(rho > 0, rho, 1.0)
+    radial = np.where(rho[:, None] > 0, q[:, :2] / safe[:, None], [1.0, 0.0])
+    return rho, radial
+
+
+def _lift(t: np.ndarray, z: np.ndarray, radial: np.ndarray) -> np.ndarray:
+    return np.column_stack([t[:, None] * radial, z])
+
+
+def _upper_parabola_foot(rho: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Parameter ``t ≥ R`` of the closest point ``(t, A t² + C)`` to ``(ρ, z)``."""
+    # d/dt [(t − ρ)² + (A t² + C − z)²] / 2 = 2A² t³ + (1 + 2A(C − z)) t − ρ: a depressed cubic.
+    lin = 1 + 2 * A * (C - z)
+    p, qc = lin / (2 * A**2), -rho / (2 * A**2)
+    disc = (qc / 2) ** 2 + (p / 3) ** 3
+    one = disc > 0                                  # one real root (Cardano), else three (trigonometric)
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    cardano = np.cbrt(-qc / 2 + sq) + np.cbrt(-qc / 2 - sq)
+    neg_p = np.minimum(p, 0.0)                      # p ≤ 0 wherever disc ≤ 0
+    mag = 2 * np.sqrt(-neg_p / 3)
+    arg = np.clip(np.divide(3 * qc, neg_p * mag, out=np.zeros_like(qc), where=neg_p * mag != 0), -1, 1)
+    trig = mag[:, None] * np.cos(np.arccos(arg)[:, None] / 3 - 2 * np.pi * np.arange(3) / 3)
+    raw = np.where(one[:, None], np.column_stack([cardano, np.full((len(rho), 2), np.nan)]), trig)
+    polished = raw
+    for _ in range(2):  # Newton steps against cancellation in the closed forms
+        g = 2 * A**2 * polished**3 + lin[:, None] * polished - rho[:, None]
+        dg = 6 * A**2 * polished**2 + lin[:, None]
+        polished = polished - np.divide(g, dg, out=np.zeros_like(g), where=np.abs(dg) > 1e-12)
+    # Every stationary point in t ≥ R and the endpoint t = R; raw and polished roots both compete,
+    # so a Newton step that wandered (near a double root) can never win.
+    cand = np.column_stack([np.full(len(rho), R), raw, polished])
+    cand = np.where(cand >= R, cand, R)
+    cost = (cand - rho[:, None]) ** 2 + (A * cand**2 + C - z[:, None]) ** 2
+    cost = np.where(np.isnan(cost), np.inf, cost)
+    return cand[np.arange(len(rho)), np.argmin(cost, axis=1)]
+
+
+class Stage:
+    """One piece of the union: its exact closest point, distance, outward normal, and a
+    constraint row (the signed distance to the piece, positive on its outward side)."""
+
+    name: str
+
+    def closest_points(self, q: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def normals_at(self, p: np.ndarray) -> np.ndarray:
+        """Outward unit normal ``[N, 3]`` at points ``p`` of the piece."""
+        raise NotImplementedError
+
+    def distance(self, q: np.ndarray) -> np.ndarray:
+        q = _as_batch(q, 3)
+        return np.linalg.norm(q - self.closest_points(q), axis=1)
+
+    def signed_distance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = _as_batch(q, 3)
+        p = self.closest_points(q)
+        return _signed(q, p, self.normals_at(p), sign=None)
+
+    def constraint(self, q: np.ndarray) -> np.ndarray:
+        f = self.signed_distance(q)[0][:, None]
+        return f[0] if np.ndim(q) == 1 else f
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        jac = self.signed_distance(q)[1][:, None, :]
+        return jac[0] if np.ndim(q) == 1 else jac
+
+    def project(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
+        p = self.closest_points(_as_batch(q, 3))
+        return (p[0] if np.ndim(q) == 1 else p), True
+
+    def __repr__(self) -> str:
+        return f"<Stage {self.name}>"
+
+
+class ParaboloidPiece(Stage):
+    """``z = sheet·(A ρ² + C)`` for ``ρ ≥ R``; ``sheet`` is +1 (upper) or −1 (lower)."""
+
+    def __init__(self, name: str, sheet: int) -> None:
+        self.name, self.sheet = name, sheet
+
+    def closest_points(self, q):
+        rho, radial = _meridian(q)
+        t = _upper_parabola_foot(rho, self.sheet * q[:, 2])   # mirror the lower sheet onto the upper
+        return _lift(t, self.sheet * (A * t**2 + C), radial)
+
+    def normals_at(self, p):
+        n = np.column_stack([2 * A * p[:, 0], 2 * A * p[:, 1], np.full(len(p), -float(self.sheet))])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+class CylinderPiece(Stage):
+    name = "cylinder"
+
+    def closest_points(self, q):
+        _, radial = _meridian(q)
+        return _lift(np.full(len(q), R), np.clip(q[:, 2], -Z_EDGE, Z_EDGE), radial)
+
+    def normals_at(self, p):
+        _, radial = _meridian(p)
+        return np.column_stack([radial, np.zeros(len(p))])
+
+
+def _signed(q, p, normal, sign):
+    """Signed distance and its gradient from closest points and outward normals. ``sign=None``
+    takes the side from ``(q − p)·normal``, which is exact where ``p`` is inside the piece."""
+    diff = q - p
+    dist = np.linalg.norm(diff, axis=1)
+    if sign is None:
+        sign = np.where(np.einsum("ij,ij->i", diff, normal) < 0, -1.0, 1.0)
+    on = dist <= _ON_SURFACE
+    grad = np.where(on[:, None], normal, sign[:, None] * diff / np.where(on, 1.0, dist)[:, None])
+    return sign * dist, grad
+
+
+def outside(q: np.ndarray) -> np.ndarray:
+    """Whether ``q`` lies on the outward side of the union (between the sheets, off the tube)."""
+    rho = np.hypot(q[:, 0], q[:, 1])
+    return (rho > R) & (np.abs(q[:, 2]) < A * rho**2 + C)
+
+
+class GeometricScenario(Scenario):
+    """The three sequenced surfaces in ``[-6, 6]³`` without obstacles.
+
+    For planners that use the sequence: ``stages`` (upper, cylinder, lower), ``stage_index(q)``
+    and ``sample_transition(i, n, rng)`` (points on the circle where stage ``i`` meets ``i + 1``).
+    """
+
+    id = "geometric-v1"
+    query_sha256 = "c9a83d1663bdb069adf327809580c43aa95db58b11d07303564f6639c99a0c96"
+
+    def __init__(self) -> None:
+        self.dim, self.constraint_dim = 3, 1
+        self.bounds = np.array([[-HALF_WIDTH, HALF_WIDTH]] * 3)
+        self.tolerance = 0.2       # see scenarios/docs/geometric.md
+        self.resolution = 0.05
+        self.goal_radius = 0.2
+        self.stages: list[Stage] = [ParaboloidPiece("upper", +1), CylinderPiece(), ParaboloidPiece("lower", -1)]
+
+    # ------------------------------------------------------------------ distance to the union
+    def _nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closest points on the union ``[N, 3]`` and the index of the piece they lie on ``[N]``."""
+        feet = np.stack([s.closest_points(q) for s in self.stages])              # [3, N, 3]
+        idx = np.argmin(np.linalg.norm(feet - q[None], axis=2), axis=0)
+        return feet[idx, np.arange(len(q))], idx
+
+    def closest_points(self, q: np.ndarray) -> np.ndarray:
+        return self._nearest(_as_batch(q, 3))[0]
+
+    def stage_index(self, q: np.ndarray) -> np.ndarray:
+        """Index into ``stages`` of the nearest piece, ``[N]`` (ties go to the earlier stage)."""
+        return self._nearest(_as_batch(q, 3))[1]
+
+    def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
+        return closest_point_distance(q, self.closest_points)
+
+    def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(q - self.closest_points(q), axis=1)
+
+    def _signed_union(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = _as_batch(q, 3)
+        p, idx = self._nearest(q)
+        normal = np.empty_like(p)
+        for i, stage in enumerate(self.stages):
+            normal[idx == i] = stage.normals_at(p[idx == i])
+        return _signed(q, p, normal, sign=np.where(outside(q), 1.0, -1.0))
+
+    def constraint(self, q: np.ndarray) -> np.ndarray:
+        f = self._signed_union(q)[0][:, None]
+        return f[0] if np.ndim(q) == 1 else f
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        jac = self._signed_union(q)[1][:, None, :]
+        return jac[0] if np.ndim(q) == 1 else jac
+
+    def project(self, q, *, tol=None, max_iter=50):
+        """The exact closest point on the union (``[m]`` or batched ``[N, m]``)."""
+        p = self.closest_points(q)
+        return (p[0] if np.ndim(q) == 1 else p), True
+
+    # ---------------------------------------------------------------------------- sampling
+    def sample_on_stage(self, i: int, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` valid points distributed uniformly by area on stage ``i`` (within ``Q``)."""
+        return self._rejection(lambda m: _area_uniform(i, m, rng), n)
+
+    def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` valid points distributed uniformly by area on the union (within ``Q``)."""
+        weights = np.array([_piece_area(i) for i in range(3)])
+
+        def draw(m):
+            which = rng.choice(3, size=m, p=weights / weights.sum())
+            x = np.empty((m, 3))
+            for i in range(3):
+                x[which == i] = _area_uniform(i, int((which == i).sum()), rng)
+            return x
+        return self._rejection(draw, n)
+
+    def sample_transition(self, i: int, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` valid points on the circle where ``stages[i]`` meets ``stages[i + 1]``."""
+        if i not in (0, 1):
+            raise CmpbenchError(f"transition index {i} does not exist; stages 0-1 and 1-2 meet (use 0 or 1)")
+        z = Z_EDGE if i == 0 else -Z_EDGE
+
+        def draw(m):
+            phi = rng.uniform(0, 2 * np.pi, m)
+            return np.column_stack([R * np.cos(phi), R * np.sin(phi), np.full(m, z)])
+        return self._rejection(draw, n)
+
+    def _rejection(self, draw, n: int) -> np.ndarray:
+        out = np.empty((0, 3))
+        for _ in range(1000):
+            if len(out) >= n:
+                return out[:n]
+            x = draw(2 * n + 8)
+            out = np.concatenate([out, x[self.is_valid(x)]])
+        raise CmpbenchError(f"{self.id}: could not draw {n} valid samples; the valid region is too small")
+
+    # ----------------------------------------------------------------------------- queries
+    def generate_queries(self) -> dict:
+        """The paper's pair first, then 24 pairs cycling through same-surface and cross-surface
+        stage combinations, then random train/warm-up pairs on the union."""
+        rng = np.random.default_rng(QUERY_SEED)
+        test = [query_record("paper-0", START, GOAL, stages=[0, 2])]
+        kinds = [(0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2)] * 4
+        for a, b in kinds:
+            while True:
+                s, g = self.sample_on_stage(a, 1, rng)[0], self.sample_on_stage(b, 1, rng)[0]
+                if np.linalg.norm(s - g) >= MIN_SEPARATION:
+                    break
+            test.append(query_record(f"test-{len(test) - 1}", s, g, stages=[a, b]))
+        splits = {"test": test,
+                  "train": random_pairs(self, rng, 100, "train", min_separation=MIN_SEPARATION),
+                  "warmup": random_pairs(self, rng, 5, "warmup", min_separation=MIN_SEPARATION)}
+        return {"scenario": self.id, "seed": QUERY_SEED,
+                "generator": f"scenarios.geometric:{type(self).__name__}.generate_queries", "splits": splits}
+
+    def render(self, paths: list[np.ndarray], file, *, title: str | None = None) -> None:
+        """The three pieces (clipped at ρ = 6), the boxes if any, and the paths."""
+        _render(self, paths, file, title)
+
+
+class GeometricObstaclesScenario(GeometricScenario):
+    """The same surfaces with the four boxes of §4.2 (plus-shaped walls above and below z = 0)."""
+
+    id = "geometric-obstacles-v1"
+    query_sha256 = "3b7c9c71b85ab9fba6994e09035aca52402363d158dadc6f8962373d87d60fc2"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.boxes = np.array([[0.0, 0.0, zc, hx, hy, hz] for zc, hx, hy, hz in BOXES])  # centre, half-sizes
+
+    def collision_free(self, q: np.ndarray) -> np.ndarray:
+        """Free unless inside or on a (closed) box."""
+        q = _as_batch(q, 3)
+        depth = np.abs(q[:, None, :] - self.boxes[None, :, :3]) - self.boxes[None, :, 3:]   # [N, 4, 3]
+        return ~np.any(np.all(depth <= 0, axis=2), axis=1)
+
+    def clearance(self, q: torch.Tensor) -> torch.Tensor:
+        """Signed distance to the union of the boxes: exact outside, negative inside."""
+        boxes = torch.as_tensor(self.boxes, dtype=q.dtype, device=q.device)
+        depth = (q[:, None, :] - boxes[None, :, :3]).abs() - boxes[None, :, 3:]         # [N, 4, 3]
+        outer = depth.clamp_min(0).norm(dim=2)
+        inner = depth.max(dim=2).values.clamp_max(0)
+        return (outer + inner).min(dim=1).values
+
+
+# --------------------------------------------------------------------- area-uniform pieces
+_RHO_MAX = np.sqrt((HALF_WIDTH - C) / A)   # where a paraboloid leaves Q through z = ±6
+
+
+def _piece_area(i: int) -> float:
+    """Area of piece ``i`` before clipping by ``|x|, |y| ≤ 6`` (what ``_area_uniform`` draws on)."""
+    if i == 1:
+        return 2 * np.pi * R * 2 * Z_EDGE
+    k = 4 * A**2
+    return 2 * np.pi * ((1 + k * _RHO_MAX**2) ** 1.5 - (1 + k * R**2) ** 1.5) / (3 * k)
+
+
+def _area_uniform(i: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` points uniform by area on piece ``i`` for ``ρ ≤ √40`` (rejection by bounds follows)."""
+    phi = rng.uniform(0, 2 * np.pi, n)
+    if i == 1:
+        return np.column_stack([R * np.cos(phi), R * np.sin(phi), rng.uniform(-Z_EDGE, Z_EDGE, n)])
+    # Area element ρ √(1 + 4A²ρ²) dρ dφ: invert its integral ∝ (1 + 4A²ρ²)^{3/2}.
+    k = 4 * A**2
+    lo, hi = (1 + k * R**2) ** 1.5, (1 + k * _RHO_MAX**2) ** 1.5
+    rho = np.sqrt(((lo + rng.random(n) * (hi - lo)) ** (2 / 3) - 1) / k)
+    sheet = 1.0 if i == 0 else -1.0
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), sheet * (A * rho**2 + C)])
+
+
+def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: str | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(6.5, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    phi = np.linspace(0, 2 * np.pi, 73)
+    rho = np.linspace(R, HALF_WIDTH, 17)
+    for sheet in (1.0, -1.0):
+        rr, pp = np.meshgrid(rho, phi)
+        ax.plot_surface(rr * np.cos(pp), rr * np.sin(pp), sheet * (A * rr**2 + C), color="C0", alpha=0.18,
+                        linewidth=0.2, edgecolor="C0")
+    zz, pp = np.meshgrid(np.linspace(-Z_EDGE, Z_EDGE, 9), phi)
+    ax.plot_surface(R * np.cos(pp), R * np.sin(pp), zz, color="C2", alpha=0.18, linewidth=0.2, edgecolor="C2")
+    corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+    quads = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+    for box in getattr(scenario, "boxes", []):
+        v = box[:3] + corners * box[3:]
+        ax.add_collection3d(Poly3DCollection([v[f] for f in quads], facecolor="0.4", edgecolor="0.2",
+                                             alpha=0.3, linewidth=0.3))
+    for k, path in enumerate(paths):
+        w = np.asarray(path, float)
+        ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=2.0, color=f"C{(k + 3) % 10}")
+        ax.scatter(*w[0], color=f"C{(k + 3) % 10}", marker="o", s=20)
+        ax.scatter(*w[-1], color=f"C{(k + 3) % 10}", marker="*", s=45)
+    lim = (-HALF_WIDTH, HALF_WIDTH)
+    ax.set(xlabel="x", ylabel="y", zlabel="z", xlim=lim, ylim=lim, zlim=lim)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=20, azim=-50)
+    if title:
+        ax.set_title(title)
+    fig.savefig(file, dpi=150, bbox_inches="tight")
+    plt.close(fig)
