@@ -71,11 +71,12 @@ class CoMPNetXPlanner(Planner):
     learned = True
 
     def __init__(self, checkpoint: str | None = None, uniform_probability: float = 0.1,
-                 extend_step: float | None = None, max_extend_steps: int = 50) -> None:
+                 extend_step: float | None = None, max_extend_steps: int = 50, shortcut: bool = True) -> None:
         self.checkpoint = checkpoint                    # None: planners/checkpoints/compnetx/<scenario>.pt
         self.uniform_probability = uniform_probability
         self.extend_step = extend_step                  # None: the value stored with the model
         self.max_extend_steps = max_extend_steps        # per extension (a connect may repeat them)
+        self.shortcut = shortcut                        # lazy-states contraction of the found path
 
     # ------------------------------------------------------------------------- training
     @classmethod
@@ -142,8 +143,11 @@ class CoMPNetXPlanner(Planner):
                     path = np.concatenate([a.branch(i_new), b.branch(j)[::-1][1:]])
                     if a is not start_tree:
                         path = path[::-1]
-                    return PlanResult(self._densify(path), True,
-                                      {**stats, "nodes": a.n + b.n, "tree_waypoints": len(path)})
+                    extras = {**stats, "nodes": a.n + b.n, "tree_waypoints": len(path)}
+                    if self.shortcut:
+                        path = self._contract(path, deadline)
+                        extras["contracted_waypoints"] = len(path)
+                    return PlanResult(self._densify(path), True, extras)
             trees.reverse()
         reason = "time budget exhausted" if time.perf_counter() >= deadline else "iteration budget exhausted"
         return PlanResult.failure(reason, **stats, nodes=trees[0].n + trees[1].n)
@@ -173,6 +177,27 @@ class CoMPNetXPlanner(Planner):
                 break
             i, q, steps = tree.add(q_new, i), q_new, steps + 1
         return i, i != start, False
+
+    def _contract(self, path: np.ndarray, deadline: float) -> np.ndarray:
+        """Lazy-states contraction (MPNet's post-processing): from each kept state, jump to the
+        farthest later state that a constrained connection reaches, trying the end of the path
+        and then halving the jump (a few attempts per kept state instead of one per pair).
+        Stops at the deadline, keeping the rest of the path as found."""
+        out, i, n = [path[:1]], 0, len(path) - 1
+        while i < n:
+            j = n
+            while j > i + 1 and time.perf_counter() < deadline:
+                probe = _Tree(path[i])
+                k, _, reached = self._extend(probe, 0, path[j], None, deadline)
+                if reached:
+                    out.append(probe.branch(k)[1:])
+                    break
+                j = i + (j - i) // 2
+            else:
+                j = i + 1 if j <= i + 1 else n
+                out.append(path[i + 1:j + 1])
+            i = j
+        return np.concatenate(out)
 
     def _chord_ok(self, a: np.ndarray, b: np.ndarray) -> bool:
         """The straight chord ``a → b`` stays valid and within tolerance of the manifold, checked

@@ -38,7 +38,9 @@ class CoMPNetXConfig:
     # expert data
     n_queries: int = 200                 # train split, topped up with random on-manifold pairs
     expert_planner: str = "ompl-rrtconnect"
-    expert_params: dict = dataclasses.field(default_factory=lambda: {"space": "projected"})
+    # OMPL's simplifier on: CoMPNetX's expert (CBiRRT) shortcuts its paths, and a jagged
+    # raw RRT path is a poor demonstration of where to go next.
+    expert_params: dict = dataclasses.field(default_factory=lambda: {"space": "projected", "simplify": True})
     expert_time_s: float = 5.0           # per query
     workers: int = 2
     data_seed: int = 0
