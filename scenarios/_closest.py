@@ -4,8 +4,10 @@ For a closed set ``M`` and a point ``q`` with a unique closest point ``p(q)``, t
 ``d(q) = ‖q − p(q)‖`` is differentiable with ``∇d = (q − p) / ‖q − p‖`` (the envelope theorem:
 moving ``p`` along ``M`` does not change ``d`` to first order). So the torch path of a
 scenario's ``d_M`` needs only the numpy closest point, computed once in float64, and this
-Function supplies the exact gradient. On ``M`` itself (``d = 0``) the distance has a kink and
-the gradient returned is 0, a valid subgradient of a function whose minimum is there.
+Function supplies the exact gradient. On ``M`` itself the distance has a kink and the gradient
+returned is 0, a valid subgradient of a function whose minimum is there; "on ``M``" means
+``d ≤ ON_SET`` (1e-12), because a point sampled on ``M`` sits at a rounding-error distance
+whose direction ``(q − p)/d`` is noise.
 
 Second derivatives would need the curvature of ``M``; they are not provided, and asking for
 them (``create_graph=True``) raises instead of silently returning a wrong Hessian.
@@ -20,6 +22,7 @@ from torch.autograd.function import once_differentiable
 
 from cmpbench.types import CmpbenchError
 
+ON_SET = 1e-12
 ClosestPointFn = Callable[[np.ndarray], np.ndarray]  # [N, m] float64 -> closest points [N, m]
 
 
@@ -29,7 +32,7 @@ class _ClosestPointDistance(torch.autograd.Function):
         q64 = q.detach().to("cpu", torch.float64).numpy()
         diff = q64 - closest(q64)
         dist = np.linalg.norm(diff, axis=-1)
-        unit = np.divide(diff, dist[:, None], out=np.zeros_like(diff), where=dist[:, None] > 0)
+        unit = np.divide(diff, dist[:, None], out=np.zeros_like(diff), where=dist[:, None] > ON_SET)
         ctx.save_for_backward(torch.as_tensor(unit, dtype=q.dtype, device=q.device))
         return torch.as_tensor(dist, dtype=q.dtype, device=q.device)
 

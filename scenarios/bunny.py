@@ -17,7 +17,7 @@ so its Jacobian — the unit vector ``(q − p)/‖q − p‖`` oriented outward
 ``d_M`` has a kink, and one Gauss-Newton step lands exactly on the closest point. The sign comes
 from the angle-weighted pseudo-normal of the closest feature (face, edge or vertex), which is
 exact for a closed, consistently oriented mesh (Bærentzen & Aanæs 2005). On the surface itself
-(``d_M`` below 1e-12) the Jacobian is the outward normal of the closest face.
+(``d_M ≤ ON_SET`` = 1e-12) the Jacobian is the outward normal of the closest face.
 """
 from __future__ import annotations
 
@@ -29,13 +29,13 @@ import torch
 
 from cmpbench.queries import random_pairs
 from cmpbench.scenario import Scenario, _as_batch
-from scenarios._closest import closest_point_distance
+from scenarios._closest import ON_SET, closest_point_distance
 
 MESH_FILE = Path(__file__).resolve().parent / "assets" / "bunny" / "bunny.npz"
 QUERY_SEED = 20261215
 #: test pairs are at least this far apart (C-space norm), 1/4 of the bunny's longest extent.
 MIN_SEPARATION = 0.25
-_ON_SURFACE = 1e-12
+
 
 # Region codes of the closest point on a triangle (a, b, c): where the pseudo-normal comes from.
 FACE, EDGE_AB, EDGE_BC, EDGE_CA, VERT_A, VERT_B, VERT_C = range(7)
@@ -136,7 +136,7 @@ class TriangleMeshDistance:
         diff = q - p
         dist = np.linalg.norm(diff, axis=1)
         sign = np.where(_dot(diff, self._pseudo_normals[face, region]) < 0, -1.0, 1.0)
-        on = dist <= _ON_SURFACE
+        on = dist <= ON_SET
         grad = np.where(on[:, None], self.face_normals[face],
                         sign[:, None] * diff / np.where(on, 1.0, dist)[:, None])
         return sign * dist, grad

@@ -32,7 +32,7 @@ import torch
 from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario, _as_batch
 from cmpbench.types import CmpbenchError
-from scenarios._closest import closest_point_distance
+from scenarios._closest import ON_SET, closest_point_distance
 
 A, C, R = 0.1, 2.0, 2.0          # paraboloids z = ±(A ρ² + C), cylinder ρ = R
 Z_EDGE = A * R**2 + C            # 2.4: height of the two transition circles
@@ -42,7 +42,6 @@ START, GOAL = (3.5, 3.5, 4.45), (-3.5, -3.5, -4.45)
 BOXES = ((2.0, 0.5, 3.0, 1.5), (2.0, 3.0, 0.5, 1.5), (-2.0, 0.5, 3.0, 1.5), (-2.0, 3.0, 0.5, 1.5))
 QUERY_SEED = 20261216
 MIN_SEPARATION = 2.0
-_ON_SURFACE = 1e-12
 
 
 def _meridian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,7 +157,7 @@ def _signed(q, p, normal, sign):
     dist = np.linalg.norm(diff, axis=1)
     if sign is None:
         sign = np.where(np.einsum("ij,ij->i", diff, normal) < 0, -1.0, 1.0)
-    on = dist <= _ON_SURFACE
+    on = dist <= ON_SET
     grad = np.where(on[:, None], normal, sign[:, None] * diff / np.where(on, 1.0, dist)[:, None])
     return sign * dist, grad
 
