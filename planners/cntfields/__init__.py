@@ -1,0 +1,10 @@
+"""C-NTFields (Ni & Qureshi), its P-NTFields ablation and the shared planning loop.
+
+Modules: ``config`` (typed config, per-scenario table), ``model`` (network with exact
+forward-mode gradient and Laplacian), ``data`` (samples, pairs, speed labels), ``training``
+(loss, schedule, guard, selection, checkpoints), ``loop`` (bidirectional gradient steps),
+``planner`` (the registered planners).
+"""
+from planners.cntfields.planner import CNTFieldsPlanner, CNTFieldsProjPlanner, PNTFieldsPlanner
+
+__all__ = ["CNTFieldsPlanner", "CNTFieldsProjPlanner", "PNTFieldsPlanner"]

@@ -1,0 +1,111 @@
+"""Typed configuration of C-NTFields / P-NTFields: one frozen dataclass, one table of
+per-scenario values.
+
+Lengths (``epsilon``, ``delta_sample``, ``d_min``/``d_max``, ``alpha``, ``goal_radius``) are in
+the scenario's C-space units; the network itself sees configurations normalised isotropically
+to ``[-0.5, 0.5]`` (the P-NTFields box) by the scenario's bounds (isotropic, so ``‖∇T‖`` and the speed do not change).
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from cmpbench.types import CmpbenchError
+
+SPEED_MODELS = ("cntfields", "pntfields")
+
+
+@dataclasses.dataclass(frozen=True)
+class CNTFieldsConfig:
+    speed_model: str = "cntfields"       # "cntfields": eq. 7-8; "pntfields": clipped linear
+    # ---- speed model (paper eq. 7-8; P-NTFields clip for the ablation)
+    epsilon: float = 0.05                # safety margin ε
+    lam: float = 1.0                     # λ in S* = exp(-d² / (λ ε²))
+    d_min: float = 0.005                 # P-NTFields clip bounds on the distance to the manifold
+    d_max: float = 0.1
+    speed_floor: float = 0.01            # numerical floor on S* (deep inside obstacles)
+    # ---- data
+    n_samples: int = 20000               # on-manifold configurations
+    n_pairs: int = 100000                # start/goal pairs
+    delta_sample: float = 0.1            # off-manifold perturbations have d_M < delta_sample
+    off_fraction: float = 0.5            # probability that an endpoint is perturbed off M
+    local_fraction: float = 0.3          # pairs whose goal is a near neighbour of the start
+    local_neighbours: int = 32           # the neighbour is drawn from this many nearest samples
+    # ---- network (paper eq. 11-12)
+    fourier_features: int = 128
+    fourier_sigma: float = 1.0
+    width: int = 64
+    encoder_blocks: int = 1
+    head_width: int = 64
+    head_blocks: int = 2
+    softplus_beta: float = 10.0
+    symmetric_scale: float = 10.0        # smooth max/min (log-sum-exp) sharpness
+    eta: float = 0.001                   # viscosity coefficient
+    # ---- training
+    epochs: int = 1500
+    batches_per_epoch: int = 1           # random batch buffer: random mini-batches per epoch
+    batch_size: int = 1000
+    lr: float = 1e-3
+    lr_final: float = 5e-4
+    weight_decay: float = 0.1
+    beta_start: float = 0.5              # progressive speed schedule S*_β = 1 - β + β S*
+    beta_end: float = 1.0
+    beta_flat: float = 0.2               # β = beta_start for this fraction of the epochs,
+    beta_ramp_end: float = 0.9           # then linear to beta_end at this fraction
+    val_every: int = 100                 # epochs between planning validations (selection)
+    n_val_queries: int = 30              # train-split queries used for selection
+    snapshot_every: int = 25             # divergence guard: epochs between snapshots
+    guard_jump: float = 20.0             # a loss above guard_jump × recent median is a jump
+    guard_max_retries: int = 8
+    seed: int = 0
+    # ---- planning (paper eq. 14)
+    alpha: float = 0.02
+    goal_radius: float = 0.04            # r_g
+    max_iterations: int = 500
+
+    def __post_init__(self) -> None:
+        if self.speed_model not in SPEED_MODELS:
+            raise CmpbenchError(f"speed_model {self.speed_model!r} is unknown; use one of {SPEED_MODELS}")
+        for name in ("epsilon", "lam", "d_max", "delta_sample", "alpha", "goal_radius", "lr", "fourier_sigma"):
+            if not getattr(self, name) > 0:
+                raise CmpbenchError(f"config {name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.local_fraction <= 1 or not 0 <= self.off_fraction <= 1:
+            raise CmpbenchError("config local_fraction and off_fraction must lie in [0, 1]")
+
+    def replace(self, **overrides: Any) -> "CNTFieldsConfig":
+        unknown = set(overrides) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise CmpbenchError(f"unknown C-NTFields config fields {sorted(unknown)}; "
+                                f"known: {', '.join(f.name for f in dataclasses.fields(self))}")
+        return dataclasses.replace(self, **overrides)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "CNTFieldsConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        if set(data) != names:
+            raise CmpbenchError(f"checkpoint config fields differ from this version's "
+                                f"(missing {sorted(names - set(data))}, extra {sorted(set(data) - names)})")
+        return cls(**data)
+
+
+#: Per-scenario values (everything else is the default above). Chosen from the scenario's
+#: scale and tolerance, and checked on train queries only — never on test queries.
+SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
+    "sphere-v1": dict(epsilon=0.1, lam=0.25, delta_sample=0.1, d_min=0.005, d_max=0.1,
+                      alpha=0.015, goal_radius=0.03, max_iterations=400, epochs=1000),
+    "bunny-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04,
+                     alpha=0.005, goal_radius=0.01, max_iterations=500, epochs=2000),
+    "geometric-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
+                         alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
+    "geometric-obstacles-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
+                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
+}
+
+
+def config_for(scenario_id: str, speed_model: str, **overrides: Any) -> CNTFieldsConfig:
+    """The configuration for one scenario: defaults, then the table, then ``overrides``."""
+    base = CNTFieldsConfig(speed_model=speed_model)
+    return base.replace(**SCENARIO_CONFIGS.get(scenario_id, {})).replace(**overrides)

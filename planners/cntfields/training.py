@@ -1,0 +1,199 @@
+"""Training: isotropic loss (paper eq. 13), progressive speed schedule, random batch buffer,
+divergence guard, selection on a planning validation, checkpoint I/O and the loss figure.
+
+Selection: the CPU probe found that a lower loss is not a better planner (the loss fits
+``‖∇T‖``, not its direction), so the kept weights are those that plan best on the scenario's
+*train* queries (success by :func:`cmpbench.validator.validate`; for the tangential planner,
+ties broken by planning *without* the tangential projection, which judges the field itself).
+Test queries are never touched.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cmpbench.scenario import Scenario
+from cmpbench.types import CmpbenchError
+from cmpbench.validator import validate
+from planners.cntfields.config import CNTFieldsConfig
+from planners.cntfields.data import generate
+from planners.cntfields.loop import bidirectional_descent
+from planners.cntfields.model import TimeField
+
+CHECKPOINT_FORMAT = 1
+
+
+def beta_schedule(epoch: int, config: CNTFieldsConfig) -> float:
+    """β(e): flat at ``beta_start``, linear to ``beta_end`` between the two fractions, then flat."""
+    f = epoch / max(config.epochs - 1, 1)
+    if f <= config.beta_flat:
+        return config.beta_start
+    ramp = min(1.0, (f - config.beta_flat) / max(config.beta_ramp_end - config.beta_flat, 1e-9))
+    return config.beta_start + ramp * (config.beta_end - config.beta_start)
+
+
+def isotropic_loss(speed: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """``S*/S + S/S* − 2`` per endpoint (≥ 0, zero iff ``S = S*``)."""
+    return target / speed + speed / target - 2
+
+
+def normalisation(scenario: Scenario) -> tuple[np.ndarray, float]:
+    """Centre of the bounds and the largest side: the network sees ``[-0.5, 0.5]``."""
+    bounds = np.asarray(scenario.bounds, dtype=np.float64)
+    return bounds.mean(1), float((bounds[:, 1] - bounds[:, 0]).max())
+
+
+def model_field(model: TimeField, device: str):
+    """The planning loop's ``field`` callable from a trained network (float32, no grad)."""
+    def field(q0: np.ndarray, qT: np.ndarray):
+        with torch.no_grad():
+            t0 = torch.as_tensor(q0, dtype=torch.float32, device=device)
+            tT = torch.as_tensor(qT, dtype=torch.float32, device=device)
+            s0, s_t, g0, g_t, _ = model.both_endpoints(t0, tT)
+            return (s0.double().cpu().numpy(), s_t.double().cpu().numpy(),
+                    g0.double().cpu().numpy(), g_t.double().cpu().numpy())
+    return field
+
+
+def validation_score(scenario: Scenario, model: TimeField, config: CNTFieldsConfig, queries, device: str,
+                     tangential: bool) -> dict:
+    """Success rate of the planning loop on ``queries`` (and, for the tangential planner,
+    without the projection), judged by the validator."""
+    field = model_field(model, device)
+    out = {}
+    modes = {"success": tangential} if not tangential else {"success": True, "success_plain": False}
+    starts, goals = np.stack([q.start for q in queries]), np.stack([q.goal for q in queries])
+    for key, tang in modes.items():
+        res = bidirectional_descent(scenario, starts, goals, field, alpha=config.alpha, goal_radius=config.goal_radius,
+                                    max_iterations=config.max_iterations, tangential=tang)
+        ok = [validate(scenario, q, r.waypoints, r.claimed_solved).status == "success" for q, r in zip(queries, res)]
+        out[key] = float(np.mean(ok))
+    out.setdefault("success_plain", out["success"])
+    return out
+
+
+def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "cpu", progress: bool = True,
+                tangential: bool = True) -> dict:
+    """Generate data and train; returns the checkpoint content (weights of the selected epoch)."""
+    from tqdm import tqdm
+
+    torch.set_flush_denormal(True)   # denormals made late-training steps ~2.5x slower (probe)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    data = generate(scenario, config, rng)
+    center, scale = normalisation(scenario)
+    gen = torch.Generator().manual_seed(config.seed)
+    model = TimeField(scenario.dim, config, center, scale, generator=gen).to(device)
+    tensors = [torch.as_tensor(x, dtype=torch.float32, device=device)
+               for x in (data.starts, data.goals, data.speed_start, data.speed_goal)]
+    val_queries = scenario.queries("train")[:config.n_val_queries]
+    if not val_queries:
+        raise CmpbenchError(f"{scenario.id} has no train-split queries to select the checkpoint on")
+    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    decay = (config.lr_final / config.lr) ** (1 / max(config.epochs - 1, 1))
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=decay)
+
+    history, validation = [], []
+    best, best_key = None, None
+    snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
+    retries = 0
+    t0 = time.perf_counter()
+    bar = tqdm(range(config.epochs), desc=f"train {config.speed_model} {scenario.id}", disable=not progress)
+    for epoch in bar:
+        beta = beta_schedule(epoch, config)
+        losses = []
+        for _ in range(config.batches_per_epoch):
+            idx = torch.randint(len(data), (config.batch_size,), generator=gen).to(device)
+            q0, q_t, s0_star, st_star = (t[idx] for t in tensors)
+            s0, s_t, _, _, _ = model.both_endpoints(q0, q_t)
+            loss = (isotropic_loss(s0, 1 - beta + beta * s0_star) + isotropic_loss(s_t, 1 - beta + beta * st_star)).mean()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+        value = float(np.mean(losses))
+        recent = [h for h in history[-50:]]
+        if not math.isfinite(value) or (len(recent) >= 10 and value > config.guard_jump * float(np.median(recent))):
+            retries += 1
+            if retries > config.guard_max_retries:
+                raise CmpbenchError(f"training diverged {retries} times on {scenario.id} (last loss {value:.3g}); "
+                                    "lower lr or fourier_sigma in the config")
+            model.load_state_dict(snapshot[0])
+            opt.load_state_dict(snapshot[1])
+            continue
+        history.append(value)
+        sched.step()
+        if epoch % config.snapshot_every == 0:
+            snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
+        if (epoch + 1) % config.val_every == 0 or epoch == config.epochs - 1:
+            score = validation_score(scenario, model, config, val_queries, device, tangential)
+            validation.append({"epoch": epoch, "loss": value, **score})
+            key = (score["success"], score["success_plain"], epoch)
+            if best_key is None or key[:2] >= best_key[:2]:   # ties: the later, more trained epoch
+                best, best_key = copy.deepcopy(model.state_dict()), key
+            bar.set_postfix(loss=f"{value:.3g}", val=f"{score['success']:.2f}/{score['success_plain']:.2f}")
+    train_s = time.perf_counter() - t0
+    return {"format": CHECKPOINT_FORMAT, "scenario": scenario.id, "dim": scenario.dim, "config": config.as_dict(),
+            "state_dict": best, "selected_epoch": best_key[2], "data_generation_s": data.seconds,
+            "training_s": train_s, "loss_history": history, "validation": validation, "guard_restores": retries,
+            "validation_query_ids": [q.id for q in val_queries], "device": device,
+            "threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
+            "torch": str(torch.__version__), "n_parameters": model.n_parameters(), "n_pairs": len(data)}
+
+
+def save_checkpoint(content: dict, path: Path) -> None:
+    """``<id>.pt`` (weights + metadata), ``<id>.json`` (metadata) and ``<id>.png`` (loss curve)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(content, path)
+    meta = {k: v for k, v in content.items() if k != "state_dict"}
+    path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
+    loss_figure(content, path.with_suffix(".png"))
+
+
+def load_checkpoint(path: Path, map_location: str = "cpu") -> dict:
+    content = torch.load(path, map_location=map_location, weights_only=True)
+    if content.get("format") != CHECKPOINT_FORMAT:
+        raise CmpbenchError(f"checkpoint {path.name} has format {content.get('format')}, expected {CHECKPOINT_FORMAT}")
+    return content
+
+
+def build_model(content: dict, device: str = "cpu") -> TimeField:
+    config = CNTFieldsConfig.from_dict(content["config"])
+    state = content["state_dict"]
+    model = TimeField(content["dim"], config, state["center"], float(state["scale"]))
+    model.load_state_dict(state)
+    return model.to(device).eval()
+
+
+def loss_figure(content: dict, file: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.semilogy(content["loss_history"], lw=0.8, label="loss (eq. 13)")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("isotropic loss")
+    ax2 = ax.twinx()
+    val = content["validation"]
+    ax2.plot([v["epoch"] for v in val], [v["success"] for v in val], "o-", c="C1", ms=3, label="val success")
+    ax2.plot([v["epoch"] for v in val], [v["success_plain"] for v in val], "s--", c="C2", ms=3, label="val success, plain steps")
+    ax2.axvline(content["selected_epoch"], c="grey", ls=":", lw=1)
+    ax2.set_ylim(-0.05, 1.05)
+    ax2.set_ylabel("train-query success")
+    fig.legend(loc="upper right", fontsize=7)
+    cfg = content["config"]
+    ax.set_title(f"{cfg['speed_model']} on {content['scenario']}: data {content['data_generation_s']:.1f} s, "
+                 f"training {content['training_s']:.0f} s", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(file, dpi=90)
+    plt.close(fig)

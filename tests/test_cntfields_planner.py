@@ -1,0 +1,117 @@
+"""C-NTFields / P-NTFields / euclid-tangent planners: a short training run on sphere-v1, the
+trained planner on a pole-to-pole query, checkpoint errors, batching, budgets, conformance."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cmpbench import Budget, Query, make_planner, make_scenario, validate
+from cmpbench.testing import check_planner
+from cmpbench.types import CmpbenchError
+from planners.cntfields import CNTFieldsPlanner, PNTFieldsPlanner
+from planners.cntfields.config import config_for
+from planners.cntfields.data import generate
+from planners.cntfields.training import build_model, isotropic_loss, load_checkpoint
+
+SHORT = dict(epochs=80, batch_size=300, n_samples=2000, n_pairs=5000, val_every=80, n_val_queries=4,
+             max_iterations=300, beta_start=1.0, beta_end=1.0)
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    return make_scenario("sphere-v1")
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, sphere):
+    torch.set_num_threads(1)
+    path = CNTFieldsPlanner.train("sphere-v1", out=tmp_path_factory.mktemp("ck") / "sphere-v1.pt", progress=False, **SHORT)
+    return path
+
+
+def _loss(model, sphere, cfg):
+    data = generate(sphere, cfg.replace(n_pairs=2000, seed=99), np.random.default_rng(99))
+    q0, qT = torch.as_tensor(data.starts, dtype=torch.float32), torch.as_tensor(data.goals, dtype=torch.float32)
+    with torch.no_grad():
+        s0, s_t, *_ = model.both_endpoints(q0, qT)
+    return float((isotropic_loss(s0, torch.as_tensor(data.speed_start, dtype=torch.float32))
+                  + isotropic_loss(s_t, torch.as_tensor(data.speed_goal, dtype=torch.float32))).mean())
+
+
+def test_short_training_lowers_the_loss(trained, sphere):
+    content = load_checkpoint(trained)
+    cfg = config_for("sphere-v1", "cntfields", **SHORT)
+    untrained = build_model({**content, "state_dict": _initial_state(content)})
+    assert _loss(build_model(content), sphere, cfg) < 0.7 * _loss(untrained, sphere, cfg)
+    meta = json.loads(trained.with_suffix(".json").read_text())
+    assert meta["training_s"] > 0 and meta["data_generation_s"] > 0 and len(meta["loss_history"]) == SHORT["epochs"]
+    assert trained.with_suffix(".png").stat().st_size > 1000
+    assert trained.stat().st_size < 5e6
+
+
+def _initial_state(content):
+    from planners.cntfields.config import CNTFieldsConfig
+    from planners.cntfields.model import TimeField
+
+    cfg = CNTFieldsConfig.from_dict(content["config"])
+    state = content["state_dict"]
+    fresh = TimeField(content["dim"], cfg, state["center"], float(state["scale"]),
+                      generator=torch.Generator().manual_seed(cfg.seed))
+    return fresh.state_dict()
+
+
+def test_trained_planner_solves_pole_to_pole(trained, sphere):
+    planner = CNTFieldsPlanner(checkpoint=str(trained))
+    planner.setup(sphere, seed=0)
+    query = next(q for q in sphere.queries("test") if q.id == "pole-to-pole")
+    res = planner.solve(query, Budget(time_s=5.0))
+    assert res.claimed_solved
+    assert validate(sphere, query, res.waypoints, res.claimed_solved).status == "success"
+    assert planner.training_query_ids() and not planner.training_query_ids() & {q.id for q in sphere.queries("test")}
+
+
+def test_batch_equals_single_queries(trained, sphere):
+    planner = CNTFieldsPlanner(checkpoint=str(trained))
+    planner.setup(sphere, seed=0)
+    queries = sphere.queries("test")[:6]
+    batch = planner.solve_batch(queries, Budget(time_s=10.0))
+    for q, b in zip(queries, batch):
+        s = planner.solve(q, Budget(time_s=5.0))
+        assert s.claimed_solved == b.claimed_solved
+        if s.claimed_solved:
+            np.testing.assert_allclose(s.waypoints, b.waypoints, atol=1e-5)
+
+
+def test_budget_is_respected(trained, sphere):
+    planner = CNTFieldsPlanner(checkpoint=str(trained), alpha=1e-4, max_iterations=10 ** 6)
+    planner.setup(sphere, seed=0)
+    res = planner.solve(sphere.queries("test")[0], Budget(time_s=0.3))
+    assert not res.claimed_solved and "time budget" in res.extras["reason"]
+
+
+def test_missing_or_mismatched_checkpoint_names_the_training_command(trained, sphere, tmp_path):
+    with pytest.raises(CmpbenchError, match="cmpbench train pntfields --scenario sphere-v1"):
+        PNTFieldsPlanner(checkpoint=str(tmp_path / "none.pt")).setup(sphere, seed=0)
+    with pytest.raises(CmpbenchError, match="speed model.*cmpbench train pntfields"):
+        PNTFieldsPlanner(checkpoint=str(trained)).setup(sphere, seed=0)
+
+
+def test_euclid_tangent_straight_line_is_exact_on_a_great_circle(sphere):
+    """Between two points of one great circle off the band, the tangential straight-line steps
+    stay on that circle's plane: the path is the arc (length within step error of the angle)."""
+    a = np.array([np.cos(0.3), 0.0, np.sin(0.3)])
+    b = np.array([np.cos(1.3), 0.0, np.sin(1.3)])
+    planner = make_planner("euclid-tangent")
+    planner.setup(sphere, seed=0)
+    query = Query("arc", a, b)
+    res = planner.solve(query, Budget(time_s=5.0))
+    v = validate(sphere, query, res.waypoints, res.claimed_solved)
+    assert v.status == "success"
+    assert np.abs(res.waypoints[:, 1]).max() < 1e-12
+    assert v.length == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.mark.parametrize("planner_id", ["euclid-tangent", "cntfields", "cntfields-proj", "pntfields"])
+def test_conformance(planner_id):
+    check_planner(planner_id, "sphere-v1")
