@@ -51,10 +51,7 @@ class PlannerConfig:
     params: dict[str, Any]
     repetitions: int
     budget_s: float
-
-    @property
-    def target(self) -> str:
-        return planner_registry.target(self.planner_id)
+    target: str                # "module:Class", resolved in the parent so workers need no registry
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,7 +124,7 @@ def _planner_configs(entries, where: str, defaults: dict) -> list[PlannerConfig]
             label = entry.get("label") or entry["id"]
             if shown:
                 label += "[" + ",".join(f"{k}={shown[k]}" for k in sorted(shown)) + "]"
-            configs.append(PlannerConfig(label, entry["id"], p, reps, budget))
+            configs.append(PlannerConfig(label, entry["id"], p, reps, budget, planner_registry.target(entry["id"])))
     return configs
 
 

@@ -38,9 +38,10 @@ class GreatCirclePlanner(Planner):
     id = "great-circle"
     capabilities = frozenset({"sphere"})
 
-    def __init__(self, step: float = 0.02, n_via: int = 4000) -> None:
+    def __init__(self, step: float = 0.02, n_via: int = 4000, chunk: int = 256) -> None:
         self.step = step
         self.n_via = n_via
+        self.chunk = chunk
 
     def setup(self, scenario, *, seed, device="cpu"):
         super().setup(scenario, seed=seed, device=device)
@@ -59,9 +60,30 @@ class GreatCirclePlanner(Planner):
             if self._free(direct):
                 return PlanResult(direct, True, {"via": "none"})
         total = np.arccos(np.clip(self._via @ a, -1, 1)) + np.arccos(np.clip(self._via @ b, -1, 1))
-        for tried, idx in enumerate(np.argsort(total, kind="stable")):
-            v = self._via[idx]
-            first, second = slerp(a, v, self.step), slerp(v, b, self.step)
-            if self._free(first) and self._free(second):
-                return PlanResult(np.concatenate([first, second[1:]]), True, {"via": "lattice", "via_tried": tried + 1})
+        order = np.argsort(total, kind="stable")
+        fine = self.scenario.resolution / 4
+        for lo in range(0, len(order), self.chunk):
+            # Check a chunk of candidate via points in one batched validity call, each arc sampled
+            # 4x finer than the validator densifies; the first (shortest) free one wins, the same
+            # answer as checking them one by one.
+            via = self._via[order[lo:lo + self.chunk]]
+            coarse = _arcs_free(self.scenario, a, via, 8 * fine) & _arcs_free(self.scenario, b, via, 8 * fine)
+            free = np.zeros(len(via), dtype=bool)
+            if coarse.any():  # only candidates that pass a cheap coarse check get the fine one
+                cand = via[coarse]
+                free[coarse] = _arcs_free(self.scenario, a, cand, fine) & _arcs_free(self.scenario, b, cand, fine)
+            if free.any():
+                j = int(np.argmax(free))
+                first, second = slerp(a, via[j], self.step), slerp(via[j], b, self.step)
+                return PlanResult(np.concatenate([first, second[1:]]), True, {"via": "lattice", "via_tried": lo + j + 1})
         return PlanResult.failure("no free one- or two-arc path", via_tried=len(self._via))
+
+
+def _arcs_free(scenario, a: np.ndarray, via: np.ndarray, step: float) -> np.ndarray:
+    """Whether each great-circle arc ``a → via[i]`` is collision-free, sampled at ``step``."""
+    angle = np.arccos(np.clip(via @ a, -1.0, 1.0))                      # [C]
+    k = int(np.ceil(angle.max() / step)) + 2
+    t = np.linspace(0.0, 1.0, k)[None, :, None]                          # [1, K, 1]
+    sin = np.maximum(np.sin(angle), 1e-12)[:, None, None]
+    pts = (np.sin((1 - t) * angle[:, None, None]) * a + np.sin(t * angle[:, None, None]) * via[:, None, :]) / sin
+    return scenario.is_valid(pts.reshape(-1, 3)).reshape(len(via), k).all(axis=1)
