@@ -1,0 +1,308 @@
+"""``ompl-rrtconnect`` and ``ompl-prm``: OMPL's constrained planners on any scenario (SPEC §5.4).
+
+One generic adapter: the scenario's implicit rows ``F(q) = 0`` and their Jacobian become an
+``ompl.base.Constraint``; the planner runs in one of OMPL's three constrained state spaces
+
+* ``projected`` — Newton projection of every sample and every interpolation step (the
+  configuration the C-NTFields paper calls *CBiRRT*);
+* ``atlas`` — a lazily grown atlas of tangent-space charts (Jaillet & Porta);
+* ``tangent-bundle`` — the same charts, with the projection deferred (Kim et al.).
+
+Every parameter has OMPL 2.0.1's default (``delta`` and ``tolerance`` may be finer, see below)
+and is only stored by ``__init__``, so a suite's parameter grid maps one-to-one onto keyword
+arguments. ``lambda`` is spelled ``lambda_`` (a Python keyword). ``tolerance=None`` means
+``min(1e-4, scenario.tolerance / 100)`` — OMPL's default, or less, because the validator
+judges ``d_M ≤ scenario.tolerance`` on a path that it densifies *linearly* between our states,
+and the chords must keep a margin for that.
+
+**Projection.** When the scenario (or stage) overrides ``project`` — a closed form such as the
+sphere's normalisation — the constraint's ``project`` calls it instead of OMPL's Newton loop:
+one Python call per projection instead of two (``F`` and ``J``) per Newton iteration. A scenario
+that keeps :meth:`cmpbench.scenario.Scenario.project` (a Python Gauss-Newton loop) is projected
+by OMPL's native Newton loop, which is faster than calling ours.
+
+**Sequenced manifolds** (``geometric-v1``): a scenario that exposes ``stages`` (surfaces with
+their own ``constraint``/``constraint_jacobian``), ``stage_index(q)`` and
+``sample_transition(i, n, rng)`` (points where stage ``i`` meets ``i + 1``) is planned as a
+*sequence of stage problems*, not on the union: the union is not a manifold (its Jacobian
+jumps at the intersection circles, which breaks atlas charts and stalls Newton projection
+there). From the stage of the start to the stage of the goal, each stage problem runs the
+chosen planner on that stage's constraint from the current state to a goal region of
+``n_transitions`` valid transition points (an ``ompl.base.GoalStates``, so the goal tree grows
+from all of them and the planner picks the reachable one); the reached transition point starts
+the next stage. All stages share the query's deadline.
+
+**Time.** OMPL stops itself at ``budget.time_s`` minus a small margin
+(:data:`TIME_MARGIN_S` plus 2 % of the budget) kept for path extraction; the harness's hard
+timeout stays above that.
+
+**Output path and ``delta``.** ``PathGeometric.interpolate()`` on a constrained space returns
+the discrete geodesics that OMPL's motion validator checked: states ``delta`` apart along the
+manifold, each projected and validity-checked. Those states (``[T, m]``) are the waypoints.
+The validator densifies them *linearly* at ``scenario.resolution`` and checks every chord, so a
+``delta`` above the resolution lets a chord clip an obstacle corner that OMPL never checked
+(OMPL's default 0.05 did so on 3 of sphere-v1's 30 queries, whose resolution is 0.01).
+``delta=None`` therefore means ``min(0.05, scenario.resolution)``: OMPL's default, or the
+validator's resolution where that is finer. The chords then also stay within ``κ·delta²/8``
+of the manifold (curvature κ).
+
+**Seeds and memory.** ``ou.RNG.setSeed`` only seeds the generators created after it, so each
+query seeds it from ``query.seed`` and then builds its spaces, charts, planner and samplers
+from scratch (which also clears the atlas between queries). OMPL's callbacks hold only plain
+data (bound methods of the scenario, arrays), never the space or the SimpleSetup: a callback
+that captures those makes a reference cycle across the nanobind boundary that Python's
+collector cannot see, and long benchmark loops leak (see ``benchmarks/ompl_memory.py``).
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from cmpbench.planner import Planner
+from cmpbench.scenario import Scenario
+from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
+
+SPACES = ("projected", "atlas", "tangent-bundle")
+#: Seconds kept back from the query budget for path extraction (plus 2 % of the budget).
+TIME_MARGIN_S = 0.05
+#: Attempts at drawing valid transition points for one stage problem before giving up.
+_TRANSITION_ATTEMPTS = 20
+
+
+class _RowsConstraint(ob.Constraint):
+    """``F`` and ``∂F/∂q`` of a scenario or stage; OMPL projects with its Newton loop."""
+
+    def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int) -> None:
+        super().__init__(ambient_dim, co_dim, tolerance)
+        self.setMaxIterations(max_iterations)
+        self._f, self._jac = source.constraint, source.constraint_jacobian
+        self.calls = {"function": 0, "jacobian": 0, "project": 0}
+
+    def function(self, x: np.ndarray, out: np.ndarray) -> None:
+        self.calls["function"] += 1
+        out[:] = self._f(x)
+
+    def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
+        self.calls["jacobian"] += 1
+        out[:] = self._jac(x)
+
+
+class _ClosedFormConstraint(_RowsConstraint):
+    """Like :class:`_RowsConstraint`, but ``project`` is the source's own (cheaper) one."""
+
+    def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int) -> None:
+        super().__init__(source, ambient_dim, co_dim, tolerance, max_iterations)
+        self._project = source.project
+        self._kwargs = {"tol": tolerance} if "tol" in inspect.signature(source.project).parameters else {}
+
+    def project(self, x: np.ndarray) -> bool:
+        self.calls["project"] += 1
+        out = self._project(np.array(x), **self._kwargs)
+        q, ok = out if isinstance(out, tuple) else (out, True)
+        x[:] = q
+        return bool(ok)
+
+
+def _has_own_project(source: Any) -> bool:
+    if isinstance(source, Scenario):
+        return type(source).project is not Scenario.project
+    return callable(getattr(source, "project", None))
+
+
+def _validity_checker(is_valid, dim: int):
+    """``state → bool`` through ``scenario.is_valid``; holds a buffer and the bound method only."""
+    buf = np.empty((1, dim))
+    index = tuple(range(dim))
+
+    def check(state) -> bool:
+        for i in index:
+            buf[0, i] = state[i]
+        return bool(is_valid(buf)[0])
+
+    return check
+
+
+def _seed_ompl(seed: int) -> None:
+    """Seed OMPL's generator of generator seeds (must be > 0). OMPL logs an error when it is
+    reseeded after the first generator exists; that is expected here (every query builds new
+    generators after this call), so the message is muted."""
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) % (2**31 - 2) + 1)
+    ou.setLogLevel(level)
+
+
+class _OMPLConstrainedPlanner(Planner):
+    capabilities = frozenset({"implicit_constraint"})
+    _planner_class: ClassVar[type]
+
+    def __init__(self, *, space: str = "projected", delta: float | None = None, lambda_: float = 2.0,
+                 tolerance: float | None = None, max_iterations: int = 50, range: float = 0.0,
+                 epsilon: float = 0.05, rho: float = 0.25, exploration: float = 0.75,
+                 alpha: float = math.pi / 8, max_charts: int = 200, separated: bool = True,
+                 simplify: bool = False, n_transitions: int = 8) -> None:
+        if space not in SPACES:
+            raise CmpbenchError(f"unknown OMPL constrained space {space!r}; use one of {', '.join(SPACES)}")
+        self.space = space
+        self.delta = delta                  # step of discrete geodesics; None: see module doc
+        self.lambda_ = lambda_              # max ratio of geodesic to straight-line length
+        self.tolerance = tolerance          # ‖F‖ accepted as on the manifold; None: see module doc
+        self.max_iterations = max_iterations  # Newton iterations per projection
+        self.range = range                  # RRT-Connect's max extension; 0 = OMPL's (20 % of the extent)
+        self.epsilon = epsilon              # atlas: max distance of a chart from the manifold
+        self.rho = rho                      # atlas: chart radius
+        self.exploration = exploration      # atlas: share of samples that grow the frontier
+        self.alpha = alpha                  # atlas: max angle between a chart and the manifold
+        self.max_charts = max_charts        # atlas: max new charts per extension
+        self.separated = separated          # atlas: keep chart polytopes separated
+        self.simplify = simplify            # shortcut the path with OMPL's simplifier (within budget)
+        self.n_transitions = n_transitions  # sequenced manifolds: transition goals per stage
+
+    # ------------------------------------------------------------------------ setup
+    def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
+        super().setup(scenario, seed=seed, device=device)
+        ou.setLogLevel(ou.LOG_WARN)  # OMPL's Info/Debug lines would flood benchmark logs
+        self._delta = self.delta if self.delta is not None else min(0.05, scenario.resolution)
+        self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
+        self._checker = _validity_checker(scenario.is_valid, scenario.dim)
+        self._staged = all(hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
+
+    # ------------------------------------------------------------------------ solve
+    def solve(self, query: Query, budget: Budget) -> PlanResult:
+        t0 = time.perf_counter()
+        deadline = t0 + budget.time_s - TIME_MARGIN_S - 0.02 * budget.time_s
+        _seed_ompl(query.seed)
+        rng = np.random.default_rng(query.seed)
+        sc = self.scenario
+        stages = [sc]
+        if self._staged:
+            a, b = (int(i) for i in np.asarray(sc.stage_index(np.stack([query.start, query.goal]))).reshape(-1))
+            step = 1 if b >= a else -1
+            stages = [sc.stages[i] for i in range(a, b + step, step)]
+            order = list(range(a, b + step, step))
+        pieces, extras = [np.asarray(query.start, float)[None]], {"space": self.space, "segments": []}
+        current = np.asarray(query.start, float)
+        for n, source in enumerate(stages):
+            if n == len(stages) - 1:
+                goals = np.asarray(query.goal, float)[None]
+            else:
+                goals = self._transitions(min(order[n], order[n + 1]), rng)
+                if len(goals) == 0:
+                    return PlanResult.failure(f"no valid transition point between stages {order[n]} "
+                                              f"and {order[n + 1]} in {_TRANSITION_ATTEMPTS} draws", **extras)
+            path, info = self._plan(source, current, goals, deadline)
+            extras["segments"].append(info)
+            if path is None:
+                return PlanResult.failure(f"OMPL {info['status']} on stage problem {n + 1} of {len(stages)}",
+                                          **extras)
+            pieces.append(path[1:])
+            current = path[-1]
+        waypoints = np.concatenate(pieces)
+        waypoints[-1] = query.goal
+        return PlanResult(waypoints, True, extras)
+
+    def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
+        for _ in range(_TRANSITION_ATTEMPTS):
+            pts = np.asarray(self.scenario.sample_transition(i, 4 * self.n_transitions, rng), float)
+            pts = pts[self.scenario.is_valid(pts)][: self.n_transitions]
+            if len(pts):
+                return pts
+        return np.empty((0, self.scenario.dim))
+
+    def _plan(self, source: Any, start: np.ndarray, goals: np.ndarray, deadline: float):
+        """One OMPL problem on ``source``'s constraint: ``start`` to any of ``goals``. Returns the
+        interpolated path ``[T, m]`` (or None) and a dict of what happened."""
+        sc = self.scenario
+        constraint_cls = _ClosedFormConstraint if _has_own_project(source) else _RowsConstraint
+        constraint = constraint_cls(source, sc.dim, sc.constraint_dim if source is sc else
+                                    len(np.atleast_1d(source.constraint(start))), self._tol, self.max_iterations)
+        ambient = ob.RealVectorStateSpace(sc.dim)
+        bounds = ob.RealVectorBounds(sc.dim)
+        for i, (lo, hi) in enumerate(sc.bounds):
+            bounds.setLow(i, float(lo))
+            bounds.setHigh(i, float(hi))
+        ambient.setBounds(bounds)
+        if self.space == "projected":
+            css = ob.ProjectedStateSpace(ambient, constraint)
+            csi = ob.ConstrainedSpaceInformation(css)
+        else:
+            if self.space == "atlas":
+                css = ob.AtlasStateSpace(ambient, constraint, self.separated)
+            else:  # the bindings take no `separate` flag here; set it afterwards
+                css = ob.TangentBundleStateSpace(ambient, constraint)
+                css.setSeparated(self.separated)
+            css.setEpsilon(self.epsilon)
+            css.setRho(self.rho)
+            css.setExploration(self.exploration)
+            css.setAlpha(self.alpha)
+            css.setMaxChartsPerExtension(self.max_charts)
+            info_cls = ob.ConstrainedSpaceInformation if self.space == "atlas" else ob.TangentBundleSpaceInformation
+            csi = info_cls(css)
+        css.setDelta(self._delta)
+        css.setLambda(self.lambda_)
+        ss = og.SimpleSetup(csi)
+        ss.setStateValidityChecker(self._checker)
+        start_state = css.allocState()
+        start_state.copy(start.tolist())
+        goal_region = ob.GoalStates(csi)
+        goal_states = []
+        for g in goals:
+            state = css.allocState()
+            state.copy(g.tolist())
+            goal_states.append(state)
+            goal_region.addState(state)
+        if self.space != "projected":
+            for state in [start_state, *goal_states]:
+                css.anchorChart(state)
+        ss.setStartState(start_state)
+        ss.setGoal(goal_region)
+        ss.setPlanner(self._make_planner(ss, csi))
+        ss.setup()
+        t0 = time.perf_counter()
+        status = ss.solve(ob.timedPlannerTerminationCondition(max(0.0, deadline - t0)))
+        info: dict[str, Any] = {"status": status.asString(), "solve_s": time.perf_counter() - t0}
+        path = None
+        if ss.haveExactSolutionPath():
+            if self.simplify and deadline > time.perf_counter():
+                ss.simplifySolution(deadline - time.perf_counter())
+            solution = ss.getSolutionPath()
+            solution.interpolate()
+            dim = sc.dim
+            path = np.array([[s[i] for i in range(dim)] for s in solution.getStates()])
+        info.update(constraint.calls)
+        if self.space != "projected":
+            info["charts"] = css.getChartCount()
+        ss.clear()
+        return path, info
+
+
+class OMPLRRTConnect(_OMPLConstrainedPlanner):
+    """OMPL's RRT-Connect on a constrained space (``space="projected"`` is the paper's CBiRRT)."""
+
+    id = "ompl-rrtconnect"
+
+    def _make_planner(self, ss, csi):
+        planner = og.RRTConnect(csi)
+        if self.range > 0:
+            planner.setRange(self.range)
+        return planner
+
+
+class OMPLPRM(_OMPLConstrainedPlanner):
+    """OMPL's PRM on a constrained space; it stops at the first solution (an objective with an
+    infinite cost threshold), as RRT-Connect does, instead of refining until the budget ends."""
+
+    id = "ompl-prm"
+
+    def _make_planner(self, ss, csi):
+        objective = ob.PathLengthOptimizationObjective(csi)
+        objective.setCostThreshold(ob.Cost(math.inf))
+        ss.setOptimizationObjective(objective)
+        return og.PRM(csi)
