@@ -1,0 +1,127 @@
+"""``cup-v1``: move an upright cup between the cabinet's shelves and across its dividers.
+
+The gripper holds a cup (a 330 ml can: radius 35 mm, height 120 mm) by its side; the cup's
+axis is the tool's x axis and its centre is the tool centre point, 14 cm along tool0's z.
+Upright means the cup axis ``a(q) = R_tcp(q) e_x`` is world-vertical: the constraint rows are
+its two horizontal components ``F(q) = (a_x, a_y)`` (yaw about the vertical stays free: a 4-D
+manifold in the 6-D joint space) and ``d_M(q)`` is the tilt angle ``atan2(‖a_xy‖, a_z)`` in rad
+(so the upside-down roots of ``F`` are at d_M = π, not 0).
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from cmpbench.queries import query_record
+from scenarios.ur5e import robot as rb
+from scenarios.ur5e.base import GRIPPER, ArmScenario
+from scenarios.ur5e.cabinet import Cabinet
+
+CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0))
+QUERY_SEED = 20261214
+#: Joint limits (rad): pan ±π/2, upper arm above the shoulder (lift ∈ [−π, 0]), one elbow and
+#: one wrist branch (elbow, wrist 2 ∈ [0, π]); wrists 1 and 3 ±π. These keep one IK branch
+#: family, which is what makes the 6-D problem tractable for sampling planners.
+BOUNDS = np.array([[-np.pi / 2, np.pi / 2], [-np.pi, 0.0], [0.0, np.pi],
+                   [-np.pi, np.pi], [0.0, np.pi], [-np.pi, np.pi]])
+#: One slot per compartment half: (compartment, side) with side +1 = left (+y) of the centre.
+SLOTS = ((0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1))
+#: IK seeds per slot (elbow-up reach into the compartment), found once by exploration.
+_SEEDS = {0: (-1.16, 2.36, -1.19), 1: (-1.69, 2.07, -0.38), 2: (-1.72, 1.45, 0.28)}
+_PAN = {-1: (-0.83, 0.74), 1: (0.02, 1.59)}
+
+
+def upright_pose(position, yaw: float) -> np.ndarray:
+    """TCP pose with the cup upright and the gripper pointing along ``yaw`` (horizontal)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    t = np.eye(4)
+    t[:3, 0], t[:3, 1], t[:3, 2], t[:3, 3] = (0, 0, 1), (s, -c, 0), (c, s, 0), position
+    return t
+
+
+class CupScenario(ArmScenario):
+    id = "cup-v1"
+    capabilities = frozenset({"implicit_constraint", "arm"})
+    query_sha256 = "9fe1d65f46cd41f98eaa3700a2ce06e9d3923183dc4c2c967c91a32eae3128c4"
+
+    tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
+    cabinet = Cabinet(front=0.40)
+
+    def __init__(self) -> None:
+        super().__init__(BOUNDS)
+        self.constraint_dim = 2
+        # 5.7°: a cup filled to 8 mm below the rim (r 35 mm) spills statically at ~13°; half that leaves room for sloshing
+        self.tolerance = 0.1
+        self.resolution = 0.02     # rad; ≤ 2 cm of motion at the 0.9 m reach
+        self.goal_radius = 0.02
+
+    # ----------------------------------------------------------------- manifold
+    def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
+        axis = self.tcp_torch(q)[:, :3, 0]
+        horizontal = torch.sqrt(axis[:, 0] ** 2 + axis[:, 1] ** 2 + 1e-30)
+        return torch.atan2(horizontal, axis[:, 2]).to(q.dtype)
+
+    def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
+        axis = self.tcp(q)[:, :3, 0]
+        return np.arctan2(np.hypot(axis[:, 0], axis[:, 1]), axis[:, 2])
+
+    def constraint(self, q: np.ndarray) -> np.ndarray:
+        qb, single = self._check_batch(q)
+        f = self.kin.forward(qb)[2][:, :2, 0]
+        return f[0] if single else f
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``∂a/∂q_i = ω_i × a`` for the joint axes ``ω_i``; rows x and y."""
+        qb, single = self._check_batch(q)
+        _, axes, t = self.kin.forward(qb)
+        jac = np.cross(axes, t[:, None, :3, 0]).transpose(0, 2, 1)[:, :2]
+        return jac[0] if single else jac
+
+    # ------------------------------------------------------------------ sampling
+    def slot_configuration(self, slot: int, rng: np.random.Generator) -> np.ndarray | None:
+        """IK for a random upright cup pose in ``SLOTS[slot]`` (None if unreachable or colliding):
+        cup 12–20 cm behind the front edge, ±3 cm about the half's centre line, 1–3 cm above the
+        shelf, gripper yaw ±0.3 rad."""
+        comp, side = SLOTS[slot]
+        lo, _ = self.cabinet.compartment(comp)
+        pos = (self.cabinet.front + rng.uniform(0.12, 0.20), self.cabinet.centre_y + side * 0.15 + rng.uniform(-0.03, 0.03),
+               lo + CUP.size[1] + rng.uniform(0.01, 0.03))
+        yaw = rng.uniform(-0.3, 0.3)
+        lift, elbow, w1 = _SEEDS[comp]
+        pan, w2 = _PAN[side]
+        q, ok = rb.solve_ik(self.kin, upright_pose(pos, yaw), np.array([pan, lift, elbow, w1, w2, np.pi / 2]), self.bounds)
+        if not ok or not self.is_valid(q[None])[0]:
+            return None
+        return q
+
+    def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Half from random joints projected upright, half from IK to random shelf slots."""
+        out: list[np.ndarray] = []
+        while len(out) < n:
+            if len(out) % 2 == 0:
+                q, ok = self.project(rng.uniform(self.bounds[:, 0], self.bounds[:, 1]))
+                if ok and self.is_valid(q[None])[0]:
+                    out.append(q)
+            else:
+                q = self.slot_configuration(int(rng.integers(len(SLOTS))), rng)
+                if q is not None:
+                    out.append(q)
+        return np.array(out)
+
+    def _pairs(self, rng: np.random.Generator, n: int, prefix: str) -> list[dict]:
+        records = []
+        while len(records) < n:
+            a, b = rng.choice(len(SLOTS), size=2, replace=False)
+            if SLOTS[a][0] == SLOTS[b][0] == 0:      # the bottom compartment has no divider to cross
+                continue
+            qa, qb = self.slot_configuration(int(a), rng), self.slot_configuration(int(b), rng)
+            if qa is not None and qb is not None:
+                records.append(query_record(f"{prefix}-{len(records)}", qa, qb,
+                                            start_slot=list(SLOTS[a]), goal_slot=list(SLOTS[b])))
+        return records
+
+    def generate_queries(self) -> dict:
+        rng = np.random.default_rng(QUERY_SEED)
+        return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.ur5e:CupScenario.generate_queries",
+                "splits": {"test": self._pairs(rng, 100, "test"), "train": self._pairs(rng, 200, "train"),
+                           "warmup": self._pairs(rng, 5, "warmup")}}
