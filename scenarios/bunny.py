@@ -21,6 +21,7 @@ exact for a closed, consistently oriented mesh (Bærentzen & Aanæs 2005). On th
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +73,42 @@ def closest_on_triangles(q: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
         p[mask], region[mask] = point[mask], code
         taken |= mask
     return p, region
+
+
+def closest_on_triangle_one(q, a, b, c) -> tuple[list[float], int]:
+    """:func:`closest_on_triangles` for one point in plain floats: OMPL calls the constraint one
+    state at a time, where numpy's per-call overhead would cost ~10x more than the arithmetic."""
+    ab, ac, ap = [b[i] - a[i] for i in range(3)], [c[i] - a[i] for i in range(3)], [q[i] - a[i] for i in range(3)]
+    d1, d2 = _dot3(ab, ap), _dot3(ac, ap)
+    if d1 <= 0 and d2 <= 0:
+        return list(a), VERT_A
+    bp = [q[i] - b[i] for i in range(3)]
+    d3, d4 = _dot3(ab, bp), _dot3(ac, bp)
+    if d3 >= 0 and d4 <= d3:
+        return list(b), VERT_B
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        t = d1 / (d1 - d3)
+        return [a[i] + t * ab[i] for i in range(3)], EDGE_AB
+    cp = [q[i] - c[i] for i in range(3)]
+    d5, d6 = _dot3(ab, cp), _dot3(ac, cp)
+    if d6 >= 0 and d5 <= d6:
+        return list(c), VERT_C
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        t = d2 / (d2 - d6)
+        return [a[i] + t * ac[i] for i in range(3)], EDGE_CA
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and d4 - d3 >= 0 and d5 - d6 >= 0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return [b[i] + t * (c[i] - b[i]) for i in range(3)], EDGE_BC
+    denom = va + vb + vc
+    v, w = vb / denom, vc / denom
+    return [a[i] + v * ab[i] + w * ac[i] for i in range(3)], FACE
+
+
+def _dot3(x, y) -> float:
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
 
 
 def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -141,6 +178,19 @@ class TriangleMeshDistance:
                         sign[:, None] * diff / np.where(on, 1.0, dist)[:, None])
         return sign * dist, grad
 
+    def signed_distance_one(self, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """:meth:`signed_distance` for one state ``[3]``, plus its closest point ``[3]``."""
+        q = [float(v) for v in q]
+        hit = self._scene.compute_closest_points(o3d.core.Tensor(np.array([q], dtype=np.float32)))
+        face = int(hit["primitive_ids"].numpy()[0])
+        a, b, c = self.vertices[self.faces[face]].tolist()
+        p, region = closest_on_triangle_one(q, a, b, c)
+        diff = [q[i] - p[i] for i in range(3)]
+        dist = math.sqrt(_dot3(diff, diff))
+        sign = -1.0 if _dot3(diff, self._pseudo_normals[face, region].tolist()) < 0 else 1.0
+        grad = self.face_normals[face] if dist <= ON_SET else np.array([sign * d / dist for d in diff])
+        return sign * dist, grad, np.array(p)
+
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` points distributed uniformly by area on the surface."""
         cdf = np.cumsum(self.face_areas)
@@ -180,14 +230,14 @@ class BunnyScenario(Scenario):
         return self.mesh.distance(q)
 
     def constraint(self, q: np.ndarray) -> np.ndarray:
-        single = np.ndim(q) == 1
-        f = self.mesh.signed_distance(_as_batch(q, 3))[0][:, None]
-        return f[0] if single else f
+        if np.ndim(q) == 1:
+            return np.array([self.mesh.signed_distance_one(_as_batch(q, 3)[0])[0]])
+        return self.mesh.signed_distance(_as_batch(q, 3))[0][:, None]
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        single = np.ndim(q) == 1
-        jac = self.mesh.signed_distance(_as_batch(q, 3))[1][:, None, :]
-        return jac[0] if single else jac
+        if np.ndim(q) == 1:
+            return self.mesh.signed_distance_one(_as_batch(q, 3)[0])[1][None]
+        return self.mesh.signed_distance(_as_batch(q, 3))[1][:, None, :]
 
     def normals(self, q: np.ndarray) -> np.ndarray:
         """Outward unit surface normal ``[N, 3]`` at the closest point of each ``q``."""
@@ -195,8 +245,9 @@ class BunnyScenario(Scenario):
 
     def project(self, q, *, tol=None, max_iter=50):
         """The exact closest surface point (``[m]`` → ``[m]``, or batched ``[N, m]``)."""
-        p = self.mesh.closest_points(_as_batch(q, 3))
-        return (p[0] if np.ndim(q) == 1 else p), True
+        if np.ndim(q) == 1:
+            return self.mesh.signed_distance_one(_as_batch(q, 3)[0])[2], True
+        return self.mesh.closest_points(_as_batch(q, 3)), True
 
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return self.mesh.sample(n, rng)

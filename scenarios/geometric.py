@@ -16,8 +16,8 @@ caps (``ρ < 2``) are not part of it: the start ``(3.5, 3.5, 4.45)`` lies on the
 Exact distances: a surface of revolution's closest point to ``q`` lies in ``q``'s meridian
 half-plane, so each piece reduces to a 2-D curve in ``(ρ, z)``. The cylinder piece is a segment
 (closed form). For the paraboloid piece the stationary points of ``(t − ρ)² + (0.1 t² + 2 − z)²``
-are the real roots of a depressed cubic, solved in closed form (Cardano / trigonometric) and
-polished by Newton steps; with the endpoint ``t = 2`` they are all the candidates for ``t ≥ 2``.
+are the real roots of a depressed cubic; only its largest root can exceed ``t = 2``, and the
+foot is ``max(root, 2)`` (closed form, Cardano / trigonometric, polished by Newton steps).
 
 Sign and constraint: the union splits R³ into an *outside* (``ρ > 2`` and ``|z| < 0.1 ρ² + 2``)
 and an inside, so the signed distance to the union (positive outside) is continuous. It is the
@@ -25,6 +25,8 @@ one constraint row; its Jacobian is the outward unit vector ``±(q − p)/‖q �
 the outward normal of the nearest piece). Gauss-Newton on it lands on ``p`` in one step.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -52,36 +54,56 @@ def _meridian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rho, radial
 
 
+def _meridian_one(q: tuple[float, float, float]) -> tuple[float, tuple[float, float]]:
+    rho = math.hypot(q[0], q[1])
+    return rho, ((q[0] / rho, q[1] / rho) if rho > 0 else (1.0, 0.0))
+
+
 def _lift(t: np.ndarray, z: np.ndarray, radial: np.ndarray) -> np.ndarray:
     return np.column_stack([t[:, None] * radial, z])
 
 
 def _upper_parabola_foot(rho: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Parameter ``t ≥ R`` of the closest point ``(t, A t² + C)`` to ``(ρ, z)``."""
-    # d/dt [(t − ρ)² + (A t² + C − z)²] / 2 = 2A² t³ + (1 + 2A(C − z)) t − ρ: a depressed cubic.
+    """Parameter ``t ≥ R`` of the closest point ``(t, A t² + C)`` to ``(ρ ≥ 0, z)``.
+
+    ``d/dt [(t − ρ)² + (A t² + C − z)²] / 2 = g(t) = 2A² t³ + (1 + 2A(C − z)) t − ρ``, a depressed
+    cubic. Its roots sum to 0 and multiply to ``ρ / 2A² ≥ 0``, so besides the largest root
+    ``t* ≥ 0`` any real roots are ≤ 0 < R: on ``[R, ∞)`` the squared distance falls until ``t*``
+    and rises after it, and the foot is exactly ``max(t*, R)``.
+    """
     lin = 1 + 2 * A * (C - z)
     p, qc = lin / (2 * A**2), -rho / (2 * A**2)
     disc = (qc / 2) ** 2 + (p / 3) ** 3
-    one = disc > 0                                  # one real root (Cardano), else three (trigonometric)
     sq = np.sqrt(np.maximum(disc, 0.0))
-    cardano = np.cbrt(-qc / 2 + sq) + np.cbrt(-qc / 2 - sq)
-    neg_p = np.minimum(p, 0.0)                      # p ≤ 0 wherever disc ≤ 0
+    cardano = np.cbrt(-qc / 2 + sq) + np.cbrt(-qc / 2 - sq)      # the one real root, disc > 0
+    neg_p = np.minimum(p, 0.0)                                  # p ≤ 0 wherever disc ≤ 0
     mag = 2 * np.sqrt(-neg_p / 3)
     arg = np.clip(np.divide(3 * qc, neg_p * mag, out=np.zeros_like(qc), where=neg_p * mag != 0), -1, 1)
-    trig = mag[:, None] * np.cos(np.arccos(arg)[:, None] / 3 - 2 * np.pi * np.arange(3) / 3)
-    raw = np.where(one[:, None], np.column_stack([cardano, np.full((len(rho), 2), np.nan)]), trig)
-    polished = raw
-    for _ in range(2):  # Newton steps against cancellation in the closed forms
-        g = 2 * A**2 * polished**3 + lin[:, None] * polished - rho[:, None]
-        dg = 6 * A**2 * polished**2 + lin[:, None]
-        polished = polished - np.divide(g, dg, out=np.zeros_like(g), where=np.abs(dg) > 1e-12)
-    # Every stationary point in t ≥ R and the endpoint t = R; raw and polished roots both compete,
-    # so a Newton step that wandered (near a double root) can never win.
-    cand = np.column_stack([np.full(len(rho), R), raw, polished])
-    cand = np.where(cand >= R, cand, R)
-    cost = (cand - rho[:, None]) ** 2 + (A * cand**2 + C - z[:, None]) ** 2
-    cost = np.where(np.isnan(cost), np.inf, cost)
-    return cand[np.arange(len(rho)), np.argmin(cost, axis=1)]
+    t = np.where(disc > 0, cardano, mag * np.cos(np.arccos(arg) / 3))   # largest of three, disc ≤ 0
+    for _ in range(2):  # Newton steps against cancellation in the closed forms (g' > 0 at t* > 0)
+        dg = 6 * A**2 * t**2 + lin
+        t = t - np.divide(2 * A**2 * t**3 + lin * t - rho, dg, out=np.zeros_like(t), where=dg > 1e-12)
+    return np.maximum(t, R)
+
+
+def _upper_parabola_foot_one(rho: float, z: float) -> float:
+    """:func:`_upper_parabola_foot` for one point in plain floats: OMPL calls the constraint one
+    state at a time, where numpy's per-call overhead would cost ~10x more than the arithmetic."""
+    lin = 1 + 2 * A * (C - z)
+    p, qc = lin / (2 * A**2), -rho / (2 * A**2)
+    disc = (qc / 2) ** 2 + (p / 3) ** 3
+    if disc > 0:
+        sq = math.sqrt(disc)
+        t = math.cbrt(-qc / 2 + sq) + math.cbrt(-qc / 2 - sq)
+    else:
+        mag = 2 * math.sqrt(-min(p, 0.0) / 3)
+        arg = max(-1.0, min(1.0, 3 * qc / (p * mag))) if p * mag != 0 else 0.0
+        t = mag * math.cos(math.acos(arg) / 3)
+    for _ in range(2):
+        dg = 6 * A**2 * t * t + lin
+        if dg > 1e-12:
+            t -= (2 * A**2 * t**3 + lin * t - rho) / dg
+    return max(t, R)
 
 
 class Stage:
@@ -97,6 +119,13 @@ class Stage:
         """Outward unit normal ``[N, 3]`` at points ``p`` of the piece."""
         raise NotImplementedError
 
+    def closest_one(self, q: tuple[float, float, float]) -> tuple[float, float, float]:
+        """``closest_points`` for one state in plain floats (the per-state path)."""
+        raise NotImplementedError
+
+    def normal_one(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
+        raise NotImplementedError
+
     def distance(self, q: np.ndarray) -> np.ndarray:
         q = _as_batch(q, 3)
         return np.linalg.norm(q - self.closest_points(q), axis=1)
@@ -106,17 +135,25 @@ class Stage:
         p = self.closest_points(q)
         return _signed(q, p, self.normals_at(p), sign=None)
 
+    def _signed_one(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        x = tuple(float(v) for v in q)
+        p = self.closest_one(x)
+        return _signed_one(x, p, self.normal_one(p), sign=None)
+
     def constraint(self, q: np.ndarray) -> np.ndarray:
-        f = self.signed_distance(q)[0][:, None]
-        return f[0] if np.ndim(q) == 1 else f
+        if np.ndim(q) == 1:
+            return np.array([self._signed_one(_as_batch(q, 3)[0])[0]])
+        return self.signed_distance(q)[0][:, None]
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        jac = self.signed_distance(q)[1][:, None, :]
-        return jac[0] if np.ndim(q) == 1 else jac
+        if np.ndim(q) == 1:
+            return self._signed_one(_as_batch(q, 3)[0])[1][None]
+        return self.signed_distance(q)[1][:, None, :]
 
     def project(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
-        p = self.closest_points(_as_batch(q, 3))
-        return (p[0] if np.ndim(q) == 1 else p), True
+        if np.ndim(q) == 1:
+            return np.array(self.closest_one(tuple(float(v) for v in _as_batch(q, 3)[0]))), True
+        return self.closest_points(_as_batch(q, 3)), True
 
     def __repr__(self) -> str:
         return f"<Stage {self.name}>"
@@ -137,6 +174,16 @@ class ParaboloidPiece(Stage):
         n = np.column_stack([2 * A * p[:, 0], 2 * A * p[:, 1], np.full(len(p), -float(self.sheet))])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
+    def closest_one(self, q):
+        rho, (ux, uy) = _meridian_one(q)
+        t = _upper_parabola_foot_one(rho, self.sheet * q[2])
+        return t * ux, t * uy, self.sheet * (A * t * t + C)
+
+    def normal_one(self, p):
+        nx, ny, nz = 2 * A * p[0], 2 * A * p[1], -float(self.sheet)
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        return nx / norm, ny / norm, nz / norm
+
 
 class CylinderPiece(Stage):
     name = "cylinder"
@@ -149,6 +196,14 @@ class CylinderPiece(Stage):
         _, radial = _meridian(p)
         return np.column_stack([radial, np.zeros(len(p))])
 
+    def closest_one(self, q):
+        _, (ux, uy) = _meridian_one(q)
+        return R * ux, R * uy, min(max(q[2], -Z_EDGE), Z_EDGE)
+
+    def normal_one(self, p):
+        _, (ux, uy) = _meridian_one(p)
+        return ux, uy, 0.0
+
 
 def _signed(q, p, normal, sign):
     """Signed distance and its gradient from closest points and outward normals. ``sign=None``
@@ -160,6 +215,16 @@ def _signed(q, p, normal, sign):
     on = dist <= ON_SET
     grad = np.where(on[:, None], normal, sign[:, None] * diff / np.where(on, 1.0, dist)[:, None])
     return sign * dist, grad
+
+
+def _signed_one(q, p, normal, sign):
+    """:func:`_signed` for one state in plain floats; returns ``(F, ∂F/∂q [3])``."""
+    diff = (q[0] - p[0], q[1] - p[1], q[2] - p[2])
+    dist = math.sqrt(diff[0] ** 2 + diff[1] ** 2 + diff[2] ** 2)
+    if sign is None:
+        sign = -1.0 if diff[0] * normal[0] + diff[1] * normal[1] + diff[2] * normal[2] < 0 else 1.0
+    grad = normal if dist <= ON_SET else tuple(sign * d / dist for d in diff)
+    return sign * dist, np.array(grad)
 
 
 def outside(q: np.ndarray) -> np.ndarray:
@@ -214,18 +279,34 @@ class GeometricScenario(Scenario):
             normal[idx == i] = stage.normals_at(p[idx == i])
         return _signed(q, p, normal, sign=np.where(outside(q), 1.0, -1.0))
 
+    def _nearest_one(self, q: np.ndarray) -> tuple[tuple[float, float, float], int]:
+        x = tuple(float(v) for v in _as_batch(q, 3)[0])
+        feet = [stage.closest_one(x) for stage in self.stages]
+        idx = min(range(3), key=lambda i: math.dist(x, feet[i]))
+        return feet[idx], idx
+
+    def _signed_union_one(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        p, idx = self._nearest_one(q)
+        x = tuple(float(v) for v in q)
+        rho = math.hypot(x[0], x[1])
+        sign = 1.0 if rho > R and abs(x[2]) < A * rho * rho + C else -1.0
+        return _signed_one(x, p, self.stages[idx].normal_one(p), sign)
+
     def constraint(self, q: np.ndarray) -> np.ndarray:
-        f = self._signed_union(q)[0][:, None]
-        return f[0] if np.ndim(q) == 1 else f
+        if np.ndim(q) == 1:
+            return np.array([self._signed_union_one(q)[0]])
+        return self._signed_union(q)[0][:, None]
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        jac = self._signed_union(q)[1][:, None, :]
-        return jac[0] if np.ndim(q) == 1 else jac
+        if np.ndim(q) == 1:
+            return self._signed_union_one(q)[1][None]
+        return self._signed_union(q)[1][:, None, :]
 
     def project(self, q, *, tol=None, max_iter=50):
         """The exact closest point on the union (``[m]`` or batched ``[N, m]``)."""
-        p = self.closest_points(q)
-        return (p[0] if np.ndim(q) == 1 else p), True
+        if np.ndim(q) == 1:
+            return np.array(self._nearest_one(q)[0]), True
+        return self.closest_points(q), True
 
     # ---------------------------------------------------------------------------- sampling
     def sample_on_stage(self, i: int, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -61,16 +61,21 @@ def _test_points(mesh, rng, n):
                            verts[rng.choice(len(verts), 10)] + 1e-3 * rng.normal(size=(10, 3))])
 
 
+def _assert_exact(ours, brute):
+    np.testing.assert_allclose(ours, brute, atol=1e-6, rtol=0)
+    # The float64 refinement makes almost all distances exact to rounding; only float32 near-ties
+    # between triangles may pick a neighbour (error ~1e-7). A float32-only path fails this.
+    assert np.mean(np.abs(ours - brute) <= 1e-12) >= 0.95
+
+
 def test_distance_matches_brute_force_on_small_mesh(small):
     q = _test_points(small, np.random.default_rng(0), 200)
-    np.testing.assert_allclose(small.distance(q), brute_force_distance(q, small.vertices, small.faces),
-                               atol=1e-6, rtol=0)
+    _assert_exact(small.distance(q), brute_force_distance(q, small.vertices, small.faces))
 
 
 def test_distance_matches_brute_force_on_bunny(bunny):
     q = _test_points(bunny.mesh, np.random.default_rng(1), 30)
-    np.testing.assert_allclose(bunny.manifold_distance(q), brute_force_distance(q, bunny.vertices, bunny.faces),
-                               atol=1e-6, rtol=0)
+    _assert_exact(bunny.manifold_distance(q), brute_force_distance(q, bunny.vertices, bunny.faces))
 
 
 def test_sign_and_constraint(bunny, small):
@@ -166,3 +171,16 @@ def test_render(bunny, tmp_path):
     path = bunny.project(q.start + np.linspace(0, 1, 30)[:, None] * (q.goal - q.start))[0]
     bunny.render([path], tmp_path / "bunny.png", title="test")
     assert (tmp_path / "bunny.png").stat().st_size > 10_000
+
+
+def test_single_state_path_matches_batched(bunny):
+    """constraint/jacobian/project on one state (what OMPL calls) take a plain-float path."""
+    rng = np.random.default_rng(8)
+    mesh = bunny.mesh
+    q = np.concatenate([rng.uniform(-0.6, 0.6, (300, 3)), mesh.sample(200, rng),
+                        mesh.sample(200, rng) + 1e-3 * rng.normal(size=(200, 3)), mesh.vertices[:50],
+                        (mesh.vertices[mesh.faces[:50, 0]] + mesh.vertices[mesh.faces[:50, 1]]) / 2])
+    np.testing.assert_allclose(np.array([bunny.constraint(x) for x in q]), bunny.constraint(q), atol=1e-14)
+    np.testing.assert_allclose(np.array([bunny.constraint_jacobian(x) for x in q]), bunny.constraint_jacobian(q),
+                               atol=1e-9)
+    np.testing.assert_allclose(np.array([bunny.project(x)[0] for x in q]), bunny.project(q)[0], atol=1e-14)

@@ -187,3 +187,16 @@ def test_render(boxes, tmp_path):
     path = np.array([START, [2.0, 0.5, 2.4], [1.9, -0.6, 0.0], [-1.9, 0.6, 0.0], [-1.0, -1.7, -2.4], GOAL])
     boxes.render([path], tmp_path / "geometric.png", title="test")
     assert (tmp_path / "geometric.png").stat().st_size > 10_000
+
+
+def test_single_state_path_matches_batched(plain):
+    """constraint/jacobian/project on one state (what OMPL calls) take a plain-float path."""
+    rng = np.random.default_rng(9)
+    q = np.concatenate([rng.uniform(-6, 6, (400, 3)), plain.sample_on_manifold(200, rng),
+                        plain.sample_on_manifold(200, rng) + 1e-3 * rng.normal(size=(200, 3)),
+                        [[0.0, 0.0, 0.0], [0.0, 0.0, 5.0], [2.0, 0.0, 2.4], [1.0, 1.0, -2.6]]])
+    for source in [plain, *plain.stages]:
+        np.testing.assert_allclose(np.array([source.constraint(x) for x in q]), source.constraint(q), atol=1e-13)
+        np.testing.assert_allclose(np.array([source.constraint_jacobian(x) for x in q]),
+                                   source.constraint_jacobian(q), atol=1e-7)
+        np.testing.assert_allclose(np.array([source.project(x)[0] for x in q]), source.project(q)[0], atol=1e-12)
