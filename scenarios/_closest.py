@@ -43,9 +43,9 @@ class _ClosestPointDistance(torch.autograd.Function):
         return grad_out[:, None] * unit, None
 
 
-def closest_point_distance(q: torch.Tensor, closest: ClosestPointFn) -> torch.Tensor:
-    """``‖q − closest(q)‖`` for ``q`` of shape ``[N, m]`` (any dtype/device), with gradient
+def closest_point_distance(q: torch.Tensor, closest: ClosestPointFn, dim: int) -> torch.Tensor:
+    """``‖q − closest(q)‖`` for ``q`` of shape ``[N, dim]`` (any dtype/device), with gradient
     ``(q − p)/‖q − p‖``; ``closest`` receives and returns float64 numpy arrays."""
-    if q.ndim != 2:
-        raise CmpbenchError(f"expected configurations of shape [N, m], got {list(q.shape)}")
+    if q.ndim != 2 or q.shape[1] != dim:
+        raise CmpbenchError(f"expected configurations of shape [N, {dim}], got {list(q.shape)}")
     return _ClosestPointDistance.apply(q, closest)

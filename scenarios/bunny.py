@@ -30,6 +30,7 @@ import torch
 
 from cmpbench.queries import random_pairs
 from cmpbench.scenario import Scenario, _as_batch
+from cmpbench.types import CmpbenchError
 from scenarios._closest import ON_SET, closest_point_distance
 
 MESH_FILE = Path(__file__).resolve().parent / "assets" / "bunny" / "bunny.npz"
@@ -139,7 +140,10 @@ class TriangleMeshDistance:
         n_f, faces = self.face_normals, self.faces
         # Edges in region order AB, BC, CA; each closed-mesh edge has two faces: sum their normals.
         edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1), axis=2)
-        _, edge_id = np.unique(edges.reshape(-1, 2), axis=0, return_inverse=True)
+        _, edge_id, count = np.unique(edges.reshape(-1, 2), axis=0, return_inverse=True, return_counts=True)
+        if np.any(count != 2):
+            raise CmpbenchError(f"the mesh is not closed: {int(np.sum(count != 2))} edges are not shared by "
+                                "exactly two faces; repair it (fill holes, merge duplicate vertices) first")
         edge_sum = np.zeros((edge_id.max() + 1, 3))
         np.add.at(edge_sum, edge_id, np.repeat(n_f, 3, axis=0))
         # Vertices: normals weighted by the incident angle.
@@ -224,7 +228,7 @@ class BunnyScenario(Scenario):
         self.goal_radius = 0.02
 
     def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
-        return closest_point_distance(q, self.mesh.closest_points)
+        return closest_point_distance(q, self.mesh.closest_points, 3)
 
     def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
         return self.mesh.distance(q)

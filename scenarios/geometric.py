@@ -266,7 +266,7 @@ class GeometricScenario(Scenario):
         return self._nearest(_as_batch(q, 3))[1]
 
     def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
-        return closest_point_distance(q, self.closest_points)
+        return closest_point_distance(q, self.closest_points, 3)
 
     def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
         return np.linalg.norm(q - self.closest_points(q), axis=1)

@@ -184,3 +184,15 @@ def test_single_state_path_matches_batched(bunny):
     np.testing.assert_allclose(np.array([bunny.constraint_jacobian(x) for x in q]), bunny.constraint_jacobian(q),
                                atol=1e-9)
     np.testing.assert_allclose(np.array([bunny.project(x)[0] for x in q]), bunny.project(q)[0], atol=1e-14)
+
+
+def test_bad_input_is_a_clear_error(bunny):
+    from cmpbench.types import CmpbenchError
+
+    with pytest.raises(CmpbenchError, match=r"shape \[N, 3\]"):
+        bunny.manifold_distance(torch.zeros(4, 2))
+    with pytest.raises(CmpbenchError, match=r"shape \[N, 3\]"):
+        bunny.constraint(np.zeros((4, 2)))
+    open_mesh = bunny.faces[1:]  # one face removed: three edges lose their second face
+    with pytest.raises(CmpbenchError, match="not closed"):
+        TriangleMeshDistance(bunny.vertices, open_mesh)
