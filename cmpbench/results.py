@@ -10,7 +10,6 @@ import base64
 import csv
 import json
 import math
-import os
 import threading
 import zlib
 from pathlib import Path
@@ -22,7 +21,7 @@ KEY_COLUMNS = ("config", "scenario", "split", "query_id", "repetition")
 COLUMNS = (
     "suite", "group", "config", "planner", "params", "scenario", "split", "query_id", "repetition",
     "seed", "budget_s", "device", "threads", "status", "reason", "claimed_solved",
-    "time_s", "setup_s", "validate_s", "length", "margin", "max_margin", "n_waypoints", "n_checked",
+    "time_s", "setup_s", "worker_start_s", "validate_s", "length", "margin", "max_margin", "n_waypoints", "n_checked",
     "planner_extras", "worker_pid", "finished_at",
 )
 
@@ -85,8 +84,9 @@ class ResultStore:
 
     @staticmethod
     def _flush(f) -> None:
+        # Flushed to the OS after every row: a killed run loses nothing it finished. (No fsync:
+        # that guards against power loss, not kills, and costs milliseconds per row.)
         f.flush()
-        os.fsync(f.fileno())
 
     def finished_keys(self) -> set[tuple]:
         if self.csv_path.stat().st_size == 0:

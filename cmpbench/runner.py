@@ -14,6 +14,7 @@ import multiprocessing as mp
 import os
 import sys
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
@@ -29,6 +30,17 @@ from cmpbench.worker import worker_main
 
 VALIDATION_TIMEOUT_S = 900.0
 Emit = Callable[[dict, object], None]
+
+
+def _context():
+    """A forkserver whose server has already imported torch and the worker: each worker then
+    starts in tens of milliseconds instead of seconds, yet still from a clean process that never
+    ran a planner (unlike plain fork from the parent). Falls back to spawn where unavailable."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["numpy", "torch", "cmpbench.runner", "cmpbench.worker", "cmpbench.validator"])
+    return ctx
 
 
 def hard_timeout(budget_s: float) -> float:
@@ -47,7 +59,7 @@ class ShardRunner:
 
     def __init__(self, suite: Suite, shard: Shard, emit: Emit) -> None:
         self.suite, self.shard, self.emit = suite, shard, emit
-        self.ctx = mp.get_context("spawn")
+        self.ctx = _context()
 
     def _row(self, qid: str, seed: int, status: str, reason: str, setup_s=None, pid=None, **fields) -> dict:
         s = self.shard
@@ -93,6 +105,7 @@ class ShardRunner:
     def run(self, tasks: list[tuple[str, int]]) -> None:
         i = 0
         while i < len(tasks):
+            t_start = time.perf_counter()
             proc, conn = self._start()
             msg = self._recv(proc, conn, self.suite.setup_timeout_s)
             if msg in ("timeout", "died") or msg[0] != "ready":
@@ -110,6 +123,7 @@ class ShardRunner:
                 return
             _, setup_s, seen = msg
             seen = set(seen)
+            start_s = time.perf_counter() - t_start - setup_s
             pid = proc.pid
             restart = False
             while i < len(tasks) and not restart:
@@ -141,7 +155,7 @@ class ShardRunner:
                     restart = True
                     continue
                 _, fields, waypoints = msg
-                self.emit(self._row(qid, seed, setup_s=setup_s, pid=pid, **fields), waypoints)
+                self.emit(self._row(qid, seed, setup_s=setup_s, pid=pid, worker_start_s=start_s, **fields), waypoints)
             if not restart:
                 conn.send(None)
                 proc.join(30)

@@ -130,7 +130,7 @@ def test_missing_or_foreign_checkpoint_is_a_clear_error(small_checkpoint, sphere
 
 def test_train_classmethod_writes_checkpoint_and_record(tmp_path, sphere):
     path = CoMPNetXPlanner.train("sphere-v1", out=tmp_path, progress=False, n_queries=4, expert_time_s=2.0,
-                                 epochs=2, hidden=(16,))
+                                 epochs=2, hidden=(16,), workers=1)
     assert path == tmp_path / "sphere-v1.pt"
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["expert"]["generation_s"] > 0 and meta["training"]["epochs_run"] == 2

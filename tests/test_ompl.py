@@ -107,3 +107,12 @@ def test_unknown_space_is_a_clear_error():
                          ids=["rrtconnect-projected", "rrtconnect-atlas", "rrtconnect-tb", "prm-projected"])
 def test_conformance(planner):
     check_planner(planner, "sphere-v1")
+
+
+def test_long_loops_do_not_leak():
+    """Lighter version of benchmarks/ompl_memory.py: RSS after 60 queries is within 2 MiB of
+    RSS after 20 (a space, planner and tree leaked per query would add far more)."""
+    from benchmarks.ompl_memory import rss_trace
+
+    trace = rss_trace("sphere-v1", "ompl-rrtconnect", {"space": "projected"}, 60, 5.0, every=20)
+    assert trace[-1][1] - trace[0][1] < 2.0, trace

@@ -56,11 +56,11 @@ def test_setup_failure_gives_one_crash_row_per_query(tmp_path):
     assert len(got) == 4 and all(r["status"] == "crash" and "model file is corrupt" in r["reason"] for r in got)
 
 
-def test_unsupported_scenario_gives_skipped_rows(tmp_path):
-    run_suite(suite({"id": "great-circle"}, budget_s=5) if False else parse_suite(
-        {"name": "t", "max_queries": 2, "scenarios": ["sphere-v1"], "planners": ["straight-projection"]}), tmp_path,
-        progress=False)
-    assert {r["status"] for r in rows(tmp_path)} <= {"success", "invalid_path", "no_solution"}
+def test_unsupported_scenario_gives_skipped_rows_with_the_reason(tmp_path):
+    run_suite(parse_suite({"name": "t", "max_queries": 2, "scenarios": ["bunny-v1"], "planners": ["great-circle"]}),
+              tmp_path, progress=False)
+    got = rows(tmp_path)
+    assert len(got) == 2 and all(r["status"] == "skipped" and "sphere" in r["reason"] for r in got)
 
 
 def _entry_point_dir(tmp_path):

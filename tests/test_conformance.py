@@ -1,0 +1,42 @@
+"""Every registered scenario and planner passes the conformance kit (SPEC §3)."""
+import pytest
+
+from cmpbench.registry import make_planner, planners, scenarios
+from cmpbench.testing import ConformanceError, check_planner, check_scenario
+
+# Where each planner is checked: the cheapest scenario it supports.
+CHECK_ON = {"heat-method": "bunny-v1", "cntfields": "sphere-v1", "cntfields-proj": "sphere-v1",
+            "pntfields": "sphere-v1", "compnetx": "sphere-v1"}
+BUILTIN_SCENARIOS = [s for s in scenarios.ids()]
+BUILTIN_PLANNERS = [p for p in planners.ids() if not p.startswith("test-")]
+
+
+@pytest.mark.parametrize("scenario_id", BUILTIN_SCENARIOS)
+def test_scenario_conformance(scenario_id):
+    check_scenario(scenario_id)
+
+
+@pytest.mark.parametrize("planner_id", BUILTIN_PLANNERS)
+def test_planner_conformance(planner_id):
+    check_planner(planner_id, CHECK_ON.get(planner_id, "sphere-v1"), budget_s=5.0)
+
+
+def test_the_kit_reports_every_broken_part_with_a_fix():
+    from bench_test_planners import SleepPlanner
+
+    class Broken(SleepPlanner):
+        id = "broken"
+
+        def __init__(self, on=("none",), sleep_s=0.0):
+            self.on = list(on) + ["x"]   # does not store its parameter unchanged
+            self.sleep_s = sleep_s
+
+    with pytest.raises(ConformanceError, match=r"__init__ must store each parameter unchanged"):
+        check_planner(Broken(), "sphere-v1")
+
+
+def test_make_planner_rejects_unknown_parameters_clearly():
+    from cmpbench.types import CmpbenchError
+
+    with pytest.raises(CmpbenchError, match="bad parameters for planner 'great-circle'"):
+        make_planner("great-circle", stepsize=0.1)
