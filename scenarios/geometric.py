@@ -26,6 +26,7 @@ the outward normal of the nearest piece). Gauss-Newton on it lands on ``p`` in o
 """
 from __future__ import annotations
 
+import abc
 import math
 
 import numpy as np
@@ -106,25 +107,27 @@ def _upper_parabola_foot_one(rho: float, z: float) -> float:
     return max(t, R)
 
 
-class Stage:
+class Stage(abc.ABC):
     """One piece of the union: its exact closest point, distance, outward normal, and a
     constraint row (the signed distance to the piece, positive on its outward side)."""
 
     name: str
 
+    @abc.abstractmethod
     def closest_points(self, q: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """Closest points ``[N, 3]`` on the piece."""
 
+    @abc.abstractmethod
     def normals_at(self, p: np.ndarray) -> np.ndarray:
         """Outward unit normal ``[N, 3]`` at points ``p`` of the piece."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def closest_one(self, q: tuple[float, float, float]) -> tuple[float, float, float]:
         """``closest_points`` for one state in plain floats (the per-state path)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def normal_one(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
-        raise NotImplementedError
+        """``normals_at`` for one point in plain floats."""
 
     def distance(self, q: np.ndarray) -> np.ndarray:
         q = _as_batch(q, 3)
