@@ -31,9 +31,9 @@ def _list(args) -> None:
 
 def _run(args) -> None:
     from cmpbench.runner import run_suite, summary_line
-    from cmpbench.suite import load_suite
+    from cmpbench.suite import load_suite, select
 
-    suite = load_suite(args.suite)
+    suite = select(load_suite(args.suite), args.group, args.max_queries)
     if args.device:
         suite = dataclasses.replace(suite, device=args.device)
     out = Path(args.out or Path("results") / suite.name)
@@ -105,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--jobs", type=int, default=1, help="shards run at once (1 keeps timings clean)")
     r.add_argument("--executor", default="local", choices=["local", "ray"])
     r.add_argument("--device", help="device for neural planners, e.g. cuda (overrides the suite)")
+    r.add_argument("--group", action="append", help="run only this group of the suite (repeatable)")
+    r.add_argument("--max-queries", type=int, help="at most this many queries per scenario (a quick subset)")
     r.set_defaults(fn=_run)
     rep = sub.add_parser("report", help="tables and figures from a results directory")
     rep.add_argument("results")

@@ -193,3 +193,20 @@ def parse_suite(raw: Any, name: str = "suite") -> Suite:
     setup_timeout = _number(raw.get("setup_timeout_s", 1800), "setup_timeout_s")
     return Suite(raw.get("name", name), json.loads(json.dumps(raw)), tuple(shards), threads,
                  str(raw.get("device", "cpu")), setup_timeout, base_seed)
+
+
+def select(suite: Suite, groups: list[str] | None = None, max_queries: int | None = None) -> Suite:
+    """A subset of a suite: only the named groups, and at most ``max_queries`` queries per shard.
+    Rows keep their keys, so a subset run can later be resumed into the full suite."""
+    shards = suite.shards
+    if groups:
+        known = sorted({s.group for s in shards})
+        unknown = [g for g in groups if g not in known]
+        if unknown:
+            raise CmpbenchError(f"unknown group {unknown[0]!r} in --group; the suite has: {', '.join(known)}")
+        shards = tuple(s for s in shards if s.group in groups)
+    if max_queries is not None:
+        if max_queries < 1:
+            raise CmpbenchError("--max-queries must be at least 1")
+        shards = tuple(dataclasses.replace(s, max_queries=min(max_queries, s.max_queries or max_queries)) for s in shards)
+    return dataclasses.replace(suite, shards=shards)

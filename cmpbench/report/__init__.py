@@ -64,7 +64,7 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True)
     if pictures:
         written += _path_pictures(directory, runs, out / "figures")
     if paper:
-        from cmpbench.report.paper import write_paper_comparison
+        from cmpbench.report.paper import training_costs, write_paper_comparison
 
-        written += write_paper_comparison(summary, out)
+        written += write_paper_comparison(runs, out, costs=training_costs())
     return written

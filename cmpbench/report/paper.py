@@ -1,0 +1,159 @@
+"""Side-by-side with the paper: its reported values, ours, and the ratio ours / paper.
+
+The mapping from our scenario ids and planner configurations to the paper's row names is
+explicit below; a paper row with no matching rows of ours is listed with the reason, never
+silently left out. For the geometric tables the paper used one start/goal pair (our query
+``paper-0``), so those rows are compared on ``paper-0`` alone and, separately, on all test queries.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from cmpbench.report.tables import summarize, to_latex, to_markdown
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+SCENARIOS = {"bunny": "bunny-v1", "geometric-no-obstacles": "geometric-v1",
+             "geometric-obstacles": "geometric-obstacles-v1", "cup": "cup-v1", "door": "door-v1"}
+#: Paper planner name → predicate on (planner id, params) of our configurations.
+PLANNERS = {
+    "C-NTFields": lambda pid, params: pid == "cntfields",
+    "P-NTFields": lambda pid, params: pid == "pntfields",
+    "HM": lambda pid, params: pid == "heat-method",
+    "CBiRRT": lambda pid, params: pid == "ompl-rrtconnect" and params.get("space", "projected") == "projected",
+    "CoMPNetX": lambda pid, params: pid == "compnetx",
+}
+SINGLE_QUERY = {"geometric-v1", "geometric-obstacles-v1"}
+
+
+def paper_tables() -> pd.DataFrame:
+    return pd.read_csv(DATA / "paper_tables.csv")
+
+
+def paper_costs() -> pd.DataFrame:
+    return pd.read_csv(DATA / "paper_costs.csv")
+
+
+def _fmt(v: float, digits: int = 2) -> str:
+    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}"
+
+
+def _ratio(ours: float, theirs: float) -> str:
+    if any(isinstance(x, float) and math.isnan(x) for x in (ours, theirs)) or not theirs:
+        return "–"
+    return f"{ours / theirs:.2f}×"
+
+
+def comparison(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per paper row (and per query subset), ours beside the paper's."""
+    import json
+
+    params = runs["params"].fillna("{}").map(json.loads)
+    out = []
+    for p in paper_tables().to_dict("records"):
+        sid = SCENARIOS[p["scenario"]]
+        match = PLANNERS[p["planner"]]
+        mask = (runs["scenario"] == sid) & pd.Series([match(pid, pr) for pid, pr in zip(runs["planner"], params)],
+                                                     index=runs.index, dtype=bool)
+        subsets = [("all test queries", mask)]
+        if sid in SINGLE_QUERY:
+            subsets.insert(0, ("paper-0 (the paper's query)", mask & (runs["query_id"] == "paper-0")))
+        for subset, m in subsets:
+            rec = {"table": p["table"], "scenario": sid, "planner": p["planner"], "queries": subset,
+                   "paper time (s)": f"{p['time_mean_s']:.2f} ± {p['time_std_s']:.2f}",
+                   "paper length": f"{p['length_mean']:.2f} ± {p['length_std']:.2f}",
+                   "paper margin": f"{p['margin_mean']:.2f} ± {p['margin_std']:.2f}",
+                   "paper sr (%)": f"{p['success_rate_pct']:.0f}"}
+            if not m.any():
+                out.append({**rec, "ours config": "–", "ours time (s)": "–", "ours length": "–", "ours margin": "–",
+                            "ours sr (%)": "–", "n": 0, "time ratio": "–", "length ratio": "–",
+                            "note": f"no rows of ours for {p['planner']} on {sid} in these results"})
+                continue
+            for s in summarize(runs[m]).to_dict("records"):
+                out.append({**rec, "ours config": s["config"],
+                            "ours time (s)": f"{_fmt(s['time_s_mean'], 3)} ± {_fmt(s['time_s_std'], 3)}",
+                            "ours length": f"{_fmt(s['length_mean'])} ± {_fmt(s['length_std'])}",
+                            "ours margin": f"{_fmt(s['margin_mean'], 3)} ± {_fmt(s['margin_std'], 3)}",
+                            "ours sr (%)": f"{_fmt(s['success_rate_pct'], 0)} [{_fmt(s['sr_ci_low_pct'], 0)}, "
+                                           f"{_fmt(s['sr_ci_high_pct'], 0)}]",
+                            "n": s["n"], "time ratio": _ratio(s["time_s_mean"], p["time_mean_s"]),
+                            "length ratio": _ratio(s["length_mean"], p["length_mean"]),
+                            "note": _verdict(s, p)})
+    return pd.DataFrame(out)
+
+
+def _verdict(ours: dict, paper: dict) -> str:
+    """Plain words on where we agree with the paper and where we fall short."""
+    notes = []
+    sr = ours["success_rate_pct"]
+    if not math.isnan(sr):
+        if sr + 1e-9 < paper["success_rate_pct"]:
+            notes.append(f"success below the paper's ({sr:.0f} % < {paper['success_rate_pct']:.0f} %)")
+        else:
+            notes.append("success ≥ paper")
+    t = ours["time_s_mean"]
+    if not math.isnan(t):
+        notes.append("faster than paper" if t <= paper["time_mean_s"] else "slower than paper")
+    return "; ".join(notes)
+
+
+def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | None = None) -> list[Path]:
+    table = comparison(runs)
+    files = [out / "paper_comparison.csv", out / "paper_comparison.md", out / "paper_comparison.tex"]
+    table.to_csv(files[0], index=False)
+    md = ["# Ours beside the paper", "",
+          "Paper: C-NTFields (Ni & Qureshi), measured on an RTX 3090 GPU. Ours: the machine in `manifest.json`. "
+          "Ratios are ours / paper; time and length over successful runs.", ""]
+    tex = []
+    for name, g in table.groupby("table", sort=False):
+        md += [f"## {name}", "", to_markdown(g.drop(columns=["table"])), ""]
+        tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper"))
+    if costs is not None and len(costs):
+        md += ["## Data generation and training time", "", to_markdown(costs), ""]
+        tex.append(to_latex(costs, caption="Data generation and training time: ours vs. the paper"))
+        files.append(out / "costs.csv")
+        costs.to_csv(files[-1], index=False)
+    files[1].write_text("\n".join(md))
+    files[2].write_text("\n".join(tex))
+    return files
+
+
+CHECKPOINTS = Path(__file__).resolve().parent.parent.parent / "planners" / "checkpoints"
+PAPER_NAME = {"cntfields": "C-NTFields", "pntfields": "P-NTFields", "compnetx": "CoMPNetX"}
+SCENARIO_GROUP = {"bunny-v1": "bunny", "geometric-v1": "geometric", "geometric-obstacles-v1": "geometric",
+                  "cup-v1": "manipulator", "door-v1": "manipulator"}
+
+
+def _find(meta, key: str):
+    """The first value stored under ``key`` anywhere in a nested checkpoint metadata dict."""
+    if isinstance(meta, dict):
+        if key in meta and isinstance(meta[key], (int, float)):
+            return float(meta[key])
+        for v in meta.values():
+            found = _find(v, key)
+            if found is not None:
+                return found
+    return None
+
+
+def training_costs(checkpoints: Path = CHECKPOINTS) -> pd.DataFrame:
+    """Data-generation and training seconds recorded in each committed checkpoint's metadata,
+    beside the paper's (which are per scenario group)."""
+    import json
+
+    paper = {(r["planner"], r["scenario_group"]): r for r in paper_costs().to_dict("records")}
+    rows = []
+    for meta_file in sorted(checkpoints.glob("*/*.json")):
+        planner, scenario = meta_file.parent.name, meta_file.stem
+        meta = json.loads(meta_file.read_text())
+        data_s, train_s = _find(meta, "data_generation_s"), _find(meta, "training_s")
+        ref = paper.get((PAPER_NAME.get(planner, planner), SCENARIO_GROUP.get(scenario, "")), {})
+        rows.append({"planner": planner, "scenario": scenario, "ours data generation (s)": _fmt(data_s, 1),
+                     "ours training (s)": _fmt(train_s, 0),
+                     "paper data generation (s)": _fmt(ref.get("data_generation_s", math.nan), 0),
+                     "paper training (s)": _fmt(ref.get("training_s", math.nan), 0),
+                     "training ratio": _ratio(train_s if train_s is not None else math.nan,
+                                              float(ref.get("training_s", math.nan)))})
+    return pd.DataFrame(rows)
