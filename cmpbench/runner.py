@@ -223,7 +223,7 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, jobs: int 
                 for fut in [pool.submit(ShardRunner(suite, shard, emit).run, tasks) for shard, tasks in work]:
                     fut.result()
         elif executor == "ray":
-            from cmpbench.executors.ray_executor import run_on_ray
+            from cmpbench.ray_executor import run_on_ray
 
             run_on_ray(suite, work, emit)
         else:
