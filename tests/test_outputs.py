@@ -1,0 +1,54 @@
+"""What a results directory turns into: report files, re-scoring, the OMPL database."""
+import json
+import sqlite3
+
+import pandas as pd
+import pytest
+
+from cmpbench.report import write_report
+from cmpbench.report.ompl_db import export_ompl_database
+from cmpbench.rescore import rescore
+from cmpbench.runner import run_suite
+from cmpbench.suite import parse_suite
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    suite = parse_suite({"name": "out", "max_queries": 8, "budget_s": 5, "scenarios": ["sphere-v1"],
+                         "planners": ["great-circle", "straight-projection"]})
+    run_suite(suite, out, progress=False)
+    return out
+
+
+def test_manifest_records_provenance(results):
+    batch = json.loads((results / "manifest.json").read_text())["batches"][0]
+    for key in ("git_sha", "git_dirty", "packages", "machine", "threads", "base_seed", "query_files", "command"):
+        assert key in batch
+    assert batch["packages"]["torch"].startswith("2.13.0") and "sphere-v1.json" in batch["query_files"]
+    assert batch["status_counts"] and batch["rows_written"] == 16
+
+
+def test_report_writes_tables_and_figures(results):
+    files = write_report(results, paper=True)
+    names = {f.name for f in files}
+    assert {"tables.md", "tables.tex", "summary.csv", "time_sphere-v1.pdf", "success_vs_budget_sphere-v1.png",
+            "paper_comparison.md"} <= names
+    summary = pd.read_csv(results / "report" / "summary.csv")
+    assert summary.set_index("config").loc["great-circle", "success_rate_pct"] == 100.0
+
+
+def test_rescoring_stored_paths_agrees_with_the_rows(results):
+    report = rescore(results)
+    assert report["n"] > 0 and report["differ"] == [] and report["missing"] == 0
+
+
+def test_ompl_database_has_one_run_per_row_and_the_validator_verdict(results):
+    db = export_ompl_database(results)
+    rows = pd.read_csv(results / "runs.csv")
+    with sqlite3.connect(db) as c:
+        n, solved = c.execute("SELECT count(*), sum(solved) FROM runs").fetchone()
+        configs = {r[0] for r in c.execute("SELECT name FROM plannerConfigs")}
+        best = c.execute("SELECT plannerName, solved_rate FROM bestPlannerConfigs").fetchall()
+    assert n == len(rows) and solved == (rows["status"] == "success").sum()
+    assert configs == {"great-circle", "straight-projection"} and dict(best)["great-circle"] == 1.0
