@@ -104,7 +104,7 @@ class _ClosedFormConstraint(_RowsConstraint):
 
     def project(self, x: np.ndarray) -> bool:
         self.calls["project"] += 1
-        out = self._project(np.array(x), **self._kwargs)
+        out = self._project(x, **self._kwargs)
         q, ok = out if isinstance(out, tuple) else (out, True)
         x[:] = q
         return bool(ok)
@@ -116,16 +116,34 @@ def _has_own_project(source: Any) -> bool:
     return callable(getattr(source, "project", None))
 
 
-def _validity_checker(is_valid, dim: int):
-    """``state → bool`` through ``scenario.is_valid``; holds a buffer and the bound method only."""
+def _validity_checker(scenario: Scenario):
+    """``state → bool``, the scenario's ``is_valid`` for one state, holding plain data only (a
+    buffer, the bounds as floats, a bound method; never the space). It is OMPL's most frequent
+    callback, so where the scenario keeps the base ``is_valid`` (bounds, then
+    ``collision_free``) the bounds are checked on Python floats and ``collision_free`` is called
+    only if the scenario overrides it: numpy's per-call overhead on a [1, m] array is most of
+    the cost (see ``benchmarks/ompl_profile.py``)."""
+    dim = scenario.dim
     buf = np.empty((1, dim))
     index = tuple(range(dim))
+    if type(scenario).is_valid is not Scenario.is_valid:
+        is_valid = scenario.is_valid
+
+        def check(state) -> bool:
+            for i in index:
+                buf[0, i] = state[i]
+            return bool(is_valid(buf)[0])
+        return check
+    box = tuple((i, float(lo), float(hi)) for i, (lo, hi) in enumerate(scenario.bounds))
+    collision_free = scenario.collision_free if type(scenario).collision_free is not Scenario.collision_free else None
 
     def check(state) -> bool:
-        for i in index:
-            buf[0, i] = state[i]
-        return bool(is_valid(buf)[0])
-
+        for i, lo, hi in box:
+            x = state[i]
+            if not lo <= x <= hi:
+                return False
+            buf[0, i] = x
+        return collision_free is None or bool(collision_free(buf)[0])
     return check
 
 
@@ -171,7 +189,7 @@ class _OMPLConstrainedPlanner(Planner):
         ou.setLogLevel(ou.LOG_WARN)  # OMPL's Info/Debug lines would flood benchmark logs
         self._delta = self.delta if self.delta is not None else min(0.05, scenario.resolution)
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
-        self._checker = _validity_checker(scenario.is_valid, scenario.dim)
+        self._checker = _validity_checker(scenario)
         self._staged = all(hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
 
     # ------------------------------------------------------------------------ solve
@@ -206,6 +224,10 @@ class _OMPLConstrainedPlanner(Planner):
             current = path[-1]
         waypoints = np.concatenate(pieces)
         waypoints[-1] = query.goal
+        # Atlas and tangent-bundle solutions can contain edges that no discrete geodesic joins
+        # (a chart that reaches across a thin part, a lazily checked edge); interpolation then
+        # leaves a jump. The validator judges it; the largest step helps to see why.
+        extras["max_step"] = float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).max())
         return PlanResult(waypoints, True, extras)
 
     def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
