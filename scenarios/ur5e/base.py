@@ -10,7 +10,7 @@ from cmpbench.scenario import Scenario, _as_batch
 from cmpbench.types import CmpbenchError
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.cabinet import Cabinet, table_box
-from scenarios.ur5e.clearance import SphereModel, boxes_clearance, chunked
+from scenarios.ur5e.clearance import MARGIN, ArmGeometry, chunked
 
 GRIPPER = rb.Part("gripper", "box", (0.035, 0.045, 0.05), (0.0, 0.0, 0.05))   # a 2-finger gripper's body, 10 cm long
 
@@ -30,7 +30,7 @@ class ArmScenario(Scenario):
         self.scene = rb.BulletScene(self.tool)
         for name, centre, half in self.boxes:
             self.scene.add_box(name, half, centre)
-        self._spheres: SphereModel | None = None
+        self._geometry: ArmGeometry | None = None
 
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:
@@ -54,28 +54,31 @@ class ArmScenario(Scenario):
         return out
 
     @property
-    def spheres(self) -> SphereModel:
-        if self._spheres is None:
-            self._spheres = SphereModel(self.tool, self.scene.self_pairs)
-        return self._spheres
+    def geometry(self) -> ArmGeometry:
+        """Outer link models for the torch clearance (built on first use, a few seconds)."""
+        if self._geometry is None:
+            self._geometry = ArmGeometry(self.tool, self.scene.self_pairs)
+        return self._geometry
 
-    def _extra_clearance(self, q: torch.Tensor, centres: torch.Tensor, radii: torch.Tensor) -> torch.Tensor | None:
+    def _extra_clearance(self, q: torch.Tensor, rot, pos, verts) -> torch.Tensor | None:
         """Clearance to configuration-dependent obstacles, ``[N]`` or None."""
         return None
 
     def clearance(self, q: torch.Tensor) -> torch.Tensor:
         """Conservative signed clearance (m) of arm, tool and held object against the cabinet,
-        the table, the door and the arm itself (see :mod:`scenarios.ur5e.clearance`)."""
-        sm = self.spheres
+        the table, the door and the arm itself (see :mod:`scenarios.ur5e.clearance`).
+        Not differentiable (pytorch-kinematics poses are, the min/max structure is piecewise)."""
+        geo = self.geometry
 
         def batch(x):
-            centres = sm.world_spheres(x)
-            moving, radii = centres[:, sm.moving], sm.radii[sm.moving]
-            c = torch.minimum(sm.self_clearance(centres), boxes_clearance(moving, radii, self.boxes))
-            extra = self._extra_clearance(x, moving, radii)
-            return c if extra is None else torch.minimum(c, extra)
+            with torch.no_grad():
+                rot, pos = geo.poses(x)
+                verts = geo.world_vertices(rot, pos)
+                c = torch.minimum(geo.self_clearance(rot, pos, verts), geo.boxes_clearance(rot, pos, verts, self.boxes))
+                extra = self._extra_clearance(x, rot, pos, verts)
+                return (c if extra is None else torch.minimum(c, extra)) - MARGIN
 
-        return chunked(batch, q).to(q.dtype)
+        return chunked(batch, q.detach(), chunk=256).to(q.dtype)
 
     # -------------------------------------------------------------------- projection
     def project(self, q, *, tol=None, max_iter=50):

@@ -1,18 +1,22 @@
 """A batched torch clearance of the arm that is conservative with respect to pybullet.
 
-Each geometry link is covered by spheres: pybullet collides a link mesh as its convex hull,
-so the spheres cover that hull's surface. Centres come from k-means on points inside the hull
-and every sphere's radius is the farthest dense surface sample assigned to it plus the sample
-set's covering radius (measured against a ten times denser set, with a safety factor), so
-every point of the hull surface lies in some sphere. A box or another link that touches the
-hull therefore touches a sphere, and
+pybullet collides each link mesh as its convex hull ``P``. Every link (and tool part) gets
+two outer models, both of which contain ``P``:
 
-    d_c(q) = min( min_{sphere s, box b} sdf_b(c_s) − r_s ,  min_{self pairs} |c_s − c_t| − r_s − r_t )
+* a polytope ``Q ⊇ P`` whose faces are P's supporting planes along a fixed set of directions
+  ``G`` (128 Fibonacci directions ± and the link axes) — at most a couple of millimetres
+  larger than ``P`` — with its vertices;
+* spheres covering P's surface (k-means centres inside ``P``; radius = farthest dense surface
+  sample assigned, plus that sample set's measured covering radius with a safety factor).
 
-is ≤ 0 whenever pybullet reports a contact (conservative), and a lower bound on the true
-clearance otherwise. (A box entirely inside a link without touching its surface cannot occur
-with the cabinet's boards.) Primitive tool parts (gripper box, cup cylinder) are covered the
-same way from their exact surfaces.
+Against a box the clearance is a separating-axis bound: for any unit axis ``u``, the gap
+between the projections of ``Q`` and the box is ≤ their Euclidean distance, and ≤ 0 if they
+overlap. Axes used: the directions ``G`` of the link (whose supports are precomputed) and the
+box's own axes. Between two links, the bound is the larger of the sphere-sphere gap and the
+polytope projection gap along the axis joining their closest spheres and along the world axes.
+Every term is therefore a lower bound of the true distance between the hulls: the clearance
+never reports a colliding configuration as free (tested against pybullet), and it is tight
+where a box face or a link's face direction separates (boards, shelf edges).
 """
 from __future__ import annotations
 
@@ -20,13 +24,15 @@ import numpy as np
 import torch
 import trimesh
 from scipy.cluster.vq import kmeans2
-from scipy.spatial import Delaunay, cKDTree
+from scipy.spatial import ConvexHull, HalfspaceIntersection, cKDTree
 
 from scenarios.ur5e import robot as rb
-
-SPHERES_PER_LINK = {"base_link_inertia": 8, "shoulder_link": 12, "upper_arm_link": 32, "forearm_link": 32,
-                    "wrist_1_link": 12, "wrist_2_link": 12, "wrist_3_link": 10}
-PART_SPHERES = {"box": 16, "cylinder": 8}
+SPHERES_PER_LINK = {"base_link_inertia": 4, "shoulder_link": 8, "upper_arm_link": 16, "forearm_link": 16,
+                    "wrist_1_link": 8, "wrist_2_link": 8, "wrist_3_link": 6}
+PART_SPHERES = {"box": 8, "cylinder": 6}
+#: Subtracted from every bound: pybullet's convex hulls and collision margins put its surfaces up
+#: to ~1–2 mm off the exact hulls (measured), and a lower bound must hold against pybullet.
+MARGIN = 0.005
 _SEED = 7
 
 
@@ -58,11 +64,12 @@ def cover_spheres(shape: trimesh.Trimesh, k: int, seed: int = _SEED) -> np.ndarr
     """``[k, 4]`` spheres (centre, radius) whose union contains the surface of ``shape``."""
     rng = np.random.default_rng(seed)
     lo, hi = shape.bounds
-    box = rng.uniform(lo, hi, size=(10000, 3))
-    inner = box[Delaunay(shape.convex_hull.vertices).find_simplex(box) >= 0]
+    box = rng.uniform(lo, hi, size=(4000, 3))
+    planes = ConvexHull(shape.convex_hull.vertices).equations          # a·x + b ≤ 0 inside
+    inner = box[(box @ planes[:, :3].T + planes[:, 3] <= 0).all(axis=1)]
     centres, _ = kmeans2(np.asarray(inner, float), k, seed=rng, minit="++")
-    surface = np.concatenate([trimesh.sample.sample_surface(shape, 4000, seed=seed)[0], shape.vertices])
-    test = trimesh.sample.sample_surface(shape, 30000, seed=seed + 1)[0]
+    surface = np.concatenate([trimesh.sample.sample_surface(shape, 2000, seed=seed)[0], shape.vertices])
+    test = trimesh.sample.sample_surface(shape, 10000, seed=seed + 1)[0]
     cover = cKDTree(surface).query(test)[0].max() * 1.2 + 1e-4
     dist, idx = cKDTree(centres).query(surface)
     radius = np.array([dist[idx == j].max() if np.any(idx == j) else 0.0 for j in range(k)])
@@ -70,8 +77,31 @@ def cover_spheres(shape: trimesh.Trimesh, k: int, seed: int = _SEED) -> np.ndarr
     return np.concatenate([centres[keep], (radius[keep] + cover)[:, None]], axis=1)
 
 
-class SphereModel:
-    """Spheres of every geometry link, posed in batch with pytorch-kinematics."""
+def fibonacci_directions(n: int) -> np.ndarray:
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    r = np.sqrt(1 - z ** 2)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+#: Directions (link frame) of the outer polytopes' faces: symmetric, so index d + D/2 is −G[d].
+_HALF = np.concatenate([np.eye(3), fibonacci_directions(64)])
+DIRECTIONS = np.concatenate([_HALF, -_HALF])
+
+
+def outer_polytope(shape: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices of ``Q = {x : g·x ≤ h_P(g), g ∈ DIRECTIONS} ⊇ hull(shape)`` and ``h_P(DIRECTIONS)``."""
+    v = np.asarray(shape.convex_hull.vertices, float)
+    support = (v @ DIRECTIONS.T).max(axis=0)
+    inner = v.mean(axis=0)
+    hs = HalfspaceIntersection(np.concatenate([DIRECTIONS, -support[:, None]], axis=1), inner)
+    verts = hs.intersections[ConvexHull(hs.intersections).vertices]
+    return verts, (verts @ DIRECTIONS.T).max(axis=0)
+
+
+class ArmGeometry:
+    """Outer models of every geometry link, posed in batch with pytorch-kinematics."""
 
     def __init__(self, tool: rb.Tool, self_pairs: list[tuple[str, str]]) -> None:
         hulls = _link_hulls(tool)
@@ -81,50 +111,81 @@ class SphereModel:
         self.link_of = torch.tensor(np.concatenate([[i] * len(s) for i, s in enumerate(spheres)]))
         sph = torch.tensor(np.concatenate(spheres))
         self.centres, self.radii = sph[:, :3], sph[:, 3]
+        polys = [outer_polytope(hulls[name]) for name in self.links]
+        n_v = max(len(v) for v, _ in polys)   # pad with repeats so links batch as [L, V, 3]
+        self.vertices = torch.tensor(np.stack([np.concatenate([v, np.repeat(v[:1], n_v - len(v), 0)]) for v, _ in polys]))
+        self.support = torch.tensor(np.stack([h for _, h in polys]))              # [L, D]
+        self.directions = torch.tensor(DIRECTIONS)                                 # [D, 3]
+        d = len(DIRECTIONS)
+        self.anti = torch.tensor((np.arange(d) + d // 2) % d)
         # the base never moves and stands clear of everything, so only moving links meet obstacles
-        self.moving = self.link_of != self.links.index("base_link_inertia")
+        self.moving = torch.tensor([n != "base_link_inertia" for n in self.links])
         self.chain = rb.full_chain(tool)
         members = [torch.nonzero(self.link_of == i)[:, 0] for i in range(len(self.links))]
-        self.pairs = [(members[self.links.index(a)], members[self.links.index(b)]) for a, b in self_pairs]
+        self.pairs = [(self.links.index(a), self.links.index(b), members[self.links.index(a)], members[self.links.index(b)])
+                      for a, b in self_pairs]
 
-    def world_spheres(self, q: torch.Tensor) -> torch.Tensor:
-        """Sphere centres ``[N, S, 3]`` in the world frame."""
+    def poses(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Link rotations ``[N, L, 3, 3]`` and positions ``[N, L, 3]`` (world)."""
         frames = self.chain.forward_kinematics(q.to(torch.float64))
-        mats = torch.stack([frames[name].get_matrix() for name in self.links], dim=1)   # [N, L, 4, 4]
-        m = mats[:, self.link_of]                                                       # [N, S, 4, 4]
-        return (m[..., :3, :3] @ self.centres[None, :, :, None])[..., 0] + m[..., :3, 3]
+        mats = torch.stack([frames[name].get_matrix() for name in self.links], dim=1)
+        return mats[..., :3, :3], mats[..., :3, 3]
 
-    def self_clearance(self, centres: torch.Tensor) -> torch.Tensor:
-        """``[N]`` min over the checked link pairs of sphere-sphere gaps."""
-        gaps = [(torch.cdist(centres[:, a], centres[:, b]) - self.radii[a][:, None] - self.radii[b]).flatten(1).min(dim=1).values
-                for a, b in self.pairs]
+    def world_vertices(self, rot: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
+        """Polytope vertices in the world, ``[N, L, 3, V]`` (coordinates before vertices)."""
+        return rot @ self.vertices.transpose(1, 2) + pos[..., None]
+
+    def _direction_supports(self, rot, pos):
+        """World directions ``u = R g`` as ``[N, L, 3, D]`` and the supports of Q along them."""
+        u = rot @ self.directions.T
+        return u, self.support[self.moving] + (pos[:, :, None, :] @ u)[:, :, 0]
+
+    def boxes_clearance(self, rot, pos, verts, boxes) -> torch.Tensor:
+        """``[N]`` separating-axis bound of the moving links against axis-aligned boxes."""
+        m = self.moving
+        rot, pos, verts = rot[:, m], pos[:, m], verts[:, m]
+        bc = torch.tensor(np.array([b[1] for b in boxes]))
+        bh = torch.tensor(np.array([b[2] for b in boxes]))
+        # box axes = world axes: interval of the link's vertices vs the box's
+        lo, hi = verts.min(dim=-1).values, verts.max(dim=-1).values                    # [N, L, 3]
+        gap_box = torch.maximum(lo[:, :, None] - (bc + bh), (bc - bh) - hi[:, :, None]).max(dim=-1).values  # [N, L, B]
+        # link directions: support of Q along u is precomputed; the box's is c·u + h·|u|
+        u, s_link = self._direction_supports(rot, pos)
+        s_box = bc @ u + bh @ u.abs()                                                  # [N, L, B, D]
+        gap_dir = (-s_link[:, :, None, self.anti] - s_box).max(dim=-1).values           # min_Q u·x − max_B u·x
+        return torch.maximum(gap_box, gap_dir).flatten(1).min(dim=1).values
+
+    def posed_box_clearance(self, rot, pos, verts, centre, box_rot, half) -> torch.Tensor:
+        """``[N]`` bound against one rotated box per configuration (``centre [N, 3]``,
+        ``box_rot [N, 3, 3]``, ``half [3]``), e.g. the door panel at θ(q)."""
+        m = self.moving
+        rot, pos, verts = rot[:, m], pos[:, m], verts[:, m]
+        local = box_rot.transpose(1, 2)[:, None] @ (verts - centre[:, None, :, None])   # [N, L, 3, V]
+        lo, hi = local.min(dim=-1).values, local.max(dim=-1).values
+        gap_box = torch.maximum(lo - half, -half - hi).max(dim=-1).values               # [N, L]
+        u, s_link = self._direction_supports(rot, pos)
+        s_box = (centre[:, None, None, :] @ u)[:, :, 0] + (half @ (box_rot.transpose(1, 2)[:, None] @ u).abs())
+        gap_dir = (-s_link[:, :, self.anti] - s_box).max(dim=-1).values
+        return torch.maximum(gap_box, gap_dir).min(dim=1).values
+
+    def self_clearance(self, rot, pos, verts) -> torch.Tensor:
+        """``[N]`` min over the checked link pairs of max(sphere gap, projection gaps)."""
+        centres = (rot[:, self.link_of] @ self.centres[:, :, None])[..., 0] + pos[:, self.link_of]
+        world_axes = torch.eye(3, dtype=verts.dtype)
+        rows = torch.arange(len(verts))
+        gaps = []
+        for la, lb, a, b in self.pairs:
+            g = torch.cdist(centres[:, a], centres[:, b]) - self.radii[a][:, None] - self.radii[b]
+            best = g.flatten(1).argmin(dim=1)
+            axis = centres[rows, b[best % len(b)]] - centres[rows, a[best // len(b)]]
+            axis = axis / axis.norm(dim=1, keepdim=True).clamp(min=1e-12)
+            axes = torch.cat([axis[:, None], world_axes.expand(len(g), 3, 3)], dim=1)   # [N, 4, 3]
+            pa, pb = axes @ verts[:, la], axes @ verts[:, lb]                            # [N, 4, V]
+            proj = torch.maximum(pb.min(dim=-1).values - pa.max(dim=-1).values, pa.min(dim=-1).values - pb.max(dim=-1).values)
+            gaps.append(torch.maximum(g.flatten(1).min(dim=1).values, proj.max(dim=1).values))
         return torch.stack(gaps, dim=1).min(dim=1).values
 
 
-def box_sdf(points: torch.Tensor, centre: torch.Tensor, half: torch.Tensor) -> torch.Tensor:
-    """Exact signed distance of points ``[..., 3]`` to axis-aligned boxes (broadcast)."""
-    d = (points - centre).abs() - half
-    outside = d.clamp(min=0).norm(dim=-1)
-    inside = d.max(dim=-1).values.clamp(max=0)
-    return outside + inside
-
-
-def boxes_clearance(centres: torch.Tensor, radii: torch.Tensor, boxes: list[tuple[str, np.ndarray, np.ndarray]]) -> torch.Tensor:
-    """``[N]`` min over spheres and axis-aligned boxes of ``sdf − r``."""
-    bc = torch.tensor(np.array([b[1] for b in boxes]), dtype=centres.dtype)
-    bh = torch.tensor(np.array([b[2] for b in boxes]), dtype=centres.dtype)
-    sdf = box_sdf(centres[:, :, None, :], bc, bh) - radii[:, None]   # [N, S, B]
-    return sdf.flatten(1).min(dim=1).values
-
-
-def posed_box_clearance(centres: torch.Tensor, radii: torch.Tensor, centre: torch.Tensor, rot: torch.Tensor,
-                        half: torch.Tensor) -> torch.Tensor:
-    """``[N]`` min over spheres of ``sdf − r`` for one rotated box per configuration
-    (``centre [N, 3]``, ``rot [N, 3, 3]``), e.g. the door panel at θ(q)."""
-    local = ((centres - centre[:, None]) @ rot)   # rows: rotᵀ (c − centre)
-    return (box_sdf(local, torch.zeros(3, dtype=centres.dtype), half) - radii).min(dim=1).values
-
-
-def chunked(fn, q: torch.Tensor, chunk: int = 4096) -> torch.Tensor:
+def chunked(fn, q: torch.Tensor, chunk: int = 512) -> torch.Tensor:
     """Apply a batched clearance in chunks so memory stays bounded for large N."""
     return torch.cat([fn(q[i:i + chunk]) for i in range(0, len(q), chunk)]) if len(q) else q.new_zeros(0)

@@ -24,7 +24,6 @@ from cmpbench.queries import query_record
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario
 from scenarios.ur5e.cabinet import Cabinet, Door
-from scenarios.ur5e.clearance import posed_box_clearance
 
 QUERY_SEED = 20261215
 LEVER = 0.1                      # ℓ (m) weighting the orientation error in d_M
@@ -78,12 +77,12 @@ class DoorScenario(ArmScenario):
         centre, rot, _ = self.door.panel(theta)
         self.scene.move(self.panel_body, centre, Rotation.from_matrix(rot).as_quat())
 
-    def _extra_clearance(self, q, centres, radii):
+    def _extra_clearance(self, q, rot, pos, verts):
         theta = np.clip(self.door_angle(self.tcp(q.detach().numpy())[:, :3, 3]), 0.0, self.door.theta_max)
         panels = [self.door.panel(t) for t in theta]
         centre = torch.tensor(np.array([c for c, _, _ in panels]))
-        rot = torch.tensor(np.array([r for _, r, _ in panels]))
-        return posed_box_clearance(centres, radii, centre, rot, torch.tensor(panels[0][2]))
+        box_rot = torch.tensor(np.array([r for _, r, _ in panels]))
+        return self.geometry.posed_box_clearance(rot, pos, verts, centre, box_rot, torch.tensor(panels[0][2]))
 
     # ------------------------------------------------------------------ manifold
     def _nearest_theta(self, t: np.ndarray) -> np.ndarray:
@@ -93,8 +92,7 @@ class DoorScenario(ArmScenario):
             pos = np.linalg.norm(t[:, None, :3, 3] - h[..., :3, 3], axis=-1) if theta.ndim == 2 else \
                 np.linalg.norm(t[:, :3, 3] - h[..., :3, 3], axis=-1)
             rel = np.swapaxes(h[..., :3, :3], -1, -2) @ (t[:, None, :3, :3] if theta.ndim == 2 else t[:, :3, :3])
-            ang = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1))
-            return pos ** 2 + (LEVER * ang) ** 2
+            return pos ** 2 + (LEVER * rotation_angle(rel)) ** 2
         grid = np.linspace(0.0, self.door.theta_max, 33)
         best = grid[np.argmin(cost(np.broadcast_to(grid, (len(t), len(grid)))), axis=1)]
         step = grid[1] - grid[0]
@@ -119,7 +117,7 @@ class DoorScenario(ArmScenario):
         t = self.tcp(q)
         h = self._handle_frames(self._nearest_theta(t))
         pos = np.linalg.norm(t[:, :3, 3] - h[:, :3, 3], axis=1)
-        ang = np.linalg.norm(rb.rotation_log(np.swapaxes(h[:, :3, :3], 1, 2) @ t[:, :3, :3]), axis=1)
+        ang = rotation_angle(np.swapaxes(h[:, :3, :3], 1, 2) @ t[:, :3, :3])
         return np.sqrt(pos ** 2 + (LEVER * ang) ** 2)
 
     def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
@@ -213,6 +211,12 @@ class DoorScenario(ArmScenario):
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.ur5e:DoorScenario.generate_queries",
                 "splits": {"test": self._pairs(rng, 30, "test"), "train": self._pairs(rng, 100, "train"),
                            "warmup": self._pairs(rng, 5, "warmup")}}
+
+
+def rotation_angle(rel: np.ndarray) -> np.ndarray:
+    """Angle of rotations ``[..., 3, 3]``, accurate near 0 (atan2 form, unlike arccos)."""
+    vee = np.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0], rel[..., 1, 0] - rel[..., 0, 1]], -1)
+    return np.arctan2(np.linalg.norm(vee, axis=-1) / 2, (np.trace(rel, axis1=-2, axis2=-1) - 1) / 2)
 
 
 def rot_z_batch(theta: np.ndarray) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""door-v1: the handle-on-arc constraint, the kept IK branch, the moving door panel and the
+conservative clearance."""
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from cmpbench.queries import regenerated_bytes
+from cmpbench.scenario import file_sha256
+from cmpbench.testing import check_scenario
+from scenarios.ur5e import DoorScenario
+from scenarios.ur5e import robot as rb
+from test_cup import _conservative
+
+
+@pytest.fixture(scope="module")
+def door():
+    return DoorScenario()
+
+
+def test_conformance(door):
+    check_scenario(door)
+
+
+def test_query_file_pinned_and_reproducible(door):
+    assert file_sha256(door.query_file) == door.query_sha256
+    assert regenerated_bytes(door) == door.query_file.read_bytes()
+
+
+def test_every_query_endpoint_valid_on_the_arc_and_on_the_kept_branch(door):
+    for split, n in {"test": 30, "train": 100, "warmup": 5}.items():
+        qs = door.queries(split)
+        assert len(qs) == n
+        for q in qs:
+            for x, theta in ((q.start, q.meta["start_theta"]), (q.goal, q.meta["goal_theta"])):
+                assert door.manifold_distance(x[None])[0] <= 1e-6 and door.is_valid(x[None])[0]
+                assert door.door_angle(door.tcp(x)[:, :3, 3])[0] == pytest.approx(theta, abs=1e-6)
+                assert np.abs(x - door.at_angle(theta)).max() < 1e-4   # the branch's configuration (θ stored to 1e-6)
+            assert q.meta["start_theta"] <= 0.5 and q.meta["goal_theta"] >= 1.2
+
+
+def test_kept_branch_is_connected_and_collision_free(door):
+    arc = door.arc
+    assert np.abs(np.diff(arc, axis=0)).max() < 0.1         # 0.01 rad of door angle moves no joint by more
+    assert door.is_valid(arc).all()
+    assert door.manifold_distance(arc).max() < 1e-9
+
+
+def test_distance_is_the_radial_offset_off_the_arc(door):
+    for theta, delta in ((0.3, 0.004), (1.0, 0.02), (1.4, -0.01)):
+        target = door.door.handle_pose(theta)
+        radial = np.append(target[:2, 3] - door.door.hinge, 0.0)
+        target[:3, 3] += delta * radial / np.linalg.norm(radial)
+        q, ok = rb.solve_ik(door.kin, target, door.at_angle(theta), door.bounds)
+        assert ok
+        assert door.manifold_distance(q[None])[0] == pytest.approx(abs(delta), abs=1e-9)
+        assert door.constraint(q)[0] == pytest.approx(delta, abs=1e-9)
+
+
+def test_orientation_error_enters_with_the_lever(door):
+    theta, angle = 0.8, 0.05
+    target = door.door.handle_pose(theta)
+    target[:3, :3] = target[:3, :3] @ Rotation.from_rotvec([angle, 0, 0]).as_matrix()   # about the bar axis
+    q, ok = rb.solve_ik(door.kin, target, door.at_angle(theta), door.bounds)
+    assert ok
+    d = door.manifold_distance(q[None])[0]
+    assert 0 < d <= 0.1 * angle + 1e-9                       # the nearest pose on the arc is at most this far
+    assert np.linalg.norm(door.constraint(q)[2:]) == pytest.approx(angle, abs=1e-9)
+
+
+def test_jacobian_matches_finite_differences_off_manifold(door):
+    q = door.arc[::40] + np.random.default_rng(4).normal(scale=0.1, size=(4, 6))
+    h = 1e-6
+    jac = door.constraint_jacobian(q)
+    fd = np.stack([(door.constraint(q + h * e) - door.constraint(q - h * e)) / (2 * h) for e in np.eye(6)], axis=2)
+    assert np.abs(jac - fd).max() < 1e-6
+
+
+def test_projection_returns_to_the_arc(door):
+    rng = np.random.default_rng(5)
+    for q in door.queries("train")[:10]:
+        p, ok = door.project(q.start + rng.normal(scale=0.03, size=6))
+        assert ok and door.manifold_distance(p[None])[0] < 1e-9
+
+
+def test_door_panel_follows_the_handle(door):
+    q = door.queries("test")[0]
+    door.is_valid(q.goal[None])
+    import pybullet as p
+    pos, _ = p.getBasePositionAndOrientation(door.panel_body, physicsClientId=door.scene.client)
+    assert np.allclose(pos, door.door.panel(q.meta["goal_theta"])[0], atol=1e-6)
+    # the closed door's panel is in the way of the open-door arm pose seen through a closed door
+    centre, rot, _ = door.door.panel(0.0)
+    door.scene.move(door.panel_body, centre, Rotation.from_matrix(rot).as_quat())
+    assert door.scene.colliding(door.at_angle(0.05)) is False
+
+
+def test_torch_clearance_is_conservative(door):
+    q, c, free = _conservative(door, 7000, np.random.default_rng(8))
+    assert (~free).sum() > 2000 and free.sum() > 2000
+    assert not np.any((c > 0) & ~free), f"{int(((c > 0) & ~free).sum())} colliding configurations reported free"
+    assert (c > 0).sum() > 0.3 * free.sum()
