@@ -97,7 +97,7 @@ SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
     "sphere-v1": dict(epsilon=0.1, lam=0.25, delta_sample=0.1, d_min=0.005, d_max=0.1,
                       alpha=0.015, goal_radius=0.03, max_iterations=400, epochs=1000),
     "bunny-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04,
-                     alpha=0.005, goal_radius=0.01, max_iterations=500, epochs=2000),
+                     alpha=0.005, goal_radius=0.01, max_iterations=500, epochs=2000, val_every=150),
     "geometric-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
                          alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
     "geometric-obstacles-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import math
 import platform
 import time
@@ -28,6 +29,7 @@ from planners.cntfields.loop import bidirectional_descent
 from planners.cntfields.model import TimeField
 
 CHECKPOINT_FORMAT = 1
+log = logging.getLogger(__name__)
 
 
 def beta_schedule(epoch: int, config: CNTFieldsConfig) -> float:
@@ -139,6 +141,7 @@ def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "c
             if best_key is None or key[:2] >= best_key[:2]:   # ties: the later, more trained epoch
                 best, best_key = copy.deepcopy(model.state_dict()), key
             bar.set_postfix(loss=f"{value:.3g}", val=f"{score['success']:.2f}/{score['success_plain']:.2f}")
+            log.info("%s epoch %d loss %.4g val %s (%.0f s)", scenario.id, epoch, value, score, time.perf_counter() - t0)
     train_s = time.perf_counter() - t0
     return {"format": CHECKPOINT_FORMAT, "scenario": scenario.id, "dim": scenario.dim, "config": config.as_dict(),
             "state_dict": best, "selected_epoch": best_key[2], "data_generation_s": data.seconds,
