@@ -41,7 +41,7 @@ def evaluate(planner_id: str, params: dict, scenario, queries, budget_s: float) 
         result = planner.solve(query.with_seed(i), Budget(time_s=budget_s))
         elapsed = time.perf_counter() - t0
         check = validate(scenario, query, result.waypoints, result.claimed_solved)
-        rows.append({"planner": planner_id, "scenario": scenario.id, "query": query.id,
+        rows.append({"planner": planner_id, "uniform_probability": params.get("uniform_probability", ""), "scenario": scenario.id, "query": query.id,
                      "status": check.status, "reason": check.reason, "time_s": elapsed, "setup_s": setup_s,
                      "length": check.length, "margin": check.margin})
     return rows
@@ -76,6 +76,8 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=10.0, help="time budget per query (s)")
     parser.add_argument("--paper-costs", help="CSV of the paper's data-generation and training times")
     parser.add_argument("--checkpoint-dir", help="read <scenario>.pt from here instead of the committed checkpoints")
+    parser.add_argument("--ablate-network", action="store_true",
+                        help="also run compnetx with uniform samples only (uniform_probability=1): what the network adds")
     parser.add_argument("--csv", help="write one row per (planner, query) here")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -86,10 +88,15 @@ def main() -> None:
         queries = scenario.queries("test")[:args.queries]
         print(f"== {sid}: {len(queries)} test queries, budget {args.budget} s, 1 thread", flush=True)
         checkpoint = Path(args.checkpoint_dir) / f"{sid}.pt" if args.checkpoint_dir else default_checkpoint_path(sid)
-        for planner_id, params in (("compnetx", {"checkpoint": str(checkpoint)}), ("ompl-rrtconnect", {"space": "projected"})):
+        configs = [("compnetx", {"checkpoint": str(checkpoint)})]
+        if args.ablate_network:
+            configs.append(("compnetx", {"checkpoint": str(checkpoint), "uniform_probability": 1.0}))
+        configs.append(("ompl-rrtconnect", {"space": "projected"}))
+        for planner_id, params in configs:
             rows = evaluate(planner_id, params, scenario, queries, args.budget)
             all_rows += rows
-            print(f"  {planner_id:16s} {summary(rows)}", flush=True)
+            label = planner_id + (" (uniform only)" if params.get("uniform_probability") == 1.0 else "")
+            print(f"  {label:26s} {summary(rows)}", flush=True)
         meta = json.loads(checkpoint.with_suffix(".json").read_text())
         paper = costs.get(GROUPS.get(sid, ""), {})
         print(f"  compnetx costs: data generation {meta['expert']['generation_s']:.0f} s "

@@ -75,7 +75,8 @@ def _solve(task: tuple[Query, float]) -> tuple[str, np.ndarray | None, str]:
 def generate_expert_paths(scenario_id: str, queries: list[Query], *, planner_id: str = "ompl-rrtconnect",
                           planner_params: dict | None = None, time_s: float = 5.0, workers: int = 2,
                           seed: int = 0, progress: bool = True) -> ExpertData:
-    """Plan every query with the expert in ``workers`` processes; keep validated paths only.
+    """Plan every query with the expert in ``workers`` processes (``workers=1``: in this
+    process); keep validated paths only.
 
     Query ``i`` is solved with seed ``seed + i`` so the data set does not depend on which worker
     took which query.
@@ -87,11 +88,15 @@ def generate_expert_paths(scenario_id: str, queries: list[Query], *, planner_id:
 
     tasks = [(q.with_seed(seed + i), float(time_s)) for i, q in enumerate(queries)]
     init_args = (scenario_id, planner_id, dict(planner_params or {}), seed)
+    bar = dict(total=len(tasks), disable=not progress, desc=f"expert paths ({planner_id}, {scenario_id})", unit="query")
     t0 = time.perf_counter()
-    # spawn: OMPL and pybullet state must not be inherited through fork from the parent.
-    with multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=init_args) as pool:
-        results = list(tqdm(pool.imap(_solve, tasks), total=len(tasks), disable=not progress,
-                            desc=f"expert paths ({planner_id}, {scenario_id})", unit="query"))
+    if workers == 1:  # in this process: no start-up cost, and a debugger sees the expert
+        _init_worker(*init_args)
+        results = [_solve(task) for task in tqdm(tasks, **bar)]
+        _WORKER.clear()
+    else:  # spawn: OMPL and pybullet state must not be inherited through fork from the parent
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=init_args) as pool:
+            results = list(tqdm(pool.imap(_solve, tasks), **bar))
     generation_s = time.perf_counter() - t0
     statuses: dict[str, int] = {}
     for _, _, status in results:

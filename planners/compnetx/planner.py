@@ -32,6 +32,10 @@ from cmpbench.types import Budget, PlanResult, Query
 from planners.compnetx import training
 
 
+#: Extension steps projected before their chords are checked in one batch.
+CHUNK = 16
+
+
 class _Tree:
     """Nodes in a growing array with parent links; brute-force nearest neighbour (trees here
     stay at thousands of nodes, where a vectorised scan beats building an index)."""
@@ -155,28 +159,47 @@ class CoMPNetXPlanner(Planner):
     def _extend(self, tree: _Tree, i: int, target: np.ndarray, max_steps: int | None,
                 deadline: float | None = None) -> tuple[int, bool, bool]:
         """Constrained extension of ``tree`` from node ``i`` towards ``target``; returns the last
-        node added (or ``i``), whether the tree grew and whether ``target`` was reached. ``max_steps=None`` is a greedy
-        connect, bounded by ``deadline``."""
-        sc, eps = self.scenario, self._step
-        q, start, steps = tree.nodes[i], i, 0
-        while max_steps is None or steps < max_steps:
+        node added (or ``i``), whether the tree grew and whether ``target`` was reached.
+        ``max_steps=None`` is a greedy connect, bounded by ``deadline``. Steps are projected in
+        chunks of :data:`CHUNK` and their chords checked in one batched call per chunk; the
+        states up to the first bad chord are kept."""
+        start, q, left = i, tree.nodes[i], max_steps
+        while left is None or left > 0:
             if deadline is not None and time.perf_counter() > deadline:
                 break
+            states, status = self._steps(q, target, CHUNK if left is None else min(CHUNK, left))
+            if states:
+                good = self._chords_ok(np.vstack([q, *states]))
+                n_good = len(states) if good.all() else int(np.argmin(good))
+                for state in states[:n_good]:
+                    i = tree.add(state, i)
+                if n_good < len(states):
+                    return i, i != start, False
+                q = states[-1]
+            if status != "more":
+                return i, i != start, status == "reached"
+            left = None if left is None else left - len(states)
+        return i, i != start, False
+
+    def _steps(self, q: np.ndarray, target: np.ndarray, k: int) -> tuple[list[np.ndarray], str]:
+        """Up to ``k`` projected steps of ``extend_step`` from ``q`` towards ``target`` (chords not
+        yet checked) and why they stopped: ``reached``, ``blocked`` (projection failed, no
+        progress, or a jump) or ``more``."""
+        eps, out = self._step, []
+        for _ in range(k):
             gap = target - q
             dist = float(np.linalg.norm(gap))
             if dist < 1e-12:
-                return i, i != start, True
+                return out, "reached"
             if dist <= eps:
-                if self._chord_ok(q, target):
-                    return tree.add(target.copy(), i), True, True
-                break
-            q_new, ok = sc.project(q + gap * (eps / dist))
+                out.append(target.copy())
+                return out, "reached"
+            q_new, ok = self.scenario.project(q + gap * (eps / dist))
             if not ok or np.linalg.norm(target - q_new) >= dist or np.linalg.norm(q_new - q) > 2 * eps:
-                break
-            if not self._chord_ok(q, q_new):
-                break
-            i, q, steps = tree.add(q_new, i), q_new, steps + 1
-        return i, i != start, False
+                return out, "blocked"
+            out.append(q_new)
+            q = q_new
+        return out, "more"
 
     def _contract(self, path: np.ndarray, deadline: float) -> np.ndarray:
         """Lazy-states contraction (MPNet's post-processing): from each kept state, jump to the
@@ -199,26 +222,35 @@ class CoMPNetXPlanner(Planner):
             i = j
         return np.concatenate(out)
 
-    def _chord_ok(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """The straight chord ``a → b`` stays valid and within tolerance of the manifold, checked
-        at the scenario's resolution (the validator's densification)."""
+    def _chords_ok(self, states: np.ndarray) -> np.ndarray:
+        """For each straight chord between successive ``states``, whether it stays valid and
+        within tolerance of the manifold, checked at the scenario's resolution (the validator's
+        densification); one batched ``is_valid`` and ``manifold_distance`` call for all."""
         sc = self.scenario
-        k = max(1, int(np.ceil(np.linalg.norm(b - a) / sc.resolution)))
-        pts = a + np.linspace(0.0, 1.0, k + 1)[:, None] * (b - a)
-        return bool(sc.is_valid(pts).all() and sc.manifold_distance(pts).max() <= sc.tolerance)
+        a, b = states[:-1], states[1:]
+        counts = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / sc.resolution).astype(int)) + 1
+        chord = np.repeat(np.arange(len(a)), counts)
+        t = np.concatenate([np.linspace(0.0, 1.0, c) for c in counts])
+        pts = a[chord] + t[:, None] * (b - a)[chord]
+        good = sc.is_valid(pts) & (sc.manifold_distance(pts) <= sc.tolerance)
+        return np.logical_and.reduceat(good, np.concatenate([[0], np.cumsum(counts)[:-1]]))
 
     def _densify(self, path: np.ndarray) -> np.ndarray:
         """Insert states so successive ones are at most ``resolution`` apart, each projected onto
-        the manifold; an inserted state keeps its (already checked) chord position if the
-        projected one is invalid."""
+        the manifold; an inserted state keeps its (already checked) chord position where the
+        projection failed, moved far, or landed on an invalid state."""
         sc = self.scenario
-        out = [path[:1]]
+        parts, inserted = [path[:1]], [np.zeros(1, bool)]
         for a, b in zip(path[:-1], path[1:]):
             k = max(1, int(np.ceil(np.linalg.norm(b - a) / sc.resolution)))
-            chord = a + np.arange(1, k + 1)[:, None] / k * (b - a)
-            for j in range(k - 1):
-                proj, ok = sc.project(chord[j])
-                if ok and np.linalg.norm(proj - chord[j]) <= sc.resolution and sc.is_valid(proj[None])[0]:
-                    chord[j] = proj
-            out.append(chord)
-        return np.concatenate(out)
+            parts.append(a + np.arange(1, k + 1)[:, None] / k * (b - a))
+            inserted.append(np.arange(1, k + 1) < k)
+        dense, idx = np.concatenate(parts), np.flatnonzero(np.concatenate(inserted))
+        if len(idx):
+            results = [sc.project(q) for q in dense[idx]]
+            moved = np.array([q for q, _ in results], dtype=float)
+            keep = np.array([ok for _, ok in results], dtype=bool)
+            keep &= np.linalg.norm(moved - dense[idx], axis=1) <= sc.resolution
+            keep &= sc.is_valid(moved)
+            dense[idx[keep]] = moved[keep]
+        return dense

@@ -7,10 +7,13 @@ written as JSON beside it so it can be read without torch.
 
 The loss is the mean squared error of the predicted step in normalised coordinates (the
 CoMPNetX/MPNet objective on the next state). Expert paths, not pairs, are split into training
-and validation sets, so the validation loss measures generalisation to unseen paths.
+and validation sets, so the validation loss measures generalisation to unseen paths; the
+weights of the epoch with the lowest validation loss are kept (early stopping: with a few
+hundred expert paths the network starts to overfit well before the last epoch).
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import time
@@ -50,7 +53,7 @@ class CoMPNetXConfig:
     dropout: float = 0.1
     embed_dim: int = 8
     # optimisation
-    epochs: int = 300
+    epochs: int = 150
     batch_size: int = 256
     lr: float = 1e-3
     train_seed: int = 0
@@ -124,16 +127,21 @@ def fit(scenario: Scenario, config: CoMPNetXConfig, expert: ExpertData, *, progr
         if val_set is not None:
             with torch.no_grad():
                 history["val"].append(float(_loss(model, *val_set)))
+            if history["val"][-1] <= min(history["val"]):
+                best = (len(history["val"]), copy.deepcopy(model.state_dict()))
         bar.set_postfix(loss=f"{history['train'][-1]:.3g}")
         if time.perf_counter() - t0 > config.max_train_s:
             break
     training_s = time.perf_counter() - t0
+    if val_set is not None:
+        model.load_state_dict(best[1])
     return {
         "format": FORMAT, "scenario_id": scenario.id, "config": dataclasses.asdict(config),
         "state_dict": model.state_dict(),
         "expert": {"n_queries": sum(expert.statuses.values()), "n_paths": len(expert.paths),
                    "statuses": expert.statuses, "generation_s": expert.generation_s, "query_ids": expert.query_ids},
         "training": {"training_s": training_s, "epochs_run": len(history["train"]), "n_pairs": n,
+                     "kept_epoch": best[0] if val_set is not None else len(history["train"]),
                      "loss_history": history, "torch": str(torch.__version__)},
     }
 
