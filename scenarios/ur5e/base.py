@@ -29,7 +29,7 @@ class ArmScenario(Scenario):
         self.boxes = self.cabinet.boxes() + [table_box()]
         self.scene = rb.BulletScene(self.tool)
         for name, centre, half in self.boxes:
-            self.scene.add_box(name, half, centre)
+            self.scene.add_box(name, half, centre, rgba=(0.6, 0.6, 0.62, 1) if name == "table" else (0.78, 0.62, 0.45, 1))
         self._geometry: ArmGeometry | None = None
 
     # ------------------------------------------------------------------ kinematics

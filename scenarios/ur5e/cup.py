@@ -17,7 +17,7 @@ from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario
 from scenarios.ur5e.cabinet import Cabinet
 
-CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0))
+CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0), (0.8, 0.1, 0.1, 1.0))
 QUERY_SEED = 20261214
 #: Joint limits (rad): pan ±π/2, upper arm above the shoulder (lift ∈ [−π, 0]), one elbow and
 #: one wrist branch (elbow, wrist 2 ∈ [0, π]); wrists 1 and 3 ±π. These keep one IK branch
@@ -74,7 +74,7 @@ class CupScenario(ArmScenario):
         """``∂a/∂q_i = ω_i × a`` for the joint axes ``ω_i``; rows x and y."""
         qb, single = self._check_batch(q)
         _, axes, t = self.kin.forward(qb)
-        jac = np.cross(axes, t[:, None, :3, 0]).transpose(0, 2, 1)[:, :2]
+        jac = rb.cross(axes, t[:, None, :3, 0]).transpose(0, 2, 1)[:, :2]
         return jac[0] if single else jac
 
     # ------------------------------------------------------------------ sampling

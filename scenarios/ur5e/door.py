@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from scipy.spatial.transform import Rotation
 
 from cmpbench.queries import query_record
 from scenarios.ur5e import robot as rb
@@ -70,12 +69,12 @@ class DoorScenario(ArmScenario):
     def door_angle(self, p: np.ndarray) -> np.ndarray:
         """θ implied by TCP positions ``[N, 3]`` (unclamped, wrapped to (−π, π])."""
         d = p[:, :2] - self.door.hinge
-        return np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - self.door.phi0)))
+        return np.remainder(np.arctan2(d[:, 1], d[:, 0]) - self.door.phi0 + np.pi, 2 * np.pi) - np.pi
 
     def _pose_obstacles(self, q: np.ndarray) -> None:
         theta = float(np.clip(self.door_angle(self.tcp(q)[:, :3, 3])[0], 0.0, self.door.theta_max))
-        centre, rot, _ = self.door.panel(theta)
-        self.scene.move(self.panel_body, centre, Rotation.from_matrix(rot).as_quat())
+        centre, _, _ = self.door.panel(theta)
+        self.scene.move(self.panel_body, centre, (0.0, 0.0, np.sin(theta / 2), np.cos(theta / 2)))   # Rz(θ)
 
     def _extra_clearance(self, q, rot, pos, verts):
         theta = np.clip(self.door_angle(self.tcp(q.detach().numpy())[:, :3, 3]), 0.0, self.door.theta_max)

@@ -6,15 +6,16 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-WIDTH, HEIGHT = 360, 300
+WIDTH, HEIGHT = 480, 400
 
 
 def _snapshot(scenario, q: np.ndarray) -> np.ndarray:
     scenario._pose_obstacles(q)
     scenario.scene.set_joints(q)
     client = scenario.scene.client
-    target = [scenario.cabinet.front * 0.6, scenario.cabinet.centre_y * 0.6, 0.35]
-    view = p.computeViewMatrixFromYawPitchRoll(target, 1.9, -110.0, -25.0, 0.0, 2, physicsClientId=client)
+    # from behind the robot's left shoulder, looking into the cabinet
+    target = [scenario.cabinet.front * 0.7, scenario.cabinet.centre_y * 0.6, 0.3]
+    view = p.computeViewMatrixFromYawPitchRoll(target, 1.5, -120.0, -28.0, 0.0, 2, physicsClientId=client)
     proj = p.computeProjectionMatrixFOV(45.0, WIDTH / HEIGHT, 0.05, 5.0, physicsClientId=client)
     img = p.getCameraImage(WIDTH, HEIGHT, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client)
     return np.reshape(img[2], (HEIGHT, WIDTH, 4))[:, :, :3]
@@ -29,7 +30,7 @@ def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, ti
 
     rows = [[_snapshot(scenario, path[i]) for i in np.linspace(0, len(path) - 1, frames).round().astype(int)]
             for path in paths]
-    fig, axes = plt.subplots(len(rows), frames, figsize=(2.4 * frames, 2.0 * len(rows)), squeeze=False)
+    fig, axes = plt.subplots(len(rows), frames, figsize=(3.6 * frames, 3.0 * len(rows)), squeeze=False)
     for r, row in enumerate(rows):
         for c, im in enumerate(row):
             axes[r, c].imshow(im)

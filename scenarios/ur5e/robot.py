@@ -51,6 +51,7 @@ class Part:
     size: tuple[float, ...]
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rgba: tuple[float, float, float, float] = (0.25, 0.25, 0.28, 1.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,7 +92,8 @@ def urdf_text(tool: Tool) -> str:
                 f'<cylinder radius="{part.size[0]!r}" length="{2 * part.size[1]!r}"/>')
         origin = f'<origin xyz="{_fmt(part.xyz)}" rpy="{_fmt(part.rpy)}"/>'
         robot.append(ET.fromstring(
-            f'<link name="{part.name}"><visual>{origin}<geometry>{geom}</geometry></visual>'
+            f'<link name="{part.name}"><visual>{origin}<geometry>{geom}</geometry>'
+            f'<material name="{part.name}"><color rgba="{_fmt(part.rgba)}"/></material></visual>'
             f'<collision>{origin}<geometry>{geom}</geometry></collision>'
             f'{_INERTIAL}</link>'))
         robot.append(ET.fromstring(f'<joint name="tool0-{part.name}" type="fixed"><parent link="tool0"/>'
@@ -180,24 +182,45 @@ class Kinematics:
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint origins ``[N, 6, 3]``, joint axes ``[N, 6, 3]`` (world) and ``T_tcp`` ``[N, 4, 4]``."""
+        if len(q) == 1:        # OMPL's per-state calls: 2-D arrays avoid batched-matmul overhead
+            o, a, t = self._forward_one(q[0])
+            return o[None], a[None], t[None]
         n = len(q)
         t = np.broadcast_to(np.eye(4), (n, 4, 4))
         origins, axes = np.empty((n, 6, 3)), np.empty((n, 6, 3))
         c, s = np.cos(q), np.sin(q)
-        rz = np.zeros((n, 4, 4))
-        rz[:, 2, 2] = rz[:, 3, 3] = 1.0
         for i, fixed in enumerate(self.fixed):
             t = t @ fixed
             origins[:, i], axes[:, i] = t[:, :3, 3], t[:, :3, 2]
-            rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = c[:, i], -s[:, i], s[:, i], c[:, i]
-            t = t @ rz
+            col0, col1 = t[:, :, 0].copy(), t[:, :, 1].copy()     # t · Rz(q) mixes columns 0 and 1 only
+            t[:, :, 0] = c[:, i, None] * col0 + s[:, i, None] * col1
+            t[:, :, 1] = c[:, i, None] * col1 - s[:, i, None] * col0
+        return origins, axes, t @ self.tip
+
+    def _forward_one(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.eye(4)
+        origins, axes = np.empty((6, 3)), np.empty((6, 3))
+        c, s = np.cos(q), np.sin(q)
+        for i, fixed in enumerate(self.fixed):
+            t = t @ fixed
+            origins[i], axes[i] = t[:3, 3], t[:3, 2]
+            col0, col1 = t[:, 0].copy(), t[:, 1]
+            t[:, 0] = c[i] * col0 + s[i] * col1
+            t[:, 1] = c[i] * col1 - s[i] * col0
         return origins, axes, t @ self.tip
 
     def tcp_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``T_tcp [N, 4, 4]`` and the geometric Jacobian ``[N, 6, 6]`` (rows: linear, angular)."""
         origins, axes, t = self.forward(q)
-        lin = np.cross(axes, t[:, None, :3, 3] - origins)
+        lin = cross(axes, t[:, None, :3, 3] - origins)
         return t, np.concatenate([lin, axes], axis=2).transpose(0, 2, 1)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` over the last axis (broadcast); several times faster than np.cross on small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def tcp_chain(tool: Tool) -> pk.SerialChain:
