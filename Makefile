@@ -32,11 +32,18 @@ bench: install
 report: install
 	$(PY) -m cmpbench report results/paper --paper
 
+# Throughput and overhead benchmarks (timings: ratios within one run; see each script's docstring).
+PERF_SCRIPTS ?= harness_overhead bunny_distance ur5e_clearance ompl_profile
 perf: install
-	$(PY) -m cmpbench.perf --threads $(THREADS)
+	@for s in $(PERF_SCRIPTS); do echo "== benchmarks/$$s.py"; $(PY) benchmarks/$$s.py || exit 1; done
 
+# Retrain every committed checkpoint (minutes per scenario on a 2-core CPU).
+POINT_SCENARIOS := bunny-v1 geometric-v1 geometric-obstacles-v1
+ARM_SCENARIOS   := cup-v1 door-v1
 train: install
-	$(PY) -m cmpbench train all
+	$(PY) -m cmpbench train cntfields $(foreach s,$(POINT_SCENARIOS) $(ARM_SCENARIOS),--scenario $(s))
+	$(PY) -m cmpbench train pntfields --scenario bunny-v1
+	$(PY) -m cmpbench train compnetx $(foreach s,geometric-v1 geometric-obstacles-v1 $(ARM_SCENARIOS),--scenario $(s))
 
 clean:
 	rm -rf results/smoke

@@ -33,7 +33,7 @@ def _run(args) -> None:
     from cmpbench.runner import run_suite, summary_line
     from cmpbench.suite import load_suite, select
 
-    suite = select(load_suite(args.suite), args.group, args.max_queries)
+    suite = select(load_suite(args.suite), args.group, args.max_queries, args.planner)
     if args.device:
         suite = dataclasses.replace(suite, device=args.device)
     out = Path(args.out or Path("results") / suite.name)
@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--executor", default="local", choices=["local", "ray"])
     r.add_argument("--device", help="device for neural planners, e.g. cuda (overrides the suite)")
     r.add_argument("--group", action="append", help="run only this group of the suite (repeatable)")
+    r.add_argument("--planner", action="append", help="run only this planner id of the suite (repeatable)")
     r.add_argument("--max-queries", type=int, help="at most this many queries per scenario (a quick subset)")
     r.set_defaults(fn=_run)
     rep = sub.add_parser("report", help="tables and figures from a results directory")

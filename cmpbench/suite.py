@@ -195,10 +195,17 @@ def parse_suite(raw: Any, name: str = "suite") -> Suite:
                  str(raw.get("device", "cpu")), setup_timeout, base_seed)
 
 
-def select(suite: Suite, groups: list[str] | None = None, max_queries: int | None = None) -> Suite:
-    """A subset of a suite: only the named groups, and at most ``max_queries`` queries per shard.
-    Rows keep their keys, so a subset run can later be resumed into the full suite."""
+def select(suite: Suite, groups: list[str] | None = None, max_queries: int | None = None,
+           planners: list[str] | None = None) -> Suite:
+    """A subset of a suite: only the named groups and planner ids, and at most ``max_queries``
+    queries per shard. Rows keep their keys, so a subset run can later be resumed into the full suite."""
     shards = suite.shards
+    if planners:
+        known = sorted({s.config.planner_id for s in shards})
+        unknown = [p for p in planners if p not in known]
+        if unknown:
+            raise CmpbenchError(f"planner {unknown[0]!r} in --planner is not in the suite; it has: {', '.join(known)}")
+        shards = tuple(s for s in shards if s.config.planner_id in planners)
     if groups:
         known = sorted({s.group for s in shards})
         unknown = [g for g in groups if g not in known]

@@ -52,3 +52,14 @@ def test_ompl_database_has_one_run_per_row_and_the_validator_verdict(results):
         best = c.execute("SELECT plannerName, solved_rate FROM bestPlannerConfigs").fetchall()
     assert n == len(rows) and solved == (rows["status"] == "success").sum()
     assert configs == {"great-circle", "straight-projection"} and dict(best)["great-circle"] == 1.0
+
+
+def test_a_rerun_of_deterministic_planners_gives_identical_non_time_columns(results, tmp_path):
+    suite = parse_suite({"name": "out", "max_queries": 8, "budget_s": 5, "scenarios": ["sphere-v1"],
+                         "planners": ["great-circle", "straight-projection"]})
+    run_suite(suite, tmp_path, progress=False)
+    cols = ["config", "query_id", "repetition", "seed", "status", "reason", "length", "margin", "max_margin",
+            "n_waypoints", "n_checked"]
+    first, second = (pd.read_csv(d / "runs.csv", keep_default_na=False)[cols].sort_values(cols[:3]).reset_index(drop=True)
+                     for d in (results, tmp_path))
+    pd.testing.assert_frame_equal(first, second)
