@@ -186,6 +186,21 @@ def query_ids_by_scenario(suite: Suite) -> tuple[dict[tuple[str, str], list[str]
     return ids, files
 
 
+def _check_same_queries(out: Path, files: list[Path]) -> None:
+    """Refuse to resume into rows that were planned on different frozen queries."""
+    manifest = out / "manifest.json"
+    if not manifest.exists():
+        return
+    from cmpbench.scenario import file_sha256
+
+    now = {p.name: file_sha256(p) for p in files}
+    for batch in json.loads(manifest.read_text())["batches"]:
+        for name, digest in batch.get("query_files", {}).items():
+            if name in now and now[name] != digest:
+                raise CmpbenchError(f"{name} changed since rows in {out} were recorded (sha256 {digest[:12]}… then, "
+                                    f"{now[name][:12]}… now); start a new --out instead of resuming")
+
+
 def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, jobs: int = 1, executor: str = "local",
               argv: list[str] | None = None, progress: bool = True) -> Path:
     """Run every shard of ``suite``, appending rows to ``out/runs.csv``; returns ``out``."""
@@ -194,6 +209,7 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, jobs: int 
         raise CmpbenchError(f"{out}/runs.csv already has results; pass --resume to continue it or choose "
                             "another --out")
     ids, files = query_ids_by_scenario(suite)
+    _check_same_queries(out, files)
     store = ResultStore(out)
     done = store.finished_keys()
     work = []

@@ -149,3 +149,16 @@ def test_seeds_are_shared_across_planners_and_distinct_across_repetitions():
     seeds = {(sh.config.planner_id, sh.repetition): sh.seed for sh in s.shards}
     assert seeds[("great-circle", 0)] == seeds[("straight-projection", 0)]
     assert seeds[("great-circle", 0)] != seeds[("great-circle", 1)]
+
+
+def test_resume_refuses_rows_planned_on_other_query_files(tmp_path):
+    import json
+
+    run_suite(suite({"id": "great-circle"}, max_queries=1, budget_s=5), tmp_path, progress=False)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    manifest["batches"][0]["query_files"]["sphere-v1.json"] = "0" * 64
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    from cmpbench.types import CmpbenchError
+
+    with pytest.raises(CmpbenchError, match="sphere-v1.json changed"):
+        run_suite(suite({"id": "great-circle"}, max_queries=2, budget_s=5), tmp_path, resume=True, progress=False)
