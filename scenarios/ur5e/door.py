@@ -17,6 +17,7 @@ obstacle.
 from __future__ import annotations
 
 import numpy as np
+import pybullet as pb
 import torch
 
 from cmpbench.queries import query_record
@@ -63,6 +64,10 @@ class DoorScenario(ArmScenario):
         self.goal_radius = 0.02
         centre, rot, half = self.door.panel(0.0)
         self.panel_body = self.scene.add_box("door", half, centre, rgba=(0.55, 0.4, 0.3, 1))
+        # the handle bar is drawn, not collided: the gripper holds it
+        self.handle_body = self.scene.add_visual(
+            pb.GEOM_CYLINDER, {"radius": self.door.bar_radius, "length": 2 * self.door.bar_half_length,
+                              "rgbaColor": [0.85, 0.85, 0.9, 1]}, self.door.handle_pose(0.0)[:3, 3])
         self._arc: np.ndarray | None = None
 
     # ---------------------------------------------------------------- door angle
@@ -73,8 +78,9 @@ class DoorScenario(ArmScenario):
 
     def _pose_obstacles(self, q: np.ndarray) -> None:
         theta = float(np.clip(self.door_angle(self.tcp(q)[:, :3, 3])[0], 0.0, self.door.theta_max))
-        centre, _, _ = self.door.panel(theta)
-        self.scene.move(self.panel_body, centre, (0.0, 0.0, np.sin(theta / 2), np.cos(theta / 2)))   # Rz(θ)
+        quat = (0.0, 0.0, np.sin(theta / 2), np.cos(theta / 2))   # Rz(θ)
+        self.scene.move(self.panel_body, self.door.panel(theta)[0], quat)
+        self.scene.move(self.handle_body, self.door.handle_pose(theta)[:3, 3], quat)
 
     def _extra_clearance(self, q, rot, pos, verts):
         theta = np.clip(self.door_angle(self.tcp(q.detach().numpy())[:, :3, 3]), 0.0, self.door.theta_max)

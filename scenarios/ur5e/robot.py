@@ -287,6 +287,7 @@ class BulletScene:
         return body
 
     def add_visual(self, shape: int, kind_kwargs: dict, position, orientation=(0, 0, 0, 1)) -> int:
+        """A body that is drawn but never collides (no collision shape)."""
         vis = p.createVisualShape(shape, physicsClientId=self.client, **kind_kwargs)
         return p.createMultiBody(0, -1, vis, basePosition=list(position), baseOrientation=list(orientation),
                                  physicsClientId=self.client)
