@@ -71,7 +71,14 @@ def batch_record(suite, argv: list[str], query_files: list[Path]) -> dict:
         "base_seed": suite.base_seed,
         "suite": suite.raw,
         "query_files": {p.name: file_sha256(p) for p in query_files if p.exists()},
+        "checkpoints": checkpoint_digests(),
     }
+
+
+def checkpoint_digests() -> dict:
+    """sha256 of every committed checkpoint, so rows can be tied to the weights that made them."""
+    root = REPO / "planners" / "checkpoints"
+    return {str(p.relative_to(root)): file_sha256(p) for p in sorted(root.glob("*/*.pt"))}
 
 
 def append_batch(directory: Path, record: dict) -> None:

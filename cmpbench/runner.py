@@ -186,19 +186,26 @@ def query_ids_by_scenario(suite: Suite) -> tuple[dict[tuple[str, str], list[str]
     return ids, files
 
 
-def _check_same_queries(out: Path, files: list[Path]) -> None:
-    """Refuse to resume into rows that were planned on different frozen queries."""
+def _check_same_inputs(out: Path, files: list[Path], suite: Suite) -> None:
+    """Refuse to resume into rows that were planned on other frozen queries or other weights of
+    a planner in this suite."""
     manifest = out / "manifest.json"
     if not manifest.exists():
         return
+    from cmpbench.provenance import checkpoint_digests
     from cmpbench.scenario import file_sha256
 
-    now = {p.name: file_sha256(p) for p in files}
+    queries = {p.name: file_sha256(p) for p in files}
+    used = {s.config.planner_id for s in suite.shards}
+    weights = {k: v for k, v in checkpoint_digests().items() if k.split("/")[0] in used}
     for batch in json.loads(manifest.read_text())["batches"]:
-        for name, digest in batch.get("query_files", {}).items():
-            if name in now and now[name] != digest:
-                raise CmpbenchError(f"{name} changed since rows in {out} were recorded (sha256 {digest[:12]}… then, "
-                                    f"{now[name][:12]}… now); start a new --out instead of resuming")
+        for kind, now, then in (("query file", queries, batch.get("query_files", {})),
+                                ("checkpoint", weights, batch.get("checkpoints", {}))):
+            for name, digest in then.items():
+                if name in now and now[name] != digest:
+                    raise CmpbenchError(f"{kind} {name} changed since rows in {out} were recorded (sha256 "
+                                        f"{digest[:12]}… then, {now[name][:12]}… now); start a new --out instead "
+                                        "of resuming")
 
 
 def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, jobs: int = 1, executor: str = "local",
@@ -209,7 +216,7 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, jobs: int 
         raise CmpbenchError(f"{out}/runs.csv already has results; pass --resume to continue it or choose "
                             "another --out")
     ids, files = query_ids_by_scenario(suite)
-    _check_same_queries(out, files)
+    _check_same_inputs(out, files, suite)
     store = ResultStore(out)
     done = store.finished_keys()
     work = []

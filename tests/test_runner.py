@@ -160,5 +160,5 @@ def test_resume_refuses_rows_planned_on_other_query_files(tmp_path):
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     from cmpbench.types import CmpbenchError
 
-    with pytest.raises(CmpbenchError, match="sphere-v1.json changed"):
+    with pytest.raises(CmpbenchError, match="query file sphere-v1.json changed"):
         run_suite(suite({"id": "great-circle"}, max_queries=2, budget_s=5), tmp_path, resume=True, progress=False)
