@@ -131,11 +131,13 @@ class Scenario(abc.ABC):
                       split=split, meta=r.get("meta", {})) for r in data["splits"].get(split, [])]
 
     # -------------------------------------------------------------------------- render
-    def render(self, paths: list[np.ndarray], file: str | Path, *, title: str | None = None) -> None:
-        """Matplotlib 3-D picture of manifold samples and paths (point scenarios)."""
+    def render(self, paths: list[np.ndarray], file: str | Path, *, title: str | None = None,
+               labels: list[str] | None = None) -> None:
+        """A picture of the scenario with ``paths`` (one ``labels`` entry each, for a legend).
+        The default is a matplotlib 3-D picture of manifold samples (point scenarios)."""
         from cmpbench.report.figures import render_point_scenario
 
-        render_point_scenario(self, paths, file, title=title)
+        render_point_scenario(self, paths, file, title=title, labels=labels)
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.id}>"

@@ -263,7 +263,8 @@ class BunnyScenario(Scenario):
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.bunny:BunnyScenario.generate_queries",
                 "splits": splits}
 
-    def render(self, paths: list[np.ndarray], file, *, title: str | None = None, max_faces: int = 4000) -> None:
+    def render(self, paths: list[np.ndarray], file, *, title: str | None = None, labels: list[str] | None = None,
+               max_faces: int = 4000) -> None:
         """The mesh (decimated to ``max_faces`` for drawing only) with the paths, drawn with
         the bunny's up axis (+y) vertical."""
         import fast_simplification
@@ -283,12 +284,14 @@ class BunnyScenario(Scenario):
                         edgecolor="0.6", shade=True)
         for k, path in enumerate(paths):
             w = np.asarray(path, float)[:, up]
-            ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=1.8, color=f"C{k % 10}")
+            ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=1.8, color=f"C{k % 10}", label=labels[k] if labels else None)
             ax.scatter(*w[0], color=f"C{k % 10}", marker="o", s=18)
             ax.scatter(*w[-1], color=f"C{k % 10}", marker="*", s=40)
         ax.set(xlabel="x", ylabel="z", zlabel="y", xlim=(-0.5, 0.5), ylim=(-0.5, 0.5), zlim=(-0.5, 0.5))
         ax.set_box_aspect((1, 1, 1))
         ax.view_init(elev=15, azim=-60)
+        if labels:
+            ax.legend(fontsize=7, loc="upper left")
         if title:
             ax.set_title(title)
         fig.savefig(file, dpi=150, bbox_inches="tight")

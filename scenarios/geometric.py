@@ -367,9 +367,9 @@ class GeometricScenario(Scenario):
         return {"scenario": self.id, "seed": QUERY_SEED,
                 "generator": f"scenarios.geometric:{type(self).__name__}.generate_queries", "splits": splits}
 
-    def render(self, paths: list[np.ndarray], file, *, title: str | None = None) -> None:
+    def render(self, paths: list[np.ndarray], file, *, title: str | None = None, labels: list[str] | None = None) -> None:
         """The three pieces (clipped at ρ = 6), the boxes if any, and the paths."""
-        _render(self, paths, file, title)
+        _render(self, paths, file, title, labels)
 
 
 class GeometricObstaclesScenario(GeometricScenario):
@@ -422,7 +422,7 @@ def _area_uniform(i: int, n: int, rng: np.random.Generator) -> np.ndarray:
     return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), sheet * (A * rho**2 + C)])
 
 
-def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: str | None) -> None:
+def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: str | None, labels) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -447,13 +447,15 @@ def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: s
                                              alpha=0.3, linewidth=0.3))
     for k, path in enumerate(paths):
         w = np.asarray(path, float)
-        ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=2.0, color=f"C{(k + 3) % 10}")
+        ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=2.0, color=f"C{(k + 3) % 10}", label=labels[k] if labels else None)
         ax.scatter(*w[0], color=f"C{(k + 3) % 10}", marker="o", s=20)
         ax.scatter(*w[-1], color=f"C{(k + 3) % 10}", marker="*", s=45)
     lim = (-HALF_WIDTH, HALF_WIDTH)
     ax.set(xlabel="x", ylabel="y", zlabel="z", xlim=lim, ylim=lim, zlim=lim)
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=20, azim=-50)
+    if labels:
+        ax.legend(fontsize=7, loc="upper left")
     if title:
         ax.set_title(title)
     fig.savefig(file, dpi=150, bbox_inches="tight")
