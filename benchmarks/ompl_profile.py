@@ -2,7 +2,7 @@
 OMPL's native code, for projected RRT-Connect on one scenario's test queries.
 
 Runs the queries under cProfile, attributes the cumulative time of each callback, and repeats
-the run with OMPL's native Newton projection instead of the scenario's closed-form ``project``
+the run with OMPL's native Newton projection instead of the scenario's own ``project``
 (where the scenario has one), so the two can be compared in one run::
 
     .venv/bin/python benchmarks/ompl_profile.py geometric-v1 --space projected
@@ -22,29 +22,23 @@ from cmpbench.registry import make_planner, make_scenario
 from cmpbench.types import Budget
 from cmpbench.validator import validate
 
-CALLBACKS = {"function": "F(q) (constraint rows)", "jacobian": "∂F/∂q", "project": "closed-form project",
+CALLBACKS = {"function": "F(q) (constraint rows)", "jacobian": "∂F/∂q", "project": "scenario's project",
              "check": "validity (is_valid)"}
 
 
 def run(scenario, space: str, n: int, budget_s: float, closed_form: bool):
-    planner = make_planner("ompl-rrtconnect", space=space)
+    planner = make_planner("ompl-rrtconnect", space=space, projection="scenario" if closed_form else "ompl")
     planner.setup(scenario, seed=0)
     queries = [q.with_seed(i) for i, q in enumerate(scenario.queries("test")[:n])]
-    own_project = oc._has_own_project
-    if not closed_form:
-        oc._has_own_project = lambda source: False  # measure OMPL's native Newton projection instead
     profile = cProfile.Profile()
     ok, t_solve = 0, 0.0
-    try:
-        for q in queries:
-            t0 = time.perf_counter()
-            profile.enable()
-            result = planner.solve(q, Budget(budget_s))
-            profile.disable()
-            t_solve += time.perf_counter() - t0
-            ok += validate(scenario, q, result.waypoints, result.claimed_solved).status == "success"
-    finally:
-        oc._has_own_project = own_project
+    for q in queries:
+        t0 = time.perf_counter()
+        profile.enable()
+        result = planner.solve(q, Budget(budget_s))
+        profile.disable()
+        t_solve += time.perf_counter() - t0
+        ok += validate(scenario, q, result.waypoints, result.claimed_solved).status == "success"
     stats = pstats.Stats(profile)
     per_callback = {name: 0.0 for name in CALLBACKS}
     calls = {name: 0 for name in CALLBACKS}
@@ -67,7 +61,7 @@ def main() -> None:
     variants = [True, False] if oc._has_own_project(scenario) or hasattr(scenario, "stages") else [False]
     for closed_form in variants:
         ok, n, total, per_cb, calls = run(scenario, args.space, args.n, args.budget, closed_form)
-        label = "scenario's closed-form project" if closed_form else "OMPL's native Newton projection"
+        label = "scenario's own project" if closed_form else "OMPL's native Newton projection"
         print(f"\n{args.scenario}, {args.space} RRT-Connect, {label}: {ok}/{n} solved, "
               f"solve time {total:.3f} s (profiled; cProfile adds overhead to Python calls)")
         py = sum(per_cb.values())

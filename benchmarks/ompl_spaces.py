@@ -7,7 +7,7 @@ IQR of solve time over all queries (failures count with the time they used), med
 successes, mean length of successes, setup time. Scenarios that are not available (not
 registered or without a query file) are listed and skipped::
 
-    .venv/bin/python benchmarks/ompl_spaces.py --budget 10 --n 30
+    .venv/bin/python benchmarks/ompl_spaces.py --budget 10 --limit cup-v1=10 door-v1=10
 """
 from __future__ import annotations
 
@@ -57,15 +57,18 @@ def main() -> None:
     parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     parser.add_argument("--budget", type=float, default=10.0, help="seconds per query")
     parser.add_argument("--n", type=int, default=None, help="first n test queries per scenario (default: all)")
+    parser.add_argument("--limit", nargs="*", default=[], metavar="SCENARIO=N",
+                        help="first N test queries of SCENARIO (overrides --n), e.g. cup-v1=10")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    limits = {k: int(v) for k, v in (item.split("=") for item in args.limit)}
     print(f"budget {args.budget} s per query; times in s; 1 torch thread")
     print(f"{'scenario':24s} {'planner':30s} {'n':>4s} {'sr %':>6s} {'median':>8s} {'IQR':>17s} "
           f"{'med ok':>8s} {'length':>7s} {'setup':>7s}  statuses")
     for sid in args.scenarios:
         try:
             scenario = make_scenario(sid)
-            queries = scenario.queries("test")[: args.n]
+            queries = scenario.queries("test")[: limits.get(sid, args.n)]
         except (ImportError, CmpbenchError) as err:
             print(f"{sid:24s} not available: {err}")
             continue

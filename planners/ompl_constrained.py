@@ -15,11 +15,15 @@ arguments. ``lambda`` is spelled ``lambda_`` (a Python keyword). ``tolerance=Non
 judges ``d_M ≤ scenario.tolerance`` on a path that it densifies *linearly* between our states,
 and the chords must keep a margin for that.
 
-**Projection.** When the scenario (or stage) overrides ``project`` — a closed form such as the
-sphere's normalisation — the constraint's ``project`` calls it instead of OMPL's Newton loop:
-one Python call per projection instead of two (``F`` and ``J``) per Newton iteration. A scenario
-that keeps :meth:`cmpbench.scenario.Scenario.project` (a Python Gauss-Newton loop) is projected
-by OMPL's native Newton loop, which is faster than calling ours.
+**Projection.** With ``projection="scenario"`` (the default), when the scenario (or stage)
+overrides ``project`` — a closed form such as the sphere's normalisation or the exact closest
+point on a mesh, or a Newton loop that knows the manifold better (the arm's joint-limit
+clamping and rejection of spurious roots such as an upside-down cup) — the constraint's
+``project`` calls it instead of OMPL's Newton loop: one Python call per projection instead of
+two (``F`` and ``J``) per Newton iteration. A scenario that keeps
+:meth:`cmpbench.scenario.Scenario.project` (a Python Gauss-Newton loop) is projected by OMPL's
+native Newton loop, which is faster than calling ours; ``projection="ompl"`` forces that for
+every scenario.
 
 **Sequenced manifolds** (``geometric-v1``): a scenario that exposes ``stages`` (surfaces with
 their own ``constraint``/``constraint_jacobian``), ``stage_index(q)`` and
@@ -70,6 +74,7 @@ from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
 
 SPACES = ("projected", "atlas", "tangent-bundle")
+PROJECTIONS = ("scenario", "ompl")
 #: Seconds kept back from the query budget for path extraction (plus 2 % of the budget).
 TIME_MARGIN_S = 0.05
 #: Attempts at drawing valid transition points for one stage problem before giving up.
@@ -77,15 +82,25 @@ _TRANSITION_ATTEMPTS = 20
 
 
 class _RowsConstraint(ob.Constraint):
-    """``F`` and ``∂F/∂q`` of a scenario or stage; OMPL projects with its Newton loop."""
+    """``F`` and ``∂F/∂q`` of a scenario or stage; OMPL projects with its Newton loop.
 
-    def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int) -> None:
+    Past ``deadline[0]`` (a one-element list shared with the planner) ``F`` is NaN, which ends
+    OMPL's Newton loop at once with a failed projection: OMPL checks its termination condition
+    only between iterations, and one extension made of slow projections would otherwise
+    overrun the budget."""
+
+    def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int,
+                 deadline: list[float]) -> None:
         super().__init__(ambient_dim, co_dim, tolerance)
         self.setMaxIterations(max_iterations)
         self._f, self._jac = source.constraint, source.constraint_jacobian
+        self._deadline = deadline
         self.calls = {"function": 0, "jacobian": 0, "project": 0}
 
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
+        if time.perf_counter() > self._deadline[0]:
+            out[:] = np.nan
+            return
         self.calls["function"] += 1
         out[:] = self._f(x)
 
@@ -95,14 +110,18 @@ class _RowsConstraint(ob.Constraint):
 
 
 class _ClosedFormConstraint(_RowsConstraint):
-    """Like :class:`_RowsConstraint`, but ``project`` is the source's own (cheaper) one."""
+    """Like :class:`_RowsConstraint`, but ``project`` is the source's own one (which fails
+    past the deadline, for the same reason)."""
 
-    def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int) -> None:
-        super().__init__(source, ambient_dim, co_dim, tolerance, max_iterations)
+    def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int,
+                 deadline: list[float]) -> None:
+        super().__init__(source, ambient_dim, co_dim, tolerance, max_iterations, deadline)
         self._project = source.project
         self._kwargs = {"tol": tolerance} if "tol" in inspect.signature(source.project).parameters else {}
 
     def project(self, x: np.ndarray) -> bool:
+        if time.perf_counter() > self._deadline[0]:
+            return False
         self.calls["project"] += 1
         out = self._project(x, **self._kwargs)
         q, ok = out if isinstance(out, tuple) else (out, True)
@@ -116,13 +135,15 @@ def _has_own_project(source: Any) -> bool:
     return callable(getattr(source, "project", None))
 
 
-def _validity_checker(scenario: Scenario):
+def _validity_checker(scenario: Scenario, deadline: list[float]):
     """``state → bool``, the scenario's ``is_valid`` for one state, holding plain data only (a
     buffer, the bounds as floats, a bound method; never the space). It is OMPL's most frequent
     callback, so where the scenario keeps the base ``is_valid`` (bounds, then
     ``collision_free``) the bounds are checked on Python floats and ``collision_free`` is called
     only if the scenario overrides it: numpy's per-call overhead on a [1, m] array is most of
-    the cost (see ``benchmarks/ompl_profile.py``)."""
+    the cost (see ``benchmarks/ompl_profile.py``). Past ``deadline[0]`` every state is invalid:
+    OMPL checks its termination condition only between iterations, and one extension of many
+    slow checks (an arm's collision queries) would otherwise overrun the budget."""
     dim = scenario.dim
     buf = np.empty((1, dim))
     index = tuple(range(dim))
@@ -130,6 +151,8 @@ def _validity_checker(scenario: Scenario):
         is_valid = scenario.is_valid
 
         def check(state) -> bool:
+            if time.perf_counter() > deadline[0]:
+                return False
             for i in index:
                 buf[0, i] = state[i]
             return bool(is_valid(buf)[0])
@@ -138,6 +161,8 @@ def _validity_checker(scenario: Scenario):
     collision_free = scenario.collision_free if type(scenario).collision_free is not Scenario.collision_free else None
 
     def check(state) -> bool:
+        if time.perf_counter() > deadline[0]:
+            return False
         for i, lo, hi in box:
             x = state[i]
             if not lo <= x <= hi:
@@ -165,9 +190,11 @@ class _OMPLConstrainedPlanner(Planner):
                  tolerance: float | None = None, max_iterations: int = 50, range: float = 0.0,
                  epsilon: float = 0.05, rho: float = 0.25, exploration: float = 0.75,
                  alpha: float = math.pi / 8, max_charts: int = 200, separated: bool = True,
-                 simplify: bool = False, n_transitions: int = 8) -> None:
+                 simplify: bool = False, n_transitions: int = 8, projection: str = "scenario") -> None:
         if space not in SPACES:
             raise CmpbenchError(f"unknown OMPL constrained space {space!r}; use one of {', '.join(SPACES)}")
+        if projection not in PROJECTIONS:
+            raise CmpbenchError(f"unknown projection {projection!r}; use one of {', '.join(PROJECTIONS)}")
         self.space = space
         self.delta = delta                  # step of discrete geodesics; None: see module doc
         self.lambda_ = lambda_              # max ratio of geodesic to straight-line length
@@ -182,6 +209,7 @@ class _OMPLConstrainedPlanner(Planner):
         self.separated = separated          # atlas: keep chart polytopes separated
         self.simplify = simplify            # shortcut the path with OMPL's simplifier (within budget)
         self.n_transitions = n_transitions  # sequenced manifolds: transition goals per stage
+        self.projection = projection        # "scenario": its own project where it has one; "ompl": Newton
 
     # ------------------------------------------------------------------------ setup
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
@@ -189,7 +217,8 @@ class _OMPLConstrainedPlanner(Planner):
         ou.setLogLevel(ou.LOG_WARN)  # OMPL's Info/Debug lines would flood benchmark logs
         self._delta = self.delta if self.delta is not None else min(0.05, scenario.resolution)
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
-        self._checker = _validity_checker(scenario)
+        self._deadline = [math.inf]  # shared with the callbacks; set per query
+        self._checker = _validity_checker(scenario, self._deadline)
         self._staged = all(hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
 
     # ------------------------------------------------------------------------ solve
@@ -242,9 +271,10 @@ class _OMPLConstrainedPlanner(Planner):
         """One OMPL problem on ``source``'s constraint: ``start`` to any of ``goals``. Returns the
         interpolated path ``[T, m]`` (or None) and a dict of what happened."""
         sc = self.scenario
-        constraint_cls = _ClosedFormConstraint if _has_own_project(source) else _RowsConstraint
-        constraint = constraint_cls(source, sc.dim, sc.constraint_dim if source is sc else
-                                    len(np.atleast_1d(source.constraint(start))), self._tol, self.max_iterations)
+        own = self.projection == "scenario" and _has_own_project(source)
+        constraint_cls = _ClosedFormConstraint if own else _RowsConstraint
+        co_dim = sc.constraint_dim if source is sc else len(np.atleast_1d(source.constraint(start)))
+        constraint = constraint_cls(source, sc.dim, co_dim, self._tol, self.max_iterations, self._deadline)
         ambient = ob.RealVectorStateSpace(sc.dim)
         bounds = ob.RealVectorBounds(sc.dim)
         for i, (lo, hi) in enumerate(sc.bounds):
@@ -288,16 +318,19 @@ class _OMPLConstrainedPlanner(Planner):
         ss.setPlanner(self._make_planner(ss, csi))
         ss.setup()
         t0 = time.perf_counter()
+        self._deadline[0] = deadline
         status = ss.solve(ob.timedPlannerTerminationCondition(max(0.0, deadline - t0)))
         info: dict[str, Any] = {"status": status.asString(), "solve_s": time.perf_counter() - t0}
         path = None
         if ss.haveExactSolutionPath():
             if self.simplify and deadline > time.perf_counter():
                 ss.simplifySolution(deadline - time.perf_counter())
+            self._deadline[0] = math.inf  # interpolating the found path must not fail
             solution = ss.getSolutionPath()
             solution.interpolate()
             dim = sc.dim
             path = np.array([[s[i] for i in range(dim)] for s in solution.getStates()])
+        self._deadline[0] = math.inf
         info.update(constraint.calls)
         if self.space != "projected":
             info["charts"] = css.getChartCount()
