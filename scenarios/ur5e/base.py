@@ -80,20 +80,40 @@ class ArmScenario(Scenario):
 
         return chunked(batch, q.detach(), chunk=256).to(q.dtype)
 
-    # -------------------------------------------------------------------- projection
+    # ------------------------------------------------------------------- constraint
+    def _rows(self, qb: np.ndarray, with_jacobian: bool):
+        """``F [N, k]``, or ``(F, ∂F/∂q [N, k, 6])`` with the Jacobian, for a batch."""
+        raise NotImplementedError
+
+    def _true_root(self, q: np.ndarray) -> bool:
+        """Whether a root of ``F`` at ``q`` lies on the manifold (F has spurious roots)."""
+        return True
+
+    def constraint(self, q: np.ndarray) -> np.ndarray:
+        qb, single = self._check_batch(q)
+        f = self._rows(qb, False)
+        return f[0] if single else f
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        qb, single = self._check_batch(q)
+        j = self._rows(qb, True)[1]
+        return j[0] if single else j
+
     def project(self, q, *, tol=None, max_iter=50):
-        """Gauss-Newton on ``F`` with the iterate clamped to the joint limits; success also
-        requires ``d_M`` below ``tol`` (default 1e-9; ``F = 0`` has spurious roots such as an upside-down cup)."""
+        """Gauss-Newton on ``F`` with the iterate clamped to the joint limits. Succeeds when
+        ``‖F‖ < tol`` (default 1e-9) at a true root (not an upside-down cup, not a door angle
+        outside [0, θ_max]); there ``d_M ≤ ‖F‖`` (door) or ``d_M = asin ‖F‖`` (cup)."""
         tol = 1e-9 if tol is None else tol
         q = np.clip(np.array(q, dtype=np.float64), self.bounds[:, 0], self.bounds[:, 1])
         for _ in range(max_iter):
-            f = self.constraint(q)
+            f, jac = self._rows(q[None], True)
+            f, jac = f[0], jac[0]
             if f @ f < tol * tol:
-                break
-            jac = self.constraint_jacobian(q)
+                return q, self._true_root(q)
             q = np.clip(q - jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(len(f)), f),
                         self.bounds[:, 0], self.bounds[:, 1])
-        return q, bool(self.manifold_distance_numpy(q[None])[0] < tol)
+        f = self._rows(q[None], False)[0]
+        return q, bool(f @ f < tol * tol and self._true_root(q))
 
     def _check_batch(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
         q = np.asarray(q, dtype=np.float64)

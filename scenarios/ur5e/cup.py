@@ -65,17 +65,16 @@ class CupScenario(ArmScenario):
         axis = self.tcp(q)[:, :3, 0]
         return np.arctan2(np.hypot(axis[:, 0], axis[:, 1]), axis[:, 2])
 
-    def constraint(self, q: np.ndarray) -> np.ndarray:
-        qb, single = self._check_batch(q)
-        f = self.kin.forward(qb)[2][:, :2, 0]
-        return f[0] if single else f
-
-    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """``∂a/∂q_i = ω_i × a`` for the joint axes ``ω_i``; rows x and y."""
-        qb, single = self._check_batch(q)
+    def _rows(self, qb: np.ndarray, with_jacobian: bool):
+        """``F = (a_x, a_y)``; ``∂a/∂q_i = ω_i × a`` for the joint axes ``ω_i``."""
         _, axes, t = self.kin.forward(qb)
-        jac = rb.cross(axes, t[:, None, :3, 0]).transpose(0, 2, 1)[:, :2]
-        return jac[0] if single else jac
+        f = t[:, :2, 0]
+        if not with_jacobian:
+            return f
+        return f, rb.cross(axes, t[:, None, :3, 0]).transpose(0, 2, 1)[:, :2]
+
+    def _true_root(self, q: np.ndarray) -> bool:
+        return bool(self.tcp(q[None])[0, 2, 0] > 0)        # upright, not upside down
 
     # ------------------------------------------------------------------ sampling
     def slot_configuration(self, slot: int, rng: np.random.Generator) -> np.ndarray | None:

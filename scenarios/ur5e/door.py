@@ -153,17 +153,11 @@ class DoorScenario(ArmScenario):
         d_theta = np.einsum("nk,nkj->nj", perp, jv[:, :2])
         omega_b = np.swapaxes(rot, 1, 2) @ (jw - np.array([0.0, 0.0, 1.0])[None, :, None] * d_theta[:, None, :])
         d_e = _right_jacobian_inv(e) @ omega_b
-        return np.concatenate([d_rho[:, None], jv[:, 2:3], d_e], axis=1)
+        return f, np.concatenate([d_rho[:, None], jv[:, 2:3], d_e], axis=1)
 
-    def constraint(self, q: np.ndarray) -> np.ndarray:
-        qb, single = self._check_batch(q)
-        f = self._rows(qb, False)
-        return f[0] if single else f
-
-    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        qb, single = self._check_batch(q)
-        j = self._rows(qb, True)
-        return j[0] if single else j
+    def _true_root(self, q: np.ndarray) -> bool:
+        theta = self.door_angle(self.tcp(q[None])[:, :3, 3])[0]
+        return bool(0.0 <= theta <= self.door.theta_max)
 
     # ------------------------------------------------------------------ sampling
     @property
