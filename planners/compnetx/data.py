@@ -135,7 +135,4 @@ def training_pairs(paths: list[np.ndarray], spacing: float, rng: np.random.Gener
             later = rng.integers(idx + 1, n + 1)
             for target in (np.full(n, n), later):
                 cur.append(r[idx]), tgt.append(r[target]), nxt.append(r[idx + 1])
-    if not cur:
-        raise CmpbenchError("no expert paths to train on: the expert solved none of the training queries; "
-                            "raise expert_time_s or n_queries")
     return np.concatenate(cur), np.concatenate(tgt), np.concatenate(nxt)

@@ -97,6 +97,9 @@ def fit(scenario: Scenario, config: CoMPNetXConfig, expert: ExpertData, *, progr
     """Train a fresh model on ``expert``'s paths; returns the checkpoint dict (see module doc)."""
     from tqdm import tqdm
 
+    if not expert.paths:
+        raise CmpbenchError(f"no expert paths to train on for {scenario.id}: the expert's results were "
+                            f"{expert.statuses}; raise expert_time_s or n_queries, or fix the expert planner")
     config = config.resolved(scenario)
     torch.manual_seed(config.train_seed)
     rng = np.random.default_rng(config.train_seed)
