@@ -89,3 +89,9 @@ def test_torch_clearance_is_conservative(cup):
     assert (~free).sum() > 2000 and free.sum() > 2000           # both outcomes well represented
     assert not np.any((c > 0) & ~free), f"{int(((c > 0) & ~free).sum())} colliding configurations reported free"
     assert (c > 0).sum() > 0.3 * free.sum()                     # and not vacuous
+
+
+def test_reference_paths_certify_queries(cup):
+    from cmpbench.validator import validate
+    for q in cup.queries("test")[:3]:
+        assert validate(cup, q, cup.reference_path(q)).status == "success"

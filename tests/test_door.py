@@ -100,3 +100,9 @@ def test_torch_clearance_is_conservative(door):
     assert (~free).sum() > 2000 and free.sum() > 2000
     assert not np.any((c > 0) & ~free), f"{int(((c > 0) & ~free).sum())} colliding configurations reported free"
     assert (c > 0).sum() > 0.3 * free.sum()
+
+
+def test_reference_paths_certify_queries(door):
+    from cmpbench.validator import validate
+    for q in door.queries("test")[:3]:
+        assert validate(door, q, door.reference_path(q)).status == "success"

@@ -13,6 +13,7 @@ rotated box (:class:`Door`).
 from __future__ import annotations
 
 import dataclasses
+from functools import cached_property
 
 import numpy as np
 
@@ -93,21 +94,21 @@ class Door:
     bar_radius: float = 0.012
     bar_half_length: float = 0.08
 
-    @property
+    @cached_property
     def hinge(self) -> np.ndarray:
         """Hinge axis position (x, y) at the outer face's right edge."""
         return np.array([self.cabinet.front - self.thickness, self.cabinet.centre_y - WIDTH / 2])
 
-    @property
+    @cached_property
     def handle_offset(self) -> np.ndarray:
         """Handle origin relative to the hinge at θ = 0 (x, y)."""
         return np.array([-self.handle_standoff - self.bar_radius, WIDTH - self.handle_inset])
 
-    @property
+    @cached_property
     def radius(self) -> float:
         return float(np.linalg.norm(self.handle_offset))
 
-    @property
+    @cached_property
     def phi0(self) -> float:
         """Polar angle of the handle about the hinge at θ = 0."""
         return float(np.arctan2(self.handle_offset[1], self.handle_offset[0]))

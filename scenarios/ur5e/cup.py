@@ -42,10 +42,10 @@ def upright_pose(position, yaw: float) -> np.ndarray:
 class CupScenario(ArmScenario):
     id = "cup-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
-    query_sha256 = "9fe1d65f46cd41f98eaa3700a2ce06e9d3923183dc4c2c967c91a32eae3128c4"
+    query_sha256 = "98177ebf990840c849905bcf6a5baf720ac5c9d2c41ad92ba960205c305c1490"
 
     tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
-    cabinet = Cabinet(front=0.40)
+    cabinet = Cabinet(front=0.50, centre_y=0.15)
 
     def __init__(self) -> None:
         super().__init__(BOUNDS)
@@ -106,6 +106,34 @@ class CupScenario(ArmScenario):
                 if q is not None:
                     out.append(q)
         return np.array(out)
+
+    def reference_path(self, query, *, step: float = 0.005) -> np.ndarray | None:
+        """A simple on-manifold path for ``query``, or None: the cup is pulled straight out of
+        its compartment to a plane in front of the cabinet, carried there to the goal's height
+        and side, and pushed in (yaw interpolated), by IK continuation every ``step`` metres.
+        A returned path still has to pass the validator; it shows that a query is solvable
+        (benchmarks/ur5e_reference_paths.py), it is not a planner."""
+        for out_x in (self.cabinet.front - 0.05, self.cabinet.front - 0.10, self.cabinet.front + 0.04):
+            path = self._route(query.start, query.goal, out_x, step)
+            if path is not None:
+                return path
+        return None
+
+    def _route(self, q0, q1, out_x, step):
+        (t0, t1) = self.tcp(np.stack([q0, q1]))
+        yaw0, yaw1 = np.arctan2(t0[1, 2], t0[0, 2]), np.arctan2(t1[1, 2], t1[0, 2])
+        keys = [(t0[:3, 3], yaw0), (np.array([out_x, *t0[1:3, 3]]), yaw0), (np.array([out_x, *t1[1:3, 3]]), yaw1),
+                (t1[:3, 3], yaw1)]
+        path, q = [q0], q0
+        for (pa, ya), (pb, yb) in zip(keys[:-1], keys[1:]):
+            n = max(1, int(np.ceil(max(np.linalg.norm(pb - pa), 0.3 * abs(yb - ya)) / step)))
+            for a in np.arange(1, n + 1) / n:
+                q_next, ok = rb.solve_ik(self.kin, upright_pose(pa + a * (pb - pa), ya + a * (yb - ya)), q, self.bounds)
+                if not ok or np.abs(q_next - q).max() > 0.1 or not self.is_valid(q_next[None])[0]:
+                    return None
+                path.append(q_next)
+                q = q_next
+        return np.array(path + [q1])
 
     def _pairs(self, rng: np.random.Generator, n: int, prefix: str) -> list[dict]:
         records = []

@@ -137,7 +137,7 @@ class DoorScenario(ArmScenario):
         return torch.sqrt(pos2 + (LEVER * ang) ** 2 + 1e-30).to(q.dtype)
 
     def _rows(self, qb: np.ndarray, with_jacobian: bool):
-        t, jac = self.kin.tcp_and_jacobian(qb)
+        t, jac = self.kin.tcp_and_jacobian(qb) if with_jacobian else (self.kin.forward(qb)[2], None)
         p, rot = t[:, :3, 3], t[:, :3, :3]
         d = p[:, :2] - self.door.hinge
         rho = np.linalg.norm(d, axis=1)
@@ -184,6 +184,13 @@ class DoorScenario(ArmScenario):
         if not ok:
             raise RuntimeError(f"door-v1: IK failed at θ = {theta:.3f}")
         return q
+
+    def reference_path(self, query) -> np.ndarray:
+        """The kept branch from the query's start angle to its goal angle (0.01 rad steps):
+        shows that the query is solvable (benchmarks/ur5e_reference_paths.py); not a planner."""
+        a, b = (float(self.door_angle(self.tcp(x[None])[:, :3, 3])[0]) for x in (query.start, query.goal))
+        thetas = np.linspace(a, b, max(2, int(np.ceil(abs(b - a) / 0.01)) + 1))
+        return np.array([query.start] + [self.at_angle(t) for t in thetas[1:-1]] + [query.goal])
 
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         out: list[np.ndarray] = []
