@@ -21,6 +21,7 @@ import pybullet as pb
 import torch
 
 from cmpbench.queries import query_record
+from cmpbench.scenario import _as_batch
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario
 from scenarios.ur5e.cabinet import Cabinet, Door
@@ -72,19 +73,32 @@ class DoorScenario(ArmScenario):
 
     # ---------------------------------------------------------------- door angle
     def door_angle(self, p: np.ndarray) -> np.ndarray:
-        """θ implied by TCP positions ``[N, 3]`` (unclamped, wrapped to (−π, π])."""
+        """θ implied by TCP positions ``[N, 3]`` (unclamped, wrapped to [−π, π))."""
         d = p[:, :2] - self.door.hinge
         return np.remainder(np.arctan2(d[:, 1], d[:, 0]) - self.door.phi0 + np.pi, 2 * np.pi) - np.pi
 
-    def _pose_obstacles(self, q: np.ndarray) -> None:
-        theta = float(np.clip(self.door_angle(self.tcp(q)[:, :3, 3])[0], 0.0, self.door.theta_max))
+    def panel_angle(self, q: np.ndarray) -> np.ndarray:
+        """Where the held door is at configurations ``[N, 6]``: θ(q) clamped to [0, θ_max]."""
+        return np.clip(self.door_angle(self.tcp(q)[:, :3, 3]), 0.0, self.door.theta_max)
+
+    def _place_door(self, theta: float) -> None:
         quat = (0.0, 0.0, np.sin(theta / 2), np.cos(theta / 2))   # Rz(θ)
         self.scene.move(self.panel_body, self.door.panel(theta)[0], quat)
         self.scene.move(self.handle_body, self.door.handle_pose(theta)[:3, 3], quat)
 
+    def _pose_obstacles(self, q: np.ndarray) -> None:
+        self._place_door(float(self.panel_angle(q[None])[0]))
+
+    def collision_free(self, q: np.ndarray) -> np.ndarray:
+        q = _as_batch(q, self.dim)
+        out = np.empty(len(q), dtype=bool)
+        for i, (x, theta) in enumerate(zip(q, self.panel_angle(q))):   # one batched FK for all door angles
+            self._place_door(float(theta))
+            out[i] = not self.scene.colliding(x)
+        return out
+
     def _extra_clearance(self, q, rot, pos, verts):
-        theta = np.clip(self.door_angle(self.tcp(q.detach().numpy())[:, :3, 3]), 0.0, self.door.theta_max)
-        panels = [self.door.panel(t) for t in theta]
+        panels = [self.door.panel(t) for t in self.panel_angle(q.detach().numpy())]
         centre = torch.tensor(np.array([c for c, _, _ in panels]))
         box_rot = torch.tensor(np.array([r for _, r, _ in panels]))
         return self.geometry.posed_box_clearance(rot, pos, verts, centre, box_rot, torch.tensor(panels[0][2]))
