@@ -58,7 +58,8 @@ def evaluate(planner_id: str, scenario_id: str, budget_s: float) -> dict:
             "length": (np.mean([v.length for v in ok]), np.std([v.length for v in ok])) if ok else (np.nan, np.nan),
             "margin": (np.mean([v.margin for v in ok]), np.std([v.margin for v in ok])) if ok else (np.nan, np.nan),
             "failures": _count(v.reason.split(":")[0][:40] for v in vals if v.status != "success"),
-            "data_s": info.get("data_generation_s", 0.0), "train_s": info.get("training_s", 0.0)}
+            "data_s": info.get("data_generation_s", 0.0), "train_s": info.get("training_s", 0.0),
+            "paper_queries": {q.id: (v.status, v.length, t) for q, v, t in zip(queries, vals, times) if q.id.startswith("paper")}}
 
 
 def _count(items) -> dict:
@@ -86,6 +87,8 @@ def main() -> None:
                   f"batch/query {r['batch_per_query']:.4f}  length {r['length'][0]:.3f}±{r['length'][1]:.3f}  "
                   f"margin {r['margin'][0]:.4f}±{r['margin'][1]:.4f}  data {r['data_s']:.1f} s train {r['train_s']:.0f} s  "
                   f"failures {r['failures']}")
+            for qid, (status, length, t) in r["paper_queries"].items():
+                print(f"{'':15s} query {qid} (the paper's): {status}, length {length:.2f}, time {t:.4f} s")
             paper = PAPER.get((pid, sid))
             if paper:
                 print(f"{'  paper':15s} {sid:23s} sr {paper[3]:5.1f}%  time mean {paper[0]:.2f} (GPU)  length {paper[1]:.2f}  "

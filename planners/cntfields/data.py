@@ -64,13 +64,23 @@ class Dataset:
 
 
 def _perturb(scenario: Scenario, base: np.ndarray, config: CNTFieldsConfig, rng: np.random.Generator) -> np.ndarray:
-    """Move each configuration by a random isotropic offset of norm < δ_sample, so that
-    ``d_M < δ_sample`` (the offset's norm bounds the distance); stay inside the bounds."""
+    """Move each configuration by a random isotropic offset of norm < δ_sample, inside the
+    bounds. Where ``d_M`` is not a Euclidean distance (an arm's tilt angle) the offset's norm
+    does not bound it, so offsets with ``d_M ≥ δ_sample`` are halved until they comply."""
     direction = rng.normal(size=base.shape)
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    radius = config.delta_sample * rng.random((len(base), 1))
+    offset = config.delta_sample * rng.random((len(base), 1)) * direction
     lo, hi = scenario.bounds[:, 0], scenario.bounds[:, 1]
-    return np.clip(base + radius * direction, lo, hi)
+    out = np.clip(base + offset, lo, hi)
+    bad = np.flatnonzero(scenario.manifold_distance(out) >= config.delta_sample)
+    for _ in range(8):
+        if not len(bad):
+            break
+        offset[bad] *= 0.5
+        out[bad] = np.clip(base[bad] + offset[bad], lo, hi)
+        bad = bad[scenario.manifold_distance(out[bad]) >= config.delta_sample]
+    out[bad] = base[bad]
+    return out
 
 
 def generate(scenario: Scenario, config: CNTFieldsConfig, rng: np.random.Generator) -> Dataset:
