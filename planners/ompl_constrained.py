@@ -38,7 +38,10 @@ the next stage. All stages share the query's deadline.
 
 **Time.** OMPL stops itself at ``budget.time_s`` minus a small margin
 (:data:`TIME_MARGIN_S` plus 2 % of the budget) kept for path extraction; the harness's hard
-timeout stays above that.
+timeout stays above that. OMPL checks that condition only between iterations, and one
+extension of a few hundred slow projections (door-v1's take milliseconds each) overran a 10 s
+budget by up to 19 s, so past the deadline the callbacks fail at once (validity false, ``F``
+NaN, ``project`` false) and the iteration unwinds.
 
 **Output path and ``delta``.** ``PathGeometric.interpolate()`` on a constrained space returns
 the discrete geodesics that OMPL's motion validator checked: states ``delta`` apart along the

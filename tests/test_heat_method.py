@@ -128,3 +128,7 @@ def test_solves_every_bunny_test_query(bunny):
                 for q in bunny.queries("test")]
     failed = [(q.id, v.reason) for q, v in zip(bunny.queries("test"), statuses) if v.status != "success"]
     assert not failed, failed
+
+
+def test_conformance_on_bunny(bunny):
+    check_planner("heat-method", bunny)

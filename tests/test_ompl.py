@@ -116,3 +116,7 @@ def test_long_loops_do_not_leak():
 
     trace = rss_trace("sphere-v1", "ompl-rrtconnect", {"space": "projected"}, 60, 5.0, every=20)
     assert trace[-1][1] - trace[0][1] < 2.0, trace
+
+
+def test_conformance_on_sequenced_manifolds():
+    check_planner(OMPLRRTConnect(), "geometric-v1")
