@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 THREADS ?= 2
 JOBS   ?= 1
 
-.PHONY: install test smoke bench report perf train clean
+.PHONY: install test smoke bench publish report perf train clean
 
 install: $(STAMP)
 
@@ -25,9 +25,18 @@ smoke: install
 	$(PY) -m cmpbench run cmpbench/suites/smoke.yaml --out results/smoke --resume
 	$(PY) -m cmpbench report results/smoke
 
+# `make bench` plans into build/paper (resumable: kill it and run it again), then replaces
+# results/paper/ with the finished runs, report, figures and Planner Arena database.
+BENCH_DIR ?= build/paper
 bench: install
-	$(PY) -m cmpbench run cmpbench/suites/paper.yaml --out results/paper --resume --jobs $(JOBS)
-	$(PY) -m cmpbench report results/paper --paper
+	$(PY) -m cmpbench run cmpbench/suites/paper.yaml --out $(BENCH_DIR) --resume --jobs $(JOBS)
+	$(MAKE) --no-print-directory publish
+
+publish:
+	$(PY) -m cmpbench report $(BENCH_DIR) --paper
+	$(PY) -m cmpbench export $(BENCH_DIR)
+	rm -rf results/paper && mkdir -p results && cp -r $(BENCH_DIR) results/paper
+	$(PY) scripts/readme_tables.py results/paper README.md
 
 report: install
 	$(PY) -m cmpbench report results/paper --paper
@@ -46,4 +55,4 @@ train: install
 	$(PY) -m cmpbench train compnetx $(foreach s,geometric-v1 geometric-obstacles-v1 $(ARM_SCENARIOS),--scenario $(s))
 
 clean:
-	rm -rf results/smoke
+	rm -rf results/smoke build
