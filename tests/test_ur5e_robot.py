@@ -34,6 +34,8 @@ def test_tool_frame_pytorch_kinematics_matches_pybullet_and_numpy(cup):
         pos, rot = cup.scene.link_pose("tcp")
         assert np.abs(t[:3, 3] - pos).max() < 1e-6 and np.abs(t[:3, :3] - rot).max() < 1e-6
     assert np.abs(t_pk - t_np).max() < 1e-6
+    single = np.stack([cup.tcp(x[None])[0] for x in q])         # the per-state (OMPL) code path
+    assert np.abs(single - t_np).max() < 1e-12
 
 
 def test_geometric_jacobian_matches_finite_differences(cup):

@@ -12,6 +12,13 @@ from scenarios.ur5e import robot as rb
 from scenarios.ur5e.cabinet import Cabinet, table_box
 from scenarios.ur5e.clearance import MARGIN, ArmGeometry, chunked
 
+def portable(q: np.ndarray) -> np.ndarray:
+    """Query coordinates rounded to 1e-10 rad: IK results differ across platforms and code
+    paths by ~1e-15–1e-13, which would flip the query file's 12th digit; at 10 digits a flip
+    is rare, and d_M stays ≤ 1e-9."""
+    return np.round(q, 10)
+
+
 GRIPPER = rb.Part("gripper", "box", (0.035, 0.045, 0.05), (0.0, 0.0, 0.05))   # a 2-finger gripper's body, 10 cm long
 
 

@@ -14,7 +14,7 @@ import torch
 
 from cmpbench.queries import query_record
 from scenarios.ur5e import robot as rb
-from scenarios.ur5e.base import GRIPPER, ArmScenario
+from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
 from scenarios.ur5e.cabinet import Cabinet
 
 CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0), (0.8, 0.1, 0.1, 1.0))
@@ -42,7 +42,7 @@ def upright_pose(position, yaw: float) -> np.ndarray:
 class CupScenario(ArmScenario):
     id = "cup-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
-    query_sha256 = "98177ebf990840c849905bcf6a5baf720ac5c9d2c41ad92ba960205c305c1490"
+    query_sha256 = "b3be8d356b711945d760f9626ad38807dab2561a59e24563c2c488179e464399"
 
     tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
     cabinet = Cabinet(front=0.50, centre_y=0.15)
@@ -143,7 +143,7 @@ class CupScenario(ArmScenario):
                 continue
             qa, qb = self.slot_configuration(int(a), rng), self.slot_configuration(int(b), rng)
             if qa is not None and qb is not None:
-                records.append(query_record(f"{prefix}-{len(records)}", qa, qb,
+                records.append(query_record(f"{prefix}-{len(records)}", portable(qa), portable(qb),
                                             start_slot=list(SLOTS[a]), goal_slot=list(SLOTS[b])))
         return records
 

@@ -23,7 +23,7 @@ import torch
 from cmpbench.queries import query_record
 from cmpbench.scenario import _as_batch
 from scenarios.ur5e import robot as rb
-from scenarios.ur5e.base import GRIPPER, ArmScenario
+from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
 from scenarios.ur5e.cabinet import Cabinet, Door
 
 QUERY_SEED = 20261215
@@ -51,7 +51,7 @@ def _right_jacobian_inv(e: np.ndarray) -> np.ndarray:
 class DoorScenario(ArmScenario):
     id = "door-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
-    query_sha256 = "e0907cc3cbb489b13788b3e4435fcac023acd9925146720daf3ad374724a0f82"
+    query_sha256 = "5c58fbeb08ecc1096efa64378aaaa25aed3bc3c851043a355e03d56179da8653"
 
     tool = rb.Tool(parts=(GRIPPER,), tcp_z=0.13)
     cabinet = Cabinet(front=0.35, centre_y=0.5)
@@ -220,7 +220,7 @@ class DoorScenario(ArmScenario):
             a, b = rng.uniform(0.0, 0.5), rng.uniform(1.2, self.door.theta_max)
             qa, qb = self.at_angle(a), self.at_angle(b)
             if self.is_valid(np.stack([qa, qb])).all():
-                records.append(query_record(f"{prefix}-{len(records)}", qa, qb,
+                records.append(query_record(f"{prefix}-{len(records)}", portable(qa), portable(qb),
                                             start_theta=round(a, 6), goal_theta=round(b, 6)))
         return records
 

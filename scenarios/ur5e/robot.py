@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import atexit
 import dataclasses
+import math
 import os
 import shutil
 import tempfile
@@ -177,6 +178,8 @@ class Kinematics:
                 self.fixed.append(acc)
                 acc = np.eye(4)
         self.tip = acc                      # last revolute joint → tcp
+        self._sparse = [_nonzeros(f) for f in self.fixed]
+        self._sparse_tip = _nonzeros(self.tip)
         if len(self.fixed) != 6:
             raise CmpbenchError(f"expected 6 revolute joints from base_link to tcp, found {len(self.fixed)}")
 
@@ -198,22 +201,52 @@ class Kinematics:
         return origins, axes, t @ self.tip
 
     def _forward_one(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The same chain for one state in plain floats, multiplying only the nonzero entries
+        of the fixed transforms (mostly quarter turns): several times faster than numpy's
+        per-call overhead on 4×4 arrays."""
+        cols = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))   # rotation columns
+        pos = (0.0, 0.0, 0.0)
+        origins, axes = [], []
+        for i, (rot_nz, pos_nz) in enumerate(self._sparse):
+            cols, pos = _compose(cols, pos, rot_nz, pos_nz)
+            origins.append(pos)
+            axes.append(cols[2])
+            c, s = math.cos(q[i]), math.sin(q[i])
+            x, y = cols[0], cols[1]
+            cols = ((c * x[0] + s * y[0], c * x[1] + s * y[1], c * x[2] + s * y[2]),
+                    (c * y[0] - s * x[0], c * y[1] - s * x[1], c * y[2] - s * x[2]), cols[2])
+        cols, pos = _compose(cols, pos, *self._sparse_tip)
         t = np.eye(4)
-        origins, axes = np.empty((6, 3)), np.empty((6, 3))
-        c, s = np.cos(q), np.sin(q)
-        for i, fixed in enumerate(self.fixed):
-            t = t @ fixed
-            origins[i], axes[i] = t[:3, 3], t[:3, 2]
-            col0, col1 = t[:, 0].copy(), t[:, 1]
-            t[:, 0] = c[i] * col0 + s[i] * col1
-            t[:, 1] = c[i] * col1 - s[i] * col0
-        return origins, axes, t @ self.tip
+        t[:3, :3] = np.array(cols).T
+        t[:3, 3] = pos
+        return np.array(origins), np.array(axes), t
 
     def tcp_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``T_tcp [N, 4, 4]`` and the geometric Jacobian ``[N, 6, 6]`` (rows: linear, angular)."""
         origins, axes, t = self.forward(q)
         lin = cross(axes, t[:, None, :3, 3] - origins)
         return t, np.concatenate([lin, axes], axis=2).transpose(0, 2, 1)
+
+
+def _nonzeros(t: np.ndarray):
+    """Nonzero entries of a transform: ``((k, j, R_kj), ...)`` and ``((k, p_k), ...)``."""
+    return (tuple((k, j, float(t[k, j])) for j in range(3) for k in range(3) if t[k, j] != 0.0),
+            tuple((k, float(t[k, 3])) for k in range(3) if t[k, 3] != 0.0))
+
+
+def _compose(cols, pos, rot_nz, pos_nz):
+    """``(R, p) · (F, f)`` = ``(R F, p + R f)`` with ``R`` as columns and ``F``, ``f`` sparse."""
+    px, py, pz = pos
+    for k, v in pos_nz:
+        c = cols[k]
+        px, py, pz = px + c[0] * v, py + c[1] * v, pz + c[2] * v
+    out = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    for k, j, v in rot_nz:
+        c, o = cols[k], out[j]
+        o[0] += c[0] * v
+        o[1] += c[1] * v
+        o[2] += c[2] * v
+    return out, (px, py, pz)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
