@@ -22,7 +22,8 @@ def _list(args) -> None:
             target = reg.target(id)
             try:
                 obj = import_target(target)
-                doc = (obj.__doc__ or "").strip().splitlines()[0] if obj.__doc__ else ""
+                doc = (obj.__doc__ or sys.modules[obj.__module__].__doc__ or "").strip()
+                doc = doc.splitlines()[0] if doc else ""
                 caps = ",".join(sorted(obj.capabilities))
                 print(f"  {id:<24} {caps:<34} {doc[:70]}")
             except Exception as err:  # a broken entry is listed, not fatal

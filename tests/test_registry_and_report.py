@@ -36,3 +36,15 @@ def test_failures_stay_in_the_denominator_and_out_of_the_time_average():
 def test_latex_is_booktabs_and_escaped():
     tex = to_latex(display_table(summarize(_rows(["success"], [0.5]))), caption="a_b 50%")
     assert r"\toprule" in tex and r"\bottomrule" in tex and r"a\_b 50\%" in tex and r"$\pm$" in tex
+
+
+def test_cli_list_shows_every_builtin_scenario_and_planner():
+    import subprocess
+    import sys
+
+    from cmpbench.registry import planners, scenarios
+
+    done = subprocess.run([sys.executable, "-m", "cmpbench", "list"], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    for id in scenarios.ids() + [p for p in planners.ids() if not p.startswith("test-")]:
+        assert f"  {id} " in done.stdout and "cannot import" not in done.stdout, id
