@@ -132,13 +132,19 @@ class ArmGeometry:
         return mats[..., :3, :3], mats[..., :3, 3]
 
     def world_vertices(self, rot: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
-        """Polytope vertices in the world, ``[N, L, 3, V]`` (coordinates before vertices)."""
-        return rot @ self.vertices.transpose(1, 2) + pos[..., None]
+        """Polytope vertices in the world, ``[N, L, 3, V]`` (coordinates before vertices).
+        One matrix product per link: batched 3×3 products are slow on CPU."""
+        n = len(rot)
+        out = [(self.vertices[l] @ rot[:, l].permute(2, 0, 1).reshape(3, 3 * n)).view(-1, n, 3).permute(1, 2, 0)
+               for l in range(len(self.links))]
+        return torch.stack(out, dim=1) + pos[..., None]
 
     def _direction_supports(self, rot, pos):
-        """World directions ``u = R g`` as ``[N, L, 3, D]`` and the supports of Q along them."""
-        u = rot @ self.directions.T
-        return u, self.support[self.moving] + (pos[:, :, None, :] @ u)[:, :, 0]
+        """World directions ``u = R g`` as ``[N, L, D, 3]`` and the supports of Q along them."""
+        n, l = rot.shape[:2]
+        u = (rot.reshape(-1, 3) @ self.directions.T).view(n, l, 3, -1).transpose(2, 3)        # [N, L, D, 3]
+        offset = ((rot.transpose(2, 3) @ pos[..., None])[..., 0].reshape(-1, 3) @ self.directions.T).view(n, l, -1)
+        return u, self.support[self.moving] + offset                                           # p·(R g) = (Rᵀp)·g
 
     def boxes_clearance(self, rot, pos, verts, boxes) -> torch.Tensor:
         """``[N]`` separating-axis bound of the moving links against axis-aligned boxes."""
@@ -151,8 +157,9 @@ class ArmGeometry:
         gap_box = torch.maximum(lo[:, :, None] - (bc + bh), (bc - bh) - hi[:, :, None]).max(dim=-1).values  # [N, L, B]
         # link directions: support of Q along u is precomputed; the box's is c·u + h·|u|
         u, s_link = self._direction_supports(rot, pos)
-        s_box = bc @ u + bh @ u.abs()                                                  # [N, L, B, D]
-        gap_dir = (-s_link[:, :, None, self.anti] - s_box).max(dim=-1).values           # min_Q u·x − max_B u·x
+        flat = u.reshape(-1, 3)
+        s_box = (flat @ bc.T + flat.abs() @ bh.T).view(*u.shape[:3], -1)                # [N, L, D, B]
+        gap_dir = (-s_link[:, :, self.anti, None] - s_box).max(dim=2).values            # min_Q u·x − max_B u·x
         return torch.maximum(gap_box, gap_dir).flatten(1).min(dim=1).values
 
     def posed_box_clearance(self, rot, pos, verts, centre, box_rot, half) -> torch.Tensor:
@@ -163,8 +170,8 @@ class ArmGeometry:
         local = box_rot.transpose(1, 2)[:, None] @ (verts - centre[:, None, :, None])   # [N, L, 3, V]
         lo, hi = local.min(dim=-1).values, local.max(dim=-1).values
         gap_box = torch.maximum(lo - half, -half - hi).max(dim=-1).values               # [N, L]
-        u, s_link = self._direction_supports(rot, pos)
-        s_box = (centre[:, None, None, :] @ u)[:, :, 0] + (half @ (box_rot.transpose(1, 2)[:, None] @ u).abs())
+        u, s_link = self._direction_supports(rot, pos)                                 # u: [N, L, D, 3]
+        s_box = (u @ centre[:, None, :, None])[..., 0] + ((u @ box_rot[:, None]).abs() @ half)
         gap_dir = (-s_link[:, :, self.anti] - s_box).max(dim=-1).values
         return torch.maximum(gap_box, gap_dir).min(dim=1).values
 
