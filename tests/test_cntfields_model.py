@@ -14,6 +14,14 @@ from planners.cntfields.model import TimeField
 from planners.cntfields.training import beta_schedule, isotropic_loss
 
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def _field(dim: int, seed: int = 0, **cfg) -> TimeField:
     gen = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)

@@ -34,6 +34,15 @@ class BandlessSphere(SphereScenario):
         return np.ones(len(q), dtype=bool)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """Tiny per-step tensors: one thread avoids thread synchronisation on a shared machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
 def sphere():
     return BandlessSphere()
@@ -41,7 +50,6 @@ def sphere():
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, sphere):
-    torch.set_num_threads(1)
     content = train_model(sphere, config_for("sphere-v1", "cntfields", **SHORT), progress=False)
     content["planner"] = "cntfields"
     path = tmp_path_factory.mktemp("ck") / "sphere-v1.pt"
@@ -138,4 +146,5 @@ def test_euclid_tangent_straight_line_is_exact_on_a_great_circle():
 
 @pytest.mark.parametrize("planner_id", ["euclid-tangent", "cntfields", "cntfields-proj", "pntfields"])
 def test_conformance(planner_id):
-    check_planner(planner_id, "sphere-v1")
+    """On the committed sphere-v1 checkpoints; a short iteration cap keeps failing queries fast."""
+    check_planner(make_planner(planner_id, max_iterations=60), "sphere-v1")

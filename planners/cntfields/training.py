@@ -53,9 +53,9 @@ def normalisation(scenario: Scenario) -> tuple[np.ndarray, float]:
 
 
 def model_field(model: TimeField, device: str):
-    """The planning loop's ``field`` callable from a trained network (float32, no grad)."""
+    """The planning loop's ``field`` callable from a trained network (float32, no autograd)."""
     def field(q0: np.ndarray, qT: np.ndarray):
-        with torch.no_grad():
+        with torch.inference_mode():
             t0 = torch.as_tensor(q0, dtype=torch.float32, device=device)
             tT = torch.as_tensor(qT, dtype=torch.float32, device=device)
             s0, s_t, g0, g_t, _ = model.both_endpoints(t0, tT)
