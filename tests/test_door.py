@@ -106,3 +106,10 @@ def test_reference_paths_certify_queries(door):
     from cmpbench.validator import validate
     for q in door.queries("test")[:3]:
         assert validate(door, q, door.reference_path(q)).status == "success"
+
+
+def test_single_state_rows_equal_batched_rows(door):
+    q = door.arc[::30] + np.random.default_rng(9).normal(scale=0.1, size=(6, 6))
+    batch_f, batch_j = door.constraint(q), door.constraint_jacobian(q)
+    for x, f, j in zip(q, batch_f, batch_j):      # OMPL's per-state calls take a separate scalar path
+        assert np.abs(door.constraint(x) - f).max() < 1e-12 and np.abs(door.constraint_jacobian(x) - j).max() < 1e-12

@@ -16,6 +16,8 @@ obstacle.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pybullet as pb
 import torch
@@ -151,6 +153,8 @@ class DoorScenario(ArmScenario):
         return torch.sqrt(pos2 + (LEVER * ang) ** 2 + 1e-30).to(q.dtype)
 
     def _rows(self, qb: np.ndarray, with_jacobian: bool):
+        if len(qb) == 1:
+            return self._rows_one(qb, with_jacobian)
         t, jac = self.kin.tcp_and_jacobian(qb) if with_jacobian else (self.kin.forward(qb)[2], None)
         p, rot = t[:, :3, 3], t[:, :3, :3]
         d = p[:, :2] - self.door.hinge
@@ -168,6 +172,29 @@ class DoorScenario(ArmScenario):
         omega_b = np.swapaxes(rot, 1, 2) @ (jw - np.array([0.0, 0.0, 1.0])[None, :, None] * d_theta[:, None, :])
         d_e = _right_jacobian_inv(e) @ omega_b
         return f, np.concatenate([d_rho[:, None], jv[:, 2:3], d_e], axis=1)
+
+    def _rows_one(self, qb: np.ndarray, with_jacobian: bool):
+        """:meth:`_rows` for one state (OMPL's per-state calls) with scalar arithmetic."""
+        if with_jacobian:
+            t, jac = self.kin.tcp_and_jacobian(qb)
+            t, jac = t[0], jac[0]
+        else:
+            t = self.kin.forward(qb)[2][0]
+        p, rot = t[:3, 3], t[:3, :3]
+        dx, dy = p[0] - self.door.hinge[0], p[1] - self.door.hinge[1]
+        rho = math.hypot(dx, dy)
+        theta = math.remainder(math.atan2(dy, dx) - self.door.phi0, 2 * math.pi)
+        c, s = math.cos(theta), math.sin(theta)
+        h_rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ self.door.R0
+        e = rb.rotation_log((h_rot.T @ rot)[None])[0]
+        f = np.array([[rho - self.door.radius, p[2] - self.door.handle_z, e[0], e[1], e[2]]])
+        if not with_jacobian:
+            return f
+        jv, jw = jac[:3], jac[3:].copy()
+        d_theta = (dx * jv[1] - dy * jv[0]) / (rho * rho)
+        jw[2] -= d_theta
+        d_e = _right_jacobian_inv(e[None])[0] @ (rot.T @ jw)
+        return f, np.vstack([(dx * jv[0] + dy * jv[1]) / rho, jv[2], d_e])[None]
 
     def _true_root(self, q: np.ndarray) -> bool:
         theta = self.door_angle(self.tcp(q[None])[:, :3, 3])[0]
