@@ -53,7 +53,7 @@ class Scenario(abc.ABC):
         """``d_M`` for numpy (→ numpy) or torch (→ torch, differentiable) input ``[N, m]``."""
         if isinstance(q, torch.Tensor):
             return self.manifold_distance_torch(q)
-        q = _as_batch(q, self.dim)
+        q = as_batch(q, self.dim)
         return np.asarray(self.manifold_distance_numpy(q), dtype=np.float64)
 
     # ---------------------------------------------------------------- implicit constraint
@@ -82,7 +82,7 @@ class Scenario(abc.ABC):
     def tangent_projection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Remove from ``v`` its part along the constraint normals at ``q``: ``(I − J⁺J) v``,
         batched over ``[N, m]``."""
-        q, v = _as_batch(q, self.dim), _as_batch(v, self.dim)
+        q, v = as_batch(q, self.dim), as_batch(v, self.dim)
         jac = self.constraint_jacobian(q).reshape(len(q), -1, self.dim)
         normal_part = np.linalg.pinv(jac) @ (jac @ v[:, :, None])
         return v - normal_part[:, :, 0]
@@ -94,16 +94,16 @@ class Scenario(abc.ABC):
         return torch.full(q.shape[:1], float("inf"), dtype=q.dtype, device=q.device)
 
     def in_bounds(self, q: np.ndarray) -> np.ndarray:
-        q = _as_batch(q, self.dim)
+        q = as_batch(q, self.dim)
         return np.all((q >= self.bounds[:, 0]) & (q <= self.bounds[:, 1]), axis=1)
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         """Exact collision check ``[N] bool``; scenarios with obstacles override."""
-        return np.ones(len(_as_batch(q, self.dim)), dtype=bool)
+        return np.ones(len(as_batch(q, self.dim)), dtype=bool)
 
     def is_valid(self, q: np.ndarray) -> np.ndarray:
         """Bounds and collisions (not the manifold), ``[N] bool``: what the validator checks."""
-        q = _as_batch(q, self.dim)
+        q = as_batch(q, self.dim)
         ok = self.in_bounds(q)
         if ok.any():
             ok[ok] = self.collision_free(q[ok])
@@ -143,7 +143,7 @@ class Scenario(abc.ABC):
         return f"<{type(self).__name__} {self.id}>"
 
 
-def _as_batch(q, dim: int) -> np.ndarray:
+def as_batch(q, dim: int) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     if q.ndim == 1:
         q = q[None]

@@ -29,7 +29,7 @@ import open3d as o3d
 import torch
 
 from cmpbench.queries import random_pairs
-from cmpbench.scenario import Scenario, _as_batch
+from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from scenarios._closest import ON_SET, closest_point_distance
 
@@ -235,23 +235,23 @@ class BunnyScenario(Scenario):
 
     def constraint(self, q: np.ndarray) -> np.ndarray:
         if np.ndim(q) == 1:
-            return np.array([self.mesh.signed_distance_one(_as_batch(q, 3)[0])[0]])
-        return self.mesh.signed_distance(_as_batch(q, 3))[0][:, None]
+            return np.array([self.mesh.signed_distance_one(as_batch(q, 3)[0])[0]])
+        return self.mesh.signed_distance(as_batch(q, 3))[0][:, None]
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
         if np.ndim(q) == 1:
-            return self.mesh.signed_distance_one(_as_batch(q, 3)[0])[1][None]
-        return self.mesh.signed_distance(_as_batch(q, 3))[1][:, None, :]
+            return self.mesh.signed_distance_one(as_batch(q, 3)[0])[1][None]
+        return self.mesh.signed_distance(as_batch(q, 3))[1][:, None, :]
 
     def normals(self, q: np.ndarray) -> np.ndarray:
         """Outward unit surface normal ``[N, 3]`` at the closest point of each ``q``."""
-        return self.mesh.signed_distance(_as_batch(q, 3))[1]
+        return self.mesh.signed_distance(as_batch(q, 3))[1]
 
     def project(self, q, *, tol=None, max_iter=50):
         """The exact closest surface point (``[m]`` → ``[m]``, or batched ``[N, m]``)."""
         if np.ndim(q) == 1:
-            return self.mesh.signed_distance_one(_as_batch(q, 3)[0])[2], True
-        return self.mesh.closest_points(_as_batch(q, 3)), True
+            return self.mesh.signed_distance_one(as_batch(q, 3)[0])[2], True
+        return self.mesh.closest_points(as_batch(q, 3)), True
 
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return self.mesh.sample(n, rng)

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from cmpbench.queries import query_record, random_pairs
-from cmpbench.scenario import Scenario, _as_batch
+from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from scenarios._closest import ON_SET, closest_point_distance
 
@@ -130,11 +130,11 @@ class Stage(abc.ABC):
         """``normals_at`` for one point in plain floats."""
 
     def distance(self, q: np.ndarray) -> np.ndarray:
-        q = _as_batch(q, 3)
+        q = as_batch(q, 3)
         return np.linalg.norm(q - self.closest_points(q), axis=1)
 
     def signed_distance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = _as_batch(q, 3)
+        q = as_batch(q, 3)
         p = self.closest_points(q)
         return _signed(q, p, self.normals_at(p), sign=None)
 
@@ -145,18 +145,18 @@ class Stage(abc.ABC):
 
     def constraint(self, q: np.ndarray) -> np.ndarray:
         if np.ndim(q) == 1:
-            return np.array([self._signed_one(_as_batch(q, 3)[0])[0]])
+            return np.array([self._signed_one(as_batch(q, 3)[0])[0]])
         return self.signed_distance(q)[0][:, None]
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
         if np.ndim(q) == 1:
-            return self._signed_one(_as_batch(q, 3)[0])[1][None]
+            return self._signed_one(as_batch(q, 3)[0])[1][None]
         return self.signed_distance(q)[1][:, None, :]
 
     def project(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
         if np.ndim(q) == 1:
-            return np.array(self.closest_one(tuple(float(v) for v in _as_batch(q, 3)[0]))), True
-        return self.closest_points(_as_batch(q, 3)), True
+            return np.array(self.closest_one(tuple(float(v) for v in as_batch(q, 3)[0]))), True
+        return self.closest_points(as_batch(q, 3)), True
 
     def __repr__(self) -> str:
         return f"<Stage {self.name}>"
@@ -262,11 +262,11 @@ class GeometricScenario(Scenario):
         return feet[idx, np.arange(len(q))], idx
 
     def closest_points(self, q: np.ndarray) -> np.ndarray:
-        return self._nearest(_as_batch(q, 3))[0]
+        return self._nearest(as_batch(q, 3))[0]
 
     def stage_index(self, q: np.ndarray) -> np.ndarray:
         """Index into ``stages`` of the nearest piece, ``[N]`` (ties go to the earlier stage)."""
-        return self._nearest(_as_batch(q, 3))[1]
+        return self._nearest(as_batch(q, 3))[1]
 
     def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
         return closest_point_distance(q, self.closest_points, 3)
@@ -275,7 +275,7 @@ class GeometricScenario(Scenario):
         return np.linalg.norm(q - self.closest_points(q), axis=1)
 
     def _signed_union(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = _as_batch(q, 3)
+        q = as_batch(q, 3)
         p, idx = self._nearest(q)
         normal = np.empty_like(p)
         for i, stage in enumerate(self.stages):
@@ -283,7 +283,7 @@ class GeometricScenario(Scenario):
         return _signed(q, p, normal, sign=np.where(outside(q), 1.0, -1.0))
 
     def _nearest_one(self, q: np.ndarray) -> tuple[tuple[float, float, float], int]:
-        x = tuple(float(v) for v in _as_batch(q, 3)[0])
+        x = tuple(float(v) for v in as_batch(q, 3)[0])
         feet = [stage.closest_one(x) for stage in self.stages]
         idx = min(range(3), key=lambda i: math.dist(x, feet[i]))
         return feet[idx], idx
@@ -384,7 +384,7 @@ class GeometricObstaclesScenario(GeometricScenario):
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         """Free unless inside or on a (closed) box."""
-        q = _as_batch(q, 3)
+        q = as_batch(q, 3)
         depth = np.abs(q[:, None, :] - self.boxes[None, :, :3]) - self.boxes[None, :, 3:]   # [N, 4, 3]
         return ~np.any(np.all(depth <= 0, axis=2), axis=1)
 

@@ -14,8 +14,9 @@ from cmpbench.results import read_runs
 __all__ = ["write_report", "summarize", "display_table"]
 
 
-def _path_pictures(directory: Path, runs, out: Path, max_per_planner: int = 3) -> list[Path]:
-    """One picture per scenario with a few successful paths of each planner on shared queries."""
+def _path_pictures(directory: Path, runs, out: Path, n_queries: int = 2) -> list[Path]:
+    """Per scenario, the successful paths of every planner on the same few queries (those that
+    the most planners solved), as PNG and PDF: the paper's "paths of each planner" figures."""
     from cmpbench.registry import make_scenario
     from cmpbench.results import read_paths, row_key
 
@@ -25,17 +26,19 @@ def _path_pictures(directory: Path, runs, out: Path, max_per_planner: int = 3) -
         ok = rows[(rows["status"] == "success") & (rows["repetition"] == 0)]
         if ok.empty:
             continue
-        first_queries = list(dict.fromkeys(ok["query_id"]))[:max_per_planner]
+        solved_by = ok.groupby("query_id", sort=False)["config"].nunique().sort_values(ascending=False, kind="stable")
         chosen, labels = [], []
-        for cfg, r in ok[ok["query_id"].isin(first_queries)].groupby("config", sort=False):
-            for rec in r.to_dict("records"):
-                key = row_key(rec)
-                if key in paths:
-                    chosen.append(paths[key])
-                    labels.append(f"{cfg} / {rec['query_id']}")
-        if chosen:
-            file = out / f"paths_{scenario_id}.png"
-            make_scenario(scenario_id).render(chosen, file, title=f"{scenario_id}: successful paths")
+        for qid in solved_by.index[:n_queries]:
+            for rec in ok[ok["query_id"] == qid].to_dict("records"):
+                if row_key(rec) in paths:
+                    chosen.append(paths[row_key(rec)])
+                    labels.append(f"{rec['config']} / {qid}")
+        if not chosen:
+            continue
+        scenario = make_scenario(scenario_id)
+        for suffix in (".png", ".pdf"):
+            file = out / f"paths_{scenario_id}{suffix}"
+            scenario.render(chosen, file, title=f"{scenario_id}: paths of each planner", labels=labels)
             written.append(file)
     return written
 

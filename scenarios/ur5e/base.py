@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from cmpbench.scenario import Scenario, _as_batch
+from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.cabinet import Cabinet, table_box
@@ -42,7 +42,7 @@ class ArmScenario(Scenario):
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:
         """``T_tcp [N, 4, 4]`` (numpy)."""
-        return self.kin.forward(_as_batch(q, 6))[2]
+        return self.kin.forward(as_batch(q, 6))[2]
 
     def tcp_torch(self, q: torch.Tensor) -> torch.Tensor:
         """``T_tcp [N, 4, 4]`` from pytorch-kinematics (differentiable)."""
@@ -53,7 +53,7 @@ class ArmScenario(Scenario):
         """Move configuration-dependent obstacles (the door) before a check."""
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
-        q = _as_batch(q, self.dim)
+        q = as_batch(q, self.dim)
         out = np.empty(len(q), dtype=bool)
         for i, x in enumerate(q):
             self._pose_obstacles(x)
@@ -129,7 +129,8 @@ class ArmScenario(Scenario):
         return np.atleast_2d(q), q.ndim == 1
 
     # ------------------------------------------------------------------------ render
-    def render(self, paths, file, *, title=None, frames: int = 4) -> None:
+    def render(self, paths, file, *, title=None, labels=None, frames: int = 4) -> None:
         from scenarios.ur5e.render import render_strip
 
-        render_strip(self, [np.asarray(p, dtype=np.float64) for p in paths], file, frames=frames, title=title)
+        render_strip(self, [np.asarray(p, dtype=np.float64) for p in paths], file, frames=frames, title=title,
+                     labels=labels)

@@ -23,7 +23,7 @@ import pybullet as pb
 import torch
 
 from cmpbench.queries import query_record
-from cmpbench.scenario import _as_batch
+from cmpbench.scenario import as_batch
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
 from scenarios.ur5e.cabinet import Cabinet, Door
@@ -92,7 +92,7 @@ class DoorScenario(ArmScenario):
         self._place_door(float(self.panel_angle(q[None])[0]))
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
-        q = _as_batch(q, self.dim)
+        q = as_batch(q, self.dim)
         out = np.empty(len(q), dtype=bool)
         for i, (x, theta) in enumerate(zip(q, self.panel_angle(q))):   # one batched FK for all door angles
             self._place_door(float(theta))

@@ -21,8 +21,10 @@ def _snapshot(scenario, q: np.ndarray) -> np.ndarray:
     return np.reshape(img[2], (HEIGHT, WIDTH, 4))[:, :, :3]
 
 
-def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, title: str | None = None) -> None:
-    """One row per path, ``frames`` evenly spaced snapshots per row (first and last included)."""
+def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, title: str | None = None,
+                 labels: list[str] | None = None) -> None:
+    """One row per path (titled by its ``labels`` entry), ``frames`` evenly spaced snapshots per
+    row (first and last included)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -35,6 +37,8 @@ def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, ti
         for c, im in enumerate(row):
             axes[r, c].imshow(im)
             axes[r, c].axis("off")
+        if labels:
+            axes[r, 0].set_title(labels[r], fontsize=9, loc="left")
     if title:
         fig.suptitle(title)
     fig.tight_layout()
