@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
@@ -35,7 +34,7 @@ def speed_pntfields(d_manifold: torch.Tensor, clearance: torch.Tensor, d_min: fl
     return d.clamp(d_min, d_max) / d_max
 
 
-def speed_labels(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig, chunk: int = 20000) -> np.ndarray:
+def speed_labels(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig, chunk: int = 4096) -> np.ndarray:
     """``S*`` for configurations ``[N, m]`` under the configured speed model."""
     out = []
     with torch.no_grad():
@@ -83,6 +82,16 @@ def _perturb(scenario: Scenario, base: np.ndarray, config: CNTFieldsConfig, rng:
     return out
 
 
+def _nearest(points: np.ndarray, queries: np.ndarray, k: int, chunk: int = 1024) -> np.ndarray:
+    """Indices ``[Q, k]`` of the ``k`` nearest ``points`` of each query (brute force, chunked):
+    IK samplers return many identical configurations, on which a k-d tree can recurse until
+    the stack overflows (seen on cup-v1)."""
+    pts = torch.as_tensor(points, dtype=torch.float64)
+    out = [torch.cdist(torch.as_tensor(queries[i:i + chunk], dtype=torch.float64), pts).topk(k, largest=False).indices
+           for i in range(0, len(queries), chunk)]
+    return torch.cat(out).numpy()
+
+
 def generate(scenario: Scenario, config: CNTFieldsConfig, rng: np.random.Generator) -> Dataset:
     """Sample, pair and label; the whole of it is the "data generation time"."""
     t0 = time.perf_counter()
@@ -95,7 +104,7 @@ def generate(scenario: Scenario, config: CNTFieldsConfig, rng: np.random.Generat
     n_local = int(round(config.local_fraction * n))
     if n_local:
         k = min(config.local_neighbours + 1, len(on))
-        _, nbrs = cKDTree(on).query(on[i_start[:n_local]], k=k)
+        nbrs = _nearest(on, on[i_start[:n_local]], k)
         i_goal[:n_local] = nbrs[np.arange(n_local), rng.integers(1, k, size=n_local)]
     starts, goals = on[i_start].copy(), on[i_goal].copy()
     for ends in (starts, goals):
