@@ -73,6 +73,8 @@ class CoMPNetXPlanner(Planner):
     id = "compnetx"
     capabilities: ClassVar[frozenset[str]] = frozenset({"implicit_constraint"})
     learned = True
+    #: What ``cmpbench train compnetx`` trains when no ``--scenario`` is named.
+    default_training_scenarios: ClassVar[list[str]] = ["geometric-v1", "geometric-obstacles-v1", "cup-v1", "door-v1"]
 
     def __init__(self, checkpoint: str | None = None, uniform_probability: float = 0.1,
                  extend_step: float | None = None, max_extend_steps: int = 50, shortcut: bool = True) -> None:

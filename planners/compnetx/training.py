@@ -69,13 +69,16 @@ class CoMPNetXConfig:
         return dataclasses.replace(self, spacing=float(spacing), extend_step=float(extend), hidden=tuple(self.hidden))
 
 
-#: Per-scenario budgets that keep expert data and training to a few minutes each on 2 CPU cores.
+#: Per-scenario budgets that keep expert data (≈ n_queries × expert_time_s / workers at worst)
+#: and training to about five minutes each on 2 CPU cores. On the arm the expert is slow and
+#: often fails (projected RRT-Connect solved 1 of 20 cup-v1 train queries at 20 s, about a
+#: third of door-v1's at 8 s), so those budgets buy only a few expert paths.
 SCENARIO_DEFAULTS: dict[str, dict[str, Any]] = {
     "sphere-v1": dict(n_queries=100, expert_time_s=2.0, epochs=200),
-    "geometric-v1": dict(n_queries=200, expert_time_s=5.0),
-    "geometric-obstacles-v1": dict(n_queries=200, expert_time_s=5.0),
-    "cup-v1": dict(n_queries=120, expert_time_s=5.0),
-    "door-v1": dict(n_queries=120, expert_time_s=5.0),
+    "geometric-v1": dict(n_queries=1000, expert_time_s=5.0, epochs=60),
+    "geometric-obstacles-v1": dict(n_queries=1000, expert_time_s=5.0, epochs=60),
+    "cup-v1": dict(n_queries=40, expert_time_s=15.0),
+    "door-v1": dict(n_queries=100, expert_time_s=8.0),
 }
 
 
