@@ -187,7 +187,8 @@ def _seed_ompl(seed: int) -> None:
 
 class _OMPLConstrainedPlanner(Planner):
     capabilities = frozenset({"implicit_constraint"})
-    _planner_class: ClassVar[type]
+    #: Most goal states one stage problem may hand to OMPL (see OMPLPRM).
+    _max_goals: ClassVar[int | None] = None
 
     def __init__(self, *, space: str = "projected", delta: float | None = None, lambda_: float = 2.0,
                  tolerance: float | None = None, max_iterations: int = 50, range: float = 0.0,
@@ -265,7 +266,7 @@ class _OMPLConstrainedPlanner(Planner):
     def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
         for _ in range(_TRANSITION_ATTEMPTS):
             pts = np.asarray(self.scenario.sample_transition(i, 4 * self.n_transitions, rng), float)
-            pts = pts[self.scenario.is_valid(pts)][: self.n_transitions]
+            pts = pts[self.scenario.is_valid(pts)][: min(self.n_transitions, self._max_goals or self.n_transitions)]
             if len(pts):
                 return pts
         return np.empty((0, self.scenario.dim))
@@ -355,9 +356,16 @@ class OMPLRRTConnect(_OMPLConstrainedPlanner):
 
 class OMPLPRM(_OMPLConstrainedPlanner):
     """OMPL's PRM on a constrained space; it stops at the first solution (an objective with an
-    infinite cost threshold), as RRT-Connect does, instead of refining until the budget ends."""
+    infinite cost threshold), as RRT-Connect does, instead of refining until the budget ends.
+
+    A stage problem of a sequenced manifold gets *one* transition goal, not ``n_transitions``:
+    PRM adds every goal after the first from its solution-checking thread, whose Python
+    callbacks then wait for the GIL that the main thread holds inside ``solve`` (the 2.0.1
+    bindings do not release it) while the main thread waits for PRM's graph lock — a deadlock,
+    seen on geometric-v1. The first goal is added on the main thread, which is safe."""
 
     id = "ompl-prm"
+    _max_goals = 1
 
     def _make_planner(self, ss, csi):
         objective = ob.PathLengthOptimizationObjective(csi)
