@@ -232,12 +232,11 @@ class _OMPLConstrainedPlanner(Planner):
         _seed_ompl(query.seed)
         rng = np.random.default_rng(query.seed)
         sc = self.scenario
-        stages = [sc]
-        if self._staged:
+        stages, order = [sc], [0]
+        if self._staged:  # the stages from the start's to the goal's, in order
             a, b = (int(i) for i in np.asarray(sc.stage_index(np.stack([query.start, query.goal]))).reshape(-1))
-            step = 1 if b >= a else -1
-            stages = [sc.stages[i] for i in range(a, b + step, step)]
-            order = list(range(a, b + step, step))
+            order = list(range(a, b + 1)) if b >= a else list(range(a, b - 1, -1))
+            stages = [sc.stages[i] for i in order]
         pieces, extras = [np.asarray(query.start, float)[None]], {"space": self.space, "segments": []}
         current = np.asarray(query.start, float)
         for n, source in enumerate(stages):
