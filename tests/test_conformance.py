@@ -16,9 +16,15 @@ def test_scenario_conformance(scenario_id):
     check_scenario(scenario_id)
 
 
+# OMPL's PRM grows its roadmap in a second thread while the first searches it, so the same seed
+# need not give the same path: the kit's determinism check does not apply to it.
+NOT_DETERMINISTIC = {"ompl-prm"}
+
+
 @pytest.mark.parametrize("planner_id", BUILTIN_PLANNERS)
 def test_planner_conformance(planner_id):
-    check_planner(planner_id, CHECK_ON.get(planner_id, "sphere-v1"), budget_s=5.0)
+    check_planner(planner_id, CHECK_ON.get(planner_id, "sphere-v1"), budget_s=5.0,
+                  deterministic=planner_id not in NOT_DETERMINISTIC)
 
 
 def test_the_kit_reports_every_broken_part_with_a_fix():

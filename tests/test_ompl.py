@@ -106,7 +106,8 @@ def test_unknown_space_is_a_clear_error():
                                      OMPLRRTConnect(space="tangent-bundle"), OMPLPRM()],
                          ids=["rrtconnect-projected", "rrtconnect-atlas", "rrtconnect-tb", "prm-projected"])
 def test_conformance(planner):
-    check_planner(planner, "sphere-v1")
+    # PRM grows its roadmap in a second thread while it searches, so a seed need not fix its path.
+    check_planner(planner, "sphere-v1", deterministic=not isinstance(planner, OMPLPRM))
 
 
 def test_long_loops_do_not_leak():

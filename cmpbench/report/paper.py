@@ -148,7 +148,9 @@ def training_costs(checkpoints: Path = CHECKPOINTS) -> pd.DataFrame:
     for meta_file in sorted(checkpoints.glob("*/*.json")):
         planner, scenario = meta_file.parent.name, meta_file.stem
         meta = json.loads(meta_file.read_text())
-        data_s, train_s = _find(meta, "data_generation_s"), _find(meta, "training_s")
+        data_s = _find(meta, "data_generation_s")
+        data_s = _find(meta.get("expert", {}), "generation_s") if data_s is None else data_s  # compnetx: expert data
+        train_s = _find(meta, "training_s")
         ref = paper.get((PAPER_NAME.get(planner, planner), SCENARIO_GROUP.get(scenario, "")), {})
         rows.append({"planner": planner, "scenario": scenario, "ours data generation (s)": _fmt(data_s, 1),
                      "ours training (s)": _fmt(train_s, 0),
