@@ -70,14 +70,16 @@ class CoMPNetXConfig:
 
 
 #: Per-scenario budgets that keep expert data (≈ n_queries × expert_time_s / workers at worst)
-#: and training to about five minutes each on 2 CPU cores. On the arm the expert is slow and
-#: often fails (projected RRT-Connect solved 1 of 20 cup-v1 train queries at 20 s, about a
-#: third of door-v1's at 8 s), so those budgets buy only a few expert paths.
+#: and training to about five minutes each on 2 CPU cores. On the arm the projected expert is
+#: slow and often fails (it solved 1 of 20 cup-v1 train queries at 20 s, about a third of
+#: door-v1's at 8 s). For cup-v1 the expert is therefore OMPL's *atlas* RRT-Connect — still a
+#: constrained RRT-Connect through the same adapter, which solved 9 of 10 cup queries at a
+#: median 0.3 s — so that the network has paths to learn from at all.
 SCENARIO_DEFAULTS: dict[str, dict[str, Any]] = {
     "sphere-v1": dict(n_queries=100, expert_time_s=2.0, epochs=200),
     "geometric-v1": dict(n_queries=1000, expert_time_s=5.0, epochs=60),
     "geometric-obstacles-v1": dict(n_queries=1000, expert_time_s=5.0, epochs=60),
-    "cup-v1": dict(n_queries=40, expert_time_s=15.0),
+    "cup-v1": dict(n_queries=150, expert_time_s=5.0, expert_params={"space": "atlas", "simplify": True}),
     "door-v1": dict(n_queries=100, expert_time_s=8.0),
 }
 
