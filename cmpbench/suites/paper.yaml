@@ -7,6 +7,8 @@
 # - manipulator: UR5e moving a cup upright (100 queries) and opening a door (30 queries).
 # `euclid-tangent` (the planning loop with no learned field) runs everywhere as the null
 # baseline: it shows how much of a learned planner's success the field itself earns.
+# On the arm, OMPL's atlas space runs beside the projected one (the paper's CBiRRT): an extra
+# row, not in the paper, that shows how much the choice of constrained space matters there.
 # Budgets are per query, the same for every planner in a group.
 name: paper
 split: test
@@ -33,4 +35,5 @@ groups:
       - {id: cntfields, budget_s: 20}
       - {id: euclid-tangent, budget_s: 20}
       - {id: ompl-rrtconnect, params: {space: projected}, budget_s: 20}
+      - {id: ompl-rrtconnect, params: {space: atlas}, budget_s: 20}
       - {id: compnetx, budget_s: 20}
