@@ -7,11 +7,13 @@ training is the classmethod :meth:`CNTFieldsPlanner.train`, which the CLI's
 """
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+import torch
 
 from cmpbench.planner import Planner
 from cmpbench.registry import make_scenario
@@ -31,7 +33,10 @@ class CNTFieldsPlanner(Planner):
     ``q ← q − α S(q)² ∇⊥T`` (eq. 14), no projection onto the manifold.
 
     Parameters override the checkpoint's planning values: ``alpha`` (step), ``goal_radius``
-    (r_g), ``max_iterations``; ``checkpoint`` names another checkpoint file.
+    (r_g), ``max_iterations``; ``checkpoint`` names another checkpoint file; ``threads`` is the
+    torch thread count while planning (restored afterwards; ``None`` leaves it alone). One
+    thread is the default because each step is a tiny tensor program: on the shared 2-core
+    machine a single-pair field evaluation took 0.6 ms on 1 thread and 80 ms on 2.
     """
 
     id: ClassVar[str] = "cntfields"
@@ -44,8 +49,9 @@ class CNTFieldsPlanner(Planner):
                                                        "cup-v1", "door-v1"]
 
     def __init__(self, alpha: float | None = None, goal_radius: float | None = None,
-                 max_iterations: int | None = None, checkpoint: str | None = None) -> None:
+                 max_iterations: int | None = None, checkpoint: str | None = None, threads: int | None = 1) -> None:
         self.alpha, self.goal_radius, self.max_iterations, self.checkpoint = alpha, goal_radius, max_iterations, checkpoint
+        self.threads = threads
 
     # ------------------------------------------------------------------------ training
     @classmethod
@@ -104,10 +110,11 @@ class CNTFieldsPlanner(Planner):
         max_it = self.max_iterations or cfg.max_iterations
         if budget.max_iterations is not None:
             max_it = min(max_it, budget.max_iterations)
-        return bidirectional_descent(self.scenario, np.stack([q.start for q in queries]), np.stack([q.goal for q in queries]),
-                                     self.field, alpha=self.alpha or cfg.alpha, goal_radius=self.goal_radius or cfg.goal_radius,
-                                     max_iterations=max_it, tangential=self.tangential, project=self.project,
-                                     deadline=deadline)
+        with _torch_threads(self.threads):
+            return bidirectional_descent(self.scenario, np.stack([q.start for q in queries]),
+                                         np.stack([q.goal for q in queries]), self.field, alpha=self.alpha or cfg.alpha,
+                                         goal_radius=self.goal_radius or cfg.goal_radius, max_iterations=max_it,
+                                         tangential=self.tangential, project=self.project, deadline=deadline)
 
     def solve(self, query: Query, budget: Budget) -> PlanResult:
         """Deterministic: the field and the steps involve no randomness."""
@@ -120,6 +127,17 @@ class CNTFieldsPlanner(Planner):
     def training_query_ids(self) -> set[str]:
         """The train-split queries the checkpoint was selected on (set by ``setup``)."""
         return set(getattr(self, "_trained_on", set()))
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int | None):
+    before = torch.get_num_threads()
+    if n is not None:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class CNTFieldsProjPlanner(CNTFieldsPlanner):
