@@ -26,7 +26,8 @@ smoke: install
 	$(PY) -m cmpbench report results/smoke
 
 # `make bench` plans into build/paper (resumable: kill it and run it again), then replaces
-# results/paper/ with the finished runs, report, figures and Planner Arena database.
+# results/paper/ with the finished runs, report, figures and Planner Arena database. The
+# stored paths (paths.jsonl, ~20 MB) stay in build/paper: `cmpbench validate build/paper`.
 BENCH_DIR ?= build/paper
 bench: install
 	$(PY) -m cmpbench run cmpbench/suites/paper.yaml --out $(BENCH_DIR) --resume --jobs $(JOBS)
@@ -35,7 +36,8 @@ bench: install
 publish:
 	$(PY) -m cmpbench report $(BENCH_DIR) --paper
 	$(PY) -m cmpbench export $(BENCH_DIR)
-	rm -rf results/paper && mkdir -p results && cp -r $(BENCH_DIR) results/paper
+	rm -rf results/paper && mkdir -p results/paper
+	cp -r $(addprefix $(BENCH_DIR)/,runs.csv manifest.json benchmark.db report) results/paper/
 	$(PY) scripts/readme_tables.py results/paper README.md
 
 report: install

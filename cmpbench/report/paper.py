@@ -26,6 +26,16 @@ PLANNERS = {
     "CoMPNetX": lambda pid, params: pid == "compnetx",
 }
 SINGLE_QUERY = {"geometric-v1", "geometric-obstacles-v1"}
+#: What the reader must know to compare a table's numbers with the paper's.
+TABLE_NOTES = {
+    "bunny": "Our bunny is scaled into [-0.5, 0.5]³ (SPEC §4.1); the paper's is larger (its mean path length is "
+             "3.68), so absolute lengths and margins are not comparable with the paper's — compare planners "
+             "within each column instead.",
+    "geometric": "The paper ran one start/goal pair (our `paper-0`); the rows over all test queries add 24 more pairs, "
+                 "many of them shorter, so their mean lengths are lower.",
+    "manipulator": "Our UR5e cabinet, cup and door are our own construction (scenarios/ur5e/README.md), not the "
+                   "paper's scene: lengths (rad) and margins compare in kind, not in value.",
+}
 
 
 def paper_tables() -> pd.DataFrame:
@@ -108,7 +118,8 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
           "Ratios are ours / paper; time and length over successful runs.", ""]
     tex = []
     for name, g in table.groupby("table", sort=False):
-        md += [f"## {name}", "", to_markdown(g.drop(columns=["table"])), ""]
+        md += [f"## {name}", ""] + ([TABLE_NOTES[name], ""] if name in TABLE_NOTES else [])
+        md += [to_markdown(g.drop(columns=["table"])), ""]
         tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper"))
     if costs is not None and len(costs):
         md += ["## Data generation and training time", "", to_markdown(costs), ""]
