@@ -10,6 +10,17 @@ if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
 
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """Tiny per-step tensors: one thread avoids thread synchronisation on a shared machine."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="session")
 def sphere():
     from cmpbench import make_scenario

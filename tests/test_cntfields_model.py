@@ -14,12 +14,7 @@ from planners.cntfields.model import TimeField
 from planners.cntfields.training import beta_schedule, isotropic_loss
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _field(dim: int, seed: int = 0, **cfg) -> TimeField:

@@ -34,13 +34,7 @@ class BandlessSphere(SphereScenario):
         return np.ones(len(q), dtype=bool)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """Tiny per-step tensors: one thread avoids thread synchronisation on a shared machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,9 @@
 """Every registered scenario and planner passes the conformance kit (SPEC §3)."""
 import pytest
 
-from cmpbench.registry import make_planner, planners, scenarios
+from cmpbench.queries import regenerated_bytes
+from cmpbench.registry import make_planner, make_scenario, planners, scenarios
+from cmpbench.scenario import file_sha256
 from cmpbench.testing import ConformanceError, check_planner, check_scenario
 
 # Where each planner is checked: the cheapest scenario it supports.
@@ -14,6 +16,13 @@ BUILTIN_PLANNERS = [p for p in planners.ids() if not p.startswith("test-")]
 @pytest.mark.parametrize("scenario_id", BUILTIN_SCENARIOS)
 def test_scenario_conformance(scenario_id):
     check_scenario(scenario_id)
+
+
+@pytest.mark.parametrize("scenario_id", BUILTIN_SCENARIOS)
+def test_query_file_is_pinned_and_regenerates_exactly_from_its_seed(scenario_id):
+    sc = make_scenario(scenario_id)
+    assert file_sha256(sc.query_file) == type(sc).query_sha256
+    assert regenerated_bytes(sc) == sc.query_file.read_bytes()
 
 
 # OMPL's PRM grows its roadmap in a second thread while the first searches it, so the same seed

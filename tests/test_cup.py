@@ -3,9 +3,6 @@ import numpy as np
 import pytest
 import torch
 
-from cmpbench.queries import regenerated_bytes
-from cmpbench.scenario import file_sha256
-from cmpbench.testing import check_scenario
 from scenarios.ur5e import CupScenario
 from scenarios.ur5e.cup import SLOTS
 
@@ -27,13 +24,6 @@ def _conservative(sc, n_uniform, rng):
     return q, c, free
 
 
-def test_conformance(cup):
-    check_scenario(cup)
-
-
-def test_query_file_pinned_and_reproducible(cup):
-    assert file_sha256(cup.query_file) == cup.query_sha256
-    assert regenerated_bytes(cup) == cup.query_file.read_bytes()
 
 
 def test_every_query_endpoint_valid_and_upright(cup):

@@ -2,12 +2,8 @@
 conservative clearance."""
 import numpy as np
 import pytest
-import torch
 from scipy.spatial.transform import Rotation
 
-from cmpbench.queries import regenerated_bytes
-from cmpbench.scenario import file_sha256
-from cmpbench.testing import check_scenario
 from scenarios.ur5e import DoorScenario
 from scenarios.ur5e import robot as rb
 from test_cup import _conservative
@@ -18,13 +14,6 @@ def door():
     return DoorScenario()
 
 
-def test_conformance(door):
-    check_scenario(door)
-
-
-def test_query_file_pinned_and_reproducible(door):
-    assert file_sha256(door.query_file) == door.query_sha256
-    assert regenerated_bytes(door) == door.query_file.read_bytes()
 
 
 def test_every_query_endpoint_valid_on_the_arc_and_on_the_kept_branch(door):

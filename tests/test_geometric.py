@@ -4,9 +4,6 @@ import numpy as np
 import pytest
 import torch
 
-from cmpbench.queries import regenerated_bytes
-from cmpbench.scenario import file_sha256
-from cmpbench.testing import check_scenario
 from cmpbench.validator import check_query
 from scenarios.geometric import BOXES, GOAL, START, GeometricObstaclesScenario, GeometricScenario
 
@@ -157,8 +154,6 @@ def test_obstacles_exact(boxes):
 @pytest.mark.parametrize("cls", [GeometricScenario, GeometricObstaclesScenario])
 def test_queries_frozen_and_valid(cls):
     sc = cls()
-    assert file_sha256(sc.query_file) == cls.query_sha256
-    assert regenerated_bytes(sc) == sc.query_file.read_bytes()
     test = sc.queries("test")
     assert test[0].id == "paper-0"
     np.testing.assert_array_equal(test[0].start, START)
@@ -176,11 +171,6 @@ def test_queries_frozen_and_valid(cls):
     labelled = np.array([q.meta["stages"] for q in test])
     np.testing.assert_array_equal(sc.stage_index(np.array([q.start for q in test])), labelled[:, 0])
     np.testing.assert_array_equal(sc.stage_index(np.array([q.goal for q in test])), labelled[:, 1])
-
-
-@pytest.mark.parametrize("cls", [GeometricScenario, GeometricObstaclesScenario])
-def test_conformance(cls):
-    check_scenario(cls())
 
 
 def test_render(boxes, tmp_path):

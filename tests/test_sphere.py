@@ -2,16 +2,6 @@
 import numpy as np
 
 from cmpbench import Budget, make_planner, validate
-from cmpbench.queries import regenerated_bytes
-from cmpbench.testing import check_scenario
-
-
-def test_query_file_is_pinned_and_regenerates_exactly(sphere):
-    assert regenerated_bytes(sphere) == sphere.query_file.read_bytes()
-
-
-def test_conformance(sphere):
-    check_scenario(sphere)
 
 
 def test_great_circle_is_exact_pole_to_pole_and_solves_every_query(sphere):
