@@ -270,6 +270,8 @@ class BunnyScenario(Scenario):
         import fast_simplification
         import matplotlib
 
+        from cmpbench.report.figures import draw_paths_3d, finish_3d
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
@@ -282,17 +284,7 @@ class BunnyScenario(Scenario):
         v = verts[:, up]
         ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=faces, color="0.85", alpha=0.35, linewidth=0.05,
                         edgecolor="0.6", shade=True)
-        for k, path in enumerate(paths):
-            w = np.asarray(path, float)[:, up]
-            ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=1.8, color=f"C{k % 10}", label=labels[k] if labels else None)
-            ax.scatter(*w[0], color=f"C{k % 10}", marker="o", s=18)
-            ax.scatter(*w[-1], color=f"C{k % 10}", marker="*", s=40)
+        draw_paths_3d(ax, paths, labels, axes=up)
         ax.set(xlabel="x", ylabel="z", zlabel="y", xlim=(-0.5, 0.5), ylim=(-0.5, 0.5), zlim=(-0.5, 0.5))
-        ax.set_box_aspect((1, 1, 1))
         ax.view_init(elev=15, azim=-60)
-        if labels:
-            ax.legend(fontsize=7, loc="upper left")
-        if title:
-            ax.set_title(title)
-        fig.savefig(file, dpi=150, bbox_inches="tight")
-        plt.close(fig)
+        finish_3d(fig, ax, file, title=title, legend=bool(labels))

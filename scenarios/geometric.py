@@ -429,6 +429,8 @@ def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: s
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+    from cmpbench.report.figures import draw_paths_3d, finish_3d
+
     fig = plt.figure(figsize=(6.5, 6.5))
     ax = fig.add_subplot(projection="3d")
     phi = np.linspace(0, 2 * np.pi, 73)
@@ -445,18 +447,8 @@ def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: s
         v = box[:3] + corners * box[3:]
         ax.add_collection3d(Poly3DCollection([v[f] for f in quads], facecolor="0.4", edgecolor="0.2",
                                              alpha=0.3, linewidth=0.3))
-    for k, path in enumerate(paths):
-        w = np.asarray(path, float)
-        ax.plot(w[:, 0], w[:, 1], w[:, 2], lw=2.0, color=f"C{(k + 3) % 10}", label=labels[k] if labels else None)
-        ax.scatter(*w[0], color=f"C{(k + 3) % 10}", marker="o", s=20)
-        ax.scatter(*w[-1], color=f"C{(k + 3) % 10}", marker="*", s=45)
+    draw_paths_3d(ax, paths, labels, first_color=3)
     lim = (-HALF_WIDTH, HALF_WIDTH)
     ax.set(xlabel="x", ylabel="y", zlabel="z", xlim=lim, ylim=lim, zlim=lim)
-    ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=20, azim=-50)
-    if labels:
-        ax.legend(fontsize=7, loc="upper left")
-    if title:
-        ax.set_title(title)
-    fig.savefig(file, dpi=150, bbox_inches="tight")
-    plt.close(fig)
+    finish_3d(fig, ax, file, title=title, legend=bool(labels))

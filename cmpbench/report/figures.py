@@ -67,6 +67,29 @@ def success_vs_budget(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Pat
     return save(fig, stem)
 
 
+def draw_paths_3d(ax, paths: list[np.ndarray], labels: list[str] | None = None, *, axes=(0, 1, 2),
+                  first_color: int = 0) -> None:
+    """Paths as lines with a dot at the start and a star at the goal; ``axes`` reorders the
+    coordinates for drawing (matplotlib's vertical axis is its third)."""
+    for k, path in enumerate(paths):
+        w, color = np.asarray(path, float)[:, list(axes)], f"C{(k + first_color) % 10}"
+        ax.plot(*w.T, lw=1.8, color=color, label=labels[k] if labels else None)
+        ax.scatter(*w[0], color=color, marker="o", s=18)
+        ax.scatter(*w[-1], color=color, marker="*", s=40)
+
+
+def finish_3d(fig, ax, file, *, title: str | None = None, legend: bool = False) -> None:
+    """Cubic box, legend and title, then write ``file`` and close the figure."""
+    ax.set_box_aspect((1, 1, 1))
+    if legend:
+        ax.legend(fontsize=7, loc="upper left")
+    if title:
+        ax.set_title(title, fontsize=9)
+    Path(file).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(file, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+
+
 def render_point_scenario(scenario, paths: list[np.ndarray], file, *, title: str | None = None,
                           labels: list[str] | None = None, n_samples: int = 3000) -> None:
     """Default picture of a 3-D point scenario: manifold samples as a light cloud and the paths."""
@@ -74,15 +97,5 @@ def render_point_scenario(scenario, paths: list[np.ndarray], file, *, title: str
     ax = fig.add_subplot(projection="3d")
     cloud = scenario.sample_on_manifold(n_samples, np.random.default_rng(0))
     ax.scatter(*cloud.T, s=1, c="0.75", alpha=0.4, depthshade=False)
-    for i, path in enumerate(paths):
-        p = np.asarray(path)
-        ax.plot(*p.T, lw=2, color=f"C{i % 10}", label=labels[i] if labels else None)
-        ax.scatter(*p[[0, -1]].T, s=25, color=f"C{i % 10}")
-    ax.set_box_aspect(np.ptp(scenario.bounds, axis=1))
-    ax.set_title(title or scenario.id, fontsize=9)
-    if labels:
-        ax.legend(fontsize=7)
-    file = Path(file)
-    file.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=150, bbox_inches="tight")
-    plt.close(fig)
+    draw_paths_3d(ax, paths, labels)
+    finish_3d(fig, ax, file, title=title or scenario.id, legend=bool(labels))
