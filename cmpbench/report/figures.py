@@ -13,12 +13,17 @@ import pandas as pd  # noqa: E402
 from cmpbench.report.tables import EXCLUDED  # noqa: E402
 
 
+def reproducible_metadata(file) -> dict:
+    """No creation date in PDFs, so regenerating a report does not change unchanged figures."""
+    return {"CreationDate": None} if str(file).endswith(".pdf") else {}
+
+
 def save(fig, stem: Path) -> list[Path]:
     """Write ``stem.png`` and ``stem.pdf``; returns both paths."""
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
     for p in paths:
-        fig.savefig(p, dpi=150, bbox_inches="tight")
+        fig.savefig(p, dpi=150, bbox_inches="tight", metadata=reproducible_metadata(p))
     plt.close(fig)
     return paths
 
@@ -86,7 +91,7 @@ def finish_3d(fig, ax, file, *, title: str | None = None, legend: bool = False) 
     if title:
         ax.set_title(title, fontsize=9)
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=150, bbox_inches="tight")
+    fig.savefig(file, dpi=150, bbox_inches="tight", metadata=reproducible_metadata(file))
     plt.close(fig)
 
 

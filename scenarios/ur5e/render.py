@@ -30,6 +30,8 @@ def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, ti
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from cmpbench.report.figures import reproducible_metadata
+
     rows = [[_snapshot(scenario, path[i]) for i in np.linspace(0, len(path) - 1, frames).round().astype(int)]
             for path in paths]
     fig, axes = plt.subplots(len(rows), frames, figsize=(3.6 * frames, 3.0 * len(rows)), squeeze=False)
@@ -43,5 +45,5 @@ def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, ti
         fig.suptitle(title)
     fig.tight_layout()
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=100)
+    fig.savefig(file, dpi=100, metadata=reproducible_metadata(file))
     plt.close(fig)
