@@ -38,7 +38,8 @@ def _run(args) -> None:
     if args.device:
         suite = dataclasses.replace(suite, device=args.device)
     out = Path(args.out or Path("results") / suite.name)
-    run_suite(suite, out, resume=args.resume, jobs=args.jobs, executor=args.executor, argv=sys.argv)
+    # Recorded in the manifest as the user would type it (no path of the machine it ran on).
+    run_suite(suite, out, resume=args.resume, jobs=args.jobs, executor=args.executor, argv=["cmpbench", *sys.argv[1:]])
     print(summary_line(out))
 
 

@@ -61,7 +61,7 @@ def batch_record(suite, argv: list[str], query_files: list[Path]) -> dict:
     dirty = _git("status", "--porcelain", "--untracked-files=no")
     return {
         "started_at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "command": " ".join(argv),
+        "command": " ".join([Path(argv[0]).name, *argv[1:]]) if argv else "",
         "git_sha": _git("rev-parse", "HEAD"),
         "git_dirty": bool(dirty) if dirty is not None else None,
         "packages": package_versions(),
