@@ -38,6 +38,14 @@ def _run_checks(subject: str, checks: list[tuple[str, Callable[[], None]]]) -> N
         raise ConformanceError(f"{subject} fails {len(failures)} of {len(checks)} checks:\n" + "\n".join(failures))
 
 
+def finite_difference_jacobian(scenario: Scenario, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central finite differences of ``scenario.constraint``: ``[k, m]`` for ``[m]``, ``[N, k, m]``
+    for ``[N, m]`` — the reference every constraint Jacobian is checked against."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.stack([(np.asarray(scenario.constraint(q + h * e)) - np.asarray(scenario.constraint(q - h * e))) / (2 * h)
+                     for e in np.eye(scenario.dim)], axis=-1)
+
+
 def _expect(cond: bool, msg: str) -> None:
     if not cond:
         raise AssertionError(msg)
@@ -92,11 +100,9 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
         _expect(np.abs(fn).max() < 1e-4, f"F(q) must vanish on manifold samples; max |F| = {np.abs(fn).max():.3g}")
 
     def jacobian_matches_finite_differences():
-        h = 1e-6
         for q in state["q"][:3]:
             jac = np.asarray(sc.constraint_jacobian(q))
-            fd = np.stack([(np.asarray(sc.constraint(q + h * e)) - np.asarray(sc.constraint(q - h * e))) / (2 * h)
-                           for e in np.eye(sc.dim)], axis=1)
+            fd = finite_difference_jacobian(sc, q)
             err = np.abs(jac - fd).max()
             _expect(err < 1e-4 * max(1.0, np.abs(fd).max()), f"constraint_jacobian differs from central "
                     f"finite differences by {err:.3g}; check its rows and column order")

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 import torch
 
+from cmpbench.testing import finite_difference_jacobian
 from scenarios.ur5e import CupScenario
 from scenarios.ur5e.cup import SLOTS
 
@@ -54,10 +55,7 @@ def test_tilt_is_the_angle_of_the_pybullet_cup_axis(cup):
 
 def test_jacobian_matches_finite_differences_off_manifold(cup):
     q = np.random.default_rng(4).uniform(cup.bounds[:, 0], cup.bounds[:, 1], (6, 6))
-    h = 1e-6
-    jac = cup.constraint_jacobian(q)
-    fd = np.stack([(cup.constraint(q + h * e) - cup.constraint(q - h * e)) / (2 * h) for e in np.eye(6)], axis=2)
-    assert np.abs(jac - fd).max() < 1e-7
+    assert np.abs(cup.constraint_jacobian(q) - finite_difference_jacobian(cup, q)).max() < 1e-7
 
 
 def test_projection_lands_upright_within_limits(cup):

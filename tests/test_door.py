@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from cmpbench.testing import finite_difference_jacobian
 from scenarios.ur5e import DoorScenario
 from scenarios.ur5e import robot as rb
 from test_cup import _conservative
@@ -59,10 +60,7 @@ def test_orientation_error_enters_with_the_lever(door):
 
 def test_jacobian_matches_finite_differences_off_manifold(door):
     q = door.arc[::40] + np.random.default_rng(4).normal(scale=0.1, size=(4, 6))
-    h = 1e-6
-    jac = door.constraint_jacobian(q)
-    fd = np.stack([(door.constraint(q + h * e) - door.constraint(q - h * e)) / (2 * h) for e in np.eye(6)], axis=2)
-    assert np.abs(jac - fd).max() < 1e-6
+    assert np.abs(door.constraint_jacobian(q) - finite_difference_jacobian(door, q)).max() < 1e-6
 
 
 def test_projection_returns_to_the_arc(door):
