@@ -109,6 +109,15 @@ class Scenario(abc.ABC):
             ok[ok] = self.collision_free(q[ok])
         return ok
 
+    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the straight C-space segment ``a → b`` (two states of shape ``[m]``) stays in
+        bounds, collision-free and within ``tolerance`` of the manifold along its whole length.
+        The validator judges every segment of a path with this; planners may use it for their
+        own edge checks so that their paths pass. This base version samples the segment at
+        ``resolution``; scenarios override it with a certified check."""
+        dense = np.linspace(a, b, max(2, int(np.ceil(np.linalg.norm(b - a) / self.resolution)) + 1))
+        return bool(self.is_valid(dense).all() and self.manifold_distance(dense).max() <= self.tolerance)
+
     @abc.abstractmethod
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``[n, m]`` valid configurations on the manifold (``d_M ≈ 0``)."""
