@@ -11,6 +11,7 @@ from cmpbench.testing import check_planner
 from cmpbench.types import CmpbenchError
 from planners.cntfields import CNTFieldsPlanner, PNTFieldsPlanner
 from planners.cntfields.config import config_for
+from planners.cntfields.loop import bidirectional_descent, euclidean_field
 from planners.cntfields.data import generate
 from planners.cntfields.training import build_model, isotropic_loss, load_checkpoint, save_checkpoint, train_model
 from scenarios.sphere import SphereScenario
@@ -138,7 +139,32 @@ def test_euclid_tangent_straight_line_is_exact_on_a_great_circle():
     assert v.length == pytest.approx(1.0, abs=0.02)
 
 
-@pytest.mark.parametrize("planner_id", ["euclid-tangent", "cntfields", "cntfields-proj", "pntfields"])
-def test_conformance(planner_id):
+@pytest.mark.parametrize("planner_id, params", [("euclid-tangent", {}), ("cntfields", {}), ("cntfields-proj", {}),
+                                               ("pntfields", {}), ("pntfields", {"steps": "plain"})])
+def test_conformance(planner_id, params):
     """On the committed sphere-v1 checkpoints; a short iteration cap keeps failing queries fast."""
-    check_planner(make_planner(planner_id, max_iterations=60), "sphere-v1")
+    check_planner(make_planner(planner_id, max_iterations=60, **params), "sphere-v1")
+
+
+def test_speed_is_clamped_to_one_in_the_step():
+    """A field that predicts S = 50 (as the viscous denominator clamp allows) takes the steps of
+    the same field with S = 1, not steps 2500× longer."""
+    sphere = make_scenario("sphere-v1")
+    a, b = np.array([[np.cos(0.3), 0.0, np.sin(0.3)]]), np.array([[np.cos(1.3), 0.0, np.sin(1.3)]])
+
+    def fast_field(q0, qT):
+        s0, s_t, g0, g_t = euclidean_field(q0, qT)
+        return 50 * s0, 50 * s_t, g0, g_t
+
+    fast, unit = (bidirectional_descent(sphere, a, b, f, alpha=0.01, goal_radius=0.02, max_iterations=3)[0]
+                  for f in (fast_field, euclidean_field))
+    assert fast.extras["final_gap"] == unit.extras["final_gap"]
+    assert 0.7 * 6 * 0.01 < np.linalg.norm(a - b) - fast.extras["final_gap"] < 6 * 0.01
+
+
+def test_pntfields_plans_tangentially_by_default_and_plain_on_request():
+    assert PNTFieldsPlanner().tangential_steps() and not PNTFieldsPlanner(steps="plain").tangential_steps()
+    assert PNTFieldsPlanner(steps="plain").get_params()["steps"] == "plain"
+    with pytest.raises(CmpbenchError, match="steps 'curved' is unknown"):
+        PNTFieldsPlanner(steps="curved")
+

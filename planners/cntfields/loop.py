@@ -7,6 +7,11 @@ query's start and goal. ``∇⊥`` removes the components along the constraint n
 ``(I − J⁺J)∇T`` (``Scenario.tangent_projection``). Many queries run as one batch: a finished
 query stops moving while the others continue. The loop never judges success; a query is
 *claimed* solved when the two ends met.
+
+The predicted speed is clamped to ``S ≤ 1`` in the step: the speed labels never exceed 1, but
+the network's ``S = 1 / (‖∇T‖ + ηΔτ)`` (denominator clamped at 1e-2) reaches 18–100 where
+``∇T`` nearly vanishes, e.g. at a wall's exit, and one such step would jump ``S²`` ≈ 10³–10⁴
+times the step length.
 """
 from __future__ import annotations
 
@@ -17,6 +22,9 @@ import numpy as np
 
 from cmpbench.scenario import Scenario
 from cmpbench.types import PlanResult
+
+#: Upper bound on the speed used in a step (the speed labels lie in (0, 1]).
+MAX_SPEED = 1.0
 
 #: ``field(q0, qT) -> (S(q0), S(qT), ∇_{q0}T, ∇_{qT}T)`` for batches ``[N, m]`` (numpy).
 Field = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
@@ -50,6 +58,7 @@ def bidirectional_descent(scenario: Scenario, starts: np.ndarray, goals: np.ndar
             break
         idx = np.flatnonzero(active)
         s0, s_t, g0, g_t = field(a[idx], b[idx])
+        s0, s_t = np.minimum(s0, MAX_SPEED), np.minimum(s_t, MAX_SPEED)
         if tangential:
             g0, g_t = scenario.tangent_projection(a[idx], g0), scenario.tangent_projection(b[idx], g_t)
         a[idx] -= alpha * (s0 ** 2)[:, None] * g0

@@ -114,7 +114,11 @@ class CNTFieldsPlanner(Planner):
             return bidirectional_descent(self.scenario, np.stack([q.start for q in queries]),
                                          np.stack([q.goal for q in queries]), self.field, alpha=self.alpha or cfg.alpha,
                                          goal_radius=self.goal_radius or cfg.goal_radius, max_iterations=max_it,
-                                         tangential=self.tangential, project=self.project, deadline=deadline)
+                                         tangential=self.tangential_steps(), project=self.project, deadline=deadline)
+
+    def tangential_steps(self) -> bool:
+        """Whether the steps use ``∇⊥T`` (eq. 14) rather than the plain gradient."""
+        return self.tangential
 
     def solve(self, query: Query, budget: Budget) -> PlanResult:
         """Deterministic: the field and the steps involve no randomness."""
@@ -151,18 +155,34 @@ class CNTFieldsProjPlanner(CNTFieldsPlanner):
 
 
 class PNTFieldsPlanner(CNTFieldsPlanner):
-    """The P-NTFields ablation (paper §V-A). Same network, data, budget and training as
-    ``cntfields``; only the speed model and the steps differ, read as follows:
+    """The P-NTFields ablation (paper §V-A). Same network, data, budget, training and planning
+    loop as ``cntfields``; only the speed model differs — the paper swaps P-NTFields' speed
+    model in ("we still use its speed model for evaluation purposes"). Read as follows:
 
     * P-NTFields' speed ``S* = clip(d, d_min, d_max) / d_max`` where ``d`` is the distance to the
       nearest obstacle, and "the manifold surface is the obstacle": ``d = min(d_M, d_c)``
       (``= d_M`` on the obstacle-free bunny). Speed is therefore *lowest on the manifold* and
       rises away from it — P-NTFields' notion of keeping clear of a surface, not of following it.
-    * Plain gradient steps ``q ← q − α S² ∇T`` (no tangential projection), as in P-NTFields.
+    * Steps: ``steps="tangential"`` (default) plans with the tangential loop of eq. 14, as the
+      paper evaluated it; ``steps="plain"`` keeps P-NTFields' own plain gradient steps
+      ``q ← q − α S² ∇T`` as an extra, labelled configuration (``pntfields[steps=plain]``),
+      which leaves the manifold wherever ∇T has a normal component.
     """
 
     id: ClassVar[str] = "pntfields"
     speed_model: ClassVar[str] = "pntfields"
     checkpoint_id: ClassVar[str] = "pntfields"
-    tangential: ClassVar[bool] = False
     default_training_scenarios: ClassVar[list[str]] = ["bunny-v1"]
+    STEPS: ClassVar[tuple[str, ...]] = ("tangential", "plain")
+
+    def __init__(self, alpha: float | None = None, goal_radius: float | None = None,
+                 max_iterations: int | None = None, checkpoint: str | None = None, threads: int | None = 1,
+                 steps: str = "tangential") -> None:
+        if steps not in self.STEPS:
+            raise CmpbenchError(f"pntfields steps {steps!r} is unknown; use one of {', '.join(self.STEPS)}")
+        super().__init__(alpha=alpha, goal_radius=goal_radius, max_iterations=max_iterations,
+                         checkpoint=checkpoint, threads=threads)
+        self.steps = steps
+
+    def tangential_steps(self) -> bool:
+        return self.steps == "tangential"
