@@ -168,3 +168,42 @@ def test_pntfields_plans_tangentially_by_default_and_plain_on_request():
     with pytest.raises(CmpbenchError, match="steps 'curved' is unknown"):
         PNTFieldsPlanner(steps="curved")
 
+
+
+def _on_sphere(azimuth, z):
+    r = np.sqrt(1 - z ** 2)
+    return np.array([[r * np.cos(azimuth), r * np.sin(azimuth), z]])
+
+
+def _slow_field(q0, qT):
+    s0, s_t, g0, g_t = euclidean_field(q0, qT)
+    return 0.05 * s0, 0.05 * s_t, g0, g_t
+
+
+@pytest.mark.parametrize("case, start, goal, field, loop, kind", [
+    # the straight line's tangential part vanishes at antipodes: both ends stay put
+    ("antipodes", _on_sphere(0, 1.0), _on_sphere(0, -1.0), euclidean_field, {}, "stall"),
+    # S = 0.05: each end moves α·0.0025 per step
+    ("slow field", _on_sphere(0, 0.3), _on_sphere(0, -0.3), _slow_field, {}, "stall"),
+    # through the band at azimuth π: after 5 steps of ≈0.05 both ends are inside it (|z| < 0.15)
+    ("into the band", _on_sphere(np.pi, 0.3), _on_sphere(np.pi, -0.3), euclidean_field, {"max_iterations": 5}, "collision"),
+    # plain steps along the chord sag ≈0.07 below the sphere after 4 steps (tolerance 0.02)
+    ("plain steps", _on_sphere(0, 0.5), _on_sphere(0, -0.5), euclidean_field,
+     {"max_iterations": 4, "tangential": False}, "off_manifold"),
+    ("still moving", _on_sphere(0, 0.5), _on_sphere(0, -0.5), euclidean_field, {"max_iterations": 4}, "iteration_cap"),
+    ("deadline passed", _on_sphere(0, 0.5), _on_sphere(0, -0.5), euclidean_field, {"deadline": 0.0}, "time_budget"),
+])
+def test_failure_kind_is_read_from_the_trajectory(case, start, goal, field, loop, kind):
+    sphere = make_scenario("sphere-v1")
+    res = bidirectional_descent(sphere, start, goal, field, **{"alpha": 0.05, "goal_radius": 0.1,
+                                                                "max_iterations": 200, **loop})[0]
+    assert not res.claimed_solved
+    assert res.extras["failure_kind"] == kind, res.extras["reason"]
+    assert kind.replace("_", " ") in res.extras["reason"]
+
+
+def test_a_met_query_has_no_failure_kind():
+    sphere = make_scenario("sphere-v1")
+    res = bidirectional_descent(sphere, _on_sphere(0, 0.5), _on_sphere(0, -0.5), euclidean_field,
+                                alpha=0.05, goal_radius=0.1, max_iterations=200)[0]
+    assert res.claimed_solved and "failure_kind" not in res.extras
