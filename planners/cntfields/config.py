@@ -31,6 +31,11 @@ class CNTFieldsConfig:
     off_fraction: float = 0.5            # probability that an endpoint is perturbed off M
     local_fraction: float = 0.3          # pairs whose goal is a near neighbour of the start
     local_neighbours: int = 32           # the neighbour is drawn from this many nearest samples
+    obstacle_fraction: float = 0.0       # share of manifold samples drawn near/inside obstacles
+    obstacle_margin: float = 2.0         # ... with |d_c| < obstacle_margin · ε
+    obstacle_step: float = 0.5           # ... by tangent moves of up to this length from valid samples
+    obstacle_rounds: int = 20            # ... and at most this many rounds of candidates
+    crossing_fraction: float = 0.0       # pairs whose straight segment passes through an obstacle
     # ---- network (paper eq. 11-12)
     fourier_features: int = 128
     fourier_sigma: float = 1.0
@@ -57,6 +62,8 @@ class CNTFieldsConfig:
     snapshot_every: int = 25             # divergence guard: epochs between snapshots
     guard_jump: float = 20.0             # a loss above guard_jump × recent median is a jump
     guard_max_retries: int = 8
+    loss_normalise: bool = False         # P-NTFields: divide the loss by the previous epoch's
+    threads: int = 1                     # torch threads while training
     seed: int = 0
     # ---- planning (paper eq. 14)
     alpha: float = 0.02
@@ -69,8 +76,11 @@ class CNTFieldsConfig:
         for name in ("epsilon", "lam", "d_max", "delta_sample", "alpha", "goal_radius", "lr", "fourier_sigma"):
             if not getattr(self, name) > 0:
                 raise CmpbenchError(f"config {name} must be > 0, got {getattr(self, name)}")
-        if not 0 <= self.local_fraction <= 1 or not 0 <= self.off_fraction <= 1:
-            raise CmpbenchError("config local_fraction and off_fraction must lie in [0, 1]")
+        for name in ("local_fraction", "off_fraction", "obstacle_fraction", "crossing_fraction"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise CmpbenchError(f"config {name} must lie in [0, 1], got {getattr(self, name)}")
+        if self.local_fraction + self.crossing_fraction > 1:
+            raise CmpbenchError("config local_fraction + crossing_fraction must not exceed 1")
 
     def replace(self, **overrides: Any) -> "CNTFieldsConfig":
         unknown = set(overrides) - {f.name for f in dataclasses.fields(self)}
@@ -111,7 +121,24 @@ SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
 }
 
 
-def config_for(scenario_id: str, speed_model: str, **overrides: Any) -> CNTFieldsConfig:
-    """The configuration for one scenario: defaults, then the table, then ``overrides``."""
+#: Named training scales. ``cpu`` is the per-scenario recipe above (what the committed
+#: checkpoints use); ``paper`` is the P-NTFields scale (width 128 encoder, width-256 time head
+#: with 3 blocks, 6 random batches of 10k pairs per epoch), sized to train in ≤ 10 min on one
+#: GPU; ``tiny`` is a seconds-long smoke run of the whole pipeline (tests).
+PRESETS: dict[str, dict[str, Any]] = {
+    "cpu": {},
+    "paper": dict(width=128, head_width=256, head_blocks=3, batch_size=10000, batches_per_epoch=6,
+                  n_pairs=300000, epochs=3000, val_every=250, n_val_queries=100),
+    "tiny": dict(width=16, head_width=16, head_blocks=1, fourier_features=16, n_samples=300, n_pairs=2000,
+                 batch_size=200, batches_per_epoch=2, epochs=6, val_every=3, n_val_queries=2, max_iterations=20,
+                 obstacle_rounds=2),
+}
+
+
+def config_for(scenario_id: str, speed_model: str, preset: str = "cpu", **overrides: Any) -> CNTFieldsConfig:
+    """The configuration for one scenario: defaults, then the table, then the ``preset``'s
+    scale, then ``overrides``."""
+    if preset not in PRESETS:
+        raise CmpbenchError(f"preset {preset!r} is unknown; use one of {sorted(PRESETS)}")
     base = CNTFieldsConfig(speed_model=speed_model)
-    return base.replace(**SCENARIO_CONFIGS.get(scenario_id, {})).replace(**overrides)
+    return base.replace(**SCENARIO_CONFIGS.get(scenario_id, {})).replace(**PRESETS[preset]).replace(**overrides)

@@ -4,6 +4,15 @@ No expert paths: only samples and their distances. Pairs mix on–on, on–off a
 endpoints; a fraction of them are *local* (the goal is one of the start's nearest samples),
 because the CPU probe found that with uniformly random pairs almost no pair is short, τ(q, q)
 collapses and T overestimates the geodesic 1.5–15×.
+
+The obstacles must appear in the data, or the field cannot learn them: ``sample_on_manifold``
+keeps only collision-free configurations, so on geometric-obstacles 0.6 % of its endpoints
+lay inside a box and the learned T ignored the walls. A share ``obstacle_fraction`` of the
+manifold samples is therefore drawn on the manifold *without* the collision check, in a band
+around and inside the obstacles (P-NTFields' ``offset < d_c < margin`` rule, here
+``-margin < d_c < margin`` with ``margin = obstacle_margin · ε``; for the arms ``d_c`` is the
+conservative clearance bound), and a share ``crossing_fraction`` of the pairs joins endpoints
+whose straight segment passes through an obstacle (the long-range pairs that teach a detour).
 """
 from __future__ import annotations
 
@@ -57,6 +66,7 @@ class Dataset:
     speed_start: np.ndarray   # [P]
     speed_goal: np.ndarray    # [P]
     seconds: float            # data generation time
+    stats: dict = dataclasses.field(default_factory=dict)   # what the data covers (checkpoint JSON)
 
     def __len__(self) -> int:
         return len(self.starts)
@@ -82,33 +92,111 @@ def _perturb(scenario: Scenario, base: np.ndarray, config: CNTFieldsConfig, rng:
     return out
 
 
-def _nearest(points: np.ndarray, queries: np.ndarray, k: int, chunk: int = 1024) -> np.ndarray:
-    """Indices ``[Q, k]`` of the ``k`` nearest ``points`` of each query (brute force, chunked):
-    IK samplers return many identical configurations, on which a k-d tree can recurse until
-    the stack overflows (seen on cup-v1)."""
-    pts = torch.as_tensor(points, dtype=torch.float64)
-    out = [torch.cdist(torch.as_tensor(queries[i:i + chunk], dtype=torch.float64), pts).topk(k, largest=False).indices
-           for i in range(0, len(queries), chunk)]
-    return torch.cat(out).numpy()
+def _nearest(points: np.ndarray, queries: np.ndarray, k: int) -> np.ndarray:
+    """Indices ``[Q, k]`` of the ``k`` nearest ``points`` of each query (k-d tree). IK samplers
+    return many identical configurations, on which a k-d tree can recurse until the stack
+    overflows (seen on cup-v1), so the tree is built on points moved by a jitter far below any
+    scenario's resolution (1e-9 of the bounds' scale); brute force took 10 s for 30k × 20k."""
+    from scipy.spatial import cKDTree
+
+    scale = float(np.ptp(points, axis=0).max()) or 1.0
+    jitter = np.random.default_rng(0).normal(scale=1e-9 * scale, size=points.shape)
+    return cKDTree(points + jitter).query(queries, k=k)[1].reshape(len(queries), k)
+
+
+def _near_obstacles(scenario: Scenario, on: np.ndarray, n: int, config: CNTFieldsConfig,
+                    rng: np.random.Generator) -> np.ndarray:
+    """Up to ``n`` manifold configurations with ``|d_c| < margin``, collisions allowed: valid
+    samples moved along a random tangent direction by up to ``obstacle_step`` and projected
+    back onto the manifold (``scenario.project``, which ignores obstacles). Empty where the
+    scenario has no obstacles (``d_c = +inf``)."""
+    margin = config.obstacle_margin * config.epsilon
+    if n <= 0 or not np.isfinite(_clearance(scenario, on[:64])).any():
+        return np.empty((0, scenario.dim))
+    lo, hi = scenario.bounds[:, 0], scenario.bounds[:, 1]
+    found: list[np.ndarray] = []
+    count = 0
+    for _ in range(config.obstacle_rounds):
+        base = on[rng.integers(len(on), size=2 * n)]
+        direction = scenario.tangent_projection(base, rng.normal(size=base.shape))
+        direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-12)
+        moved = np.clip(base + config.obstacle_step * rng.random((len(base), 1)) * direction, lo, hi)
+        projected = [scenario.project(q) for q in moved]
+        cand = np.array([q for q, ok in projected if ok]).reshape(-1, scenario.dim)
+        cand = cand[scenario.in_bounds(cand)]
+        if len(cand):
+            cand = cand[np.abs(_clearance(scenario, cand)) < margin]
+        found.append(cand)
+        count += len(cand)
+        if count >= n:
+            break
+    return np.concatenate(found)[:n]
+
+
+def _clearance(scenario: Scenario, q: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    with torch.no_grad():
+        return np.concatenate([np.asarray(scenario.clearance(torch.as_tensor(q[i:i + chunk], dtype=torch.float64)),
+                                          dtype=np.float64).reshape(-1) for i in range(0, len(q), chunk)])
+
+
+def _crossing_pairs(scenario: Scenario, points: np.ndarray, n: int, rng: np.random.Generator,
+                    checks: int = 16, rounds: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Up to ``n`` index pairs into ``points`` whose straight segment enters an obstacle
+    (``d_c < 0`` at one of ``checks`` interior points): endpoints on opposite sides of a wall."""
+    got_a, got_b, count = [], [], 0
+    t = np.linspace(0, 1, checks + 2)[1:-1]
+    for _ in range(rounds):
+        if count >= n:
+            break
+        ia, ib = rng.integers(len(points), size=(2, 4 * n))
+        seg = points[ia, None] + t[None, :, None] * (points[ib] - points[ia])[:, None]
+        inside = (_clearance(scenario, seg.reshape(-1, scenario.dim)).reshape(len(ia), checks) < 0).any(1)
+        got_a.append(ia[inside])
+        got_b.append(ib[inside])
+        count += int(inside.sum())
+    if not got_a:
+        return np.empty(0, int), np.empty(0, int)
+    return np.concatenate(got_a)[:n], np.concatenate(got_b)[:n]
+
+
+def speed_histogram(speeds: np.ndarray) -> dict:
+    """Share of training endpoints with ``S*`` below 0.1 and 0.5, and a 10-bin histogram."""
+    counts, _ = np.histogram(speeds, bins=10, range=(0.0, 1.0))
+    return {"share_below_0.1": float(np.mean(speeds < 0.1)), "share_below_0.5": float(np.mean(speeds < 0.5)),
+            "histogram_0_to_1_10_bins": [int(c) for c in counts]}
 
 
 def generate(scenario: Scenario, config: CNTFieldsConfig, rng: np.random.Generator) -> Dataset:
     """Sample, pair and label; the whole of it is the "data generation time"."""
     t0 = time.perf_counter()
-    on = scenario.sample_on_manifold(config.n_samples, rng)
+    n_obstacle = int(round(config.obstacle_fraction * config.n_samples))
+    on = scenario.sample_on_manifold(config.n_samples - n_obstacle, rng)
     if len(on) < 2:
         raise CmpbenchError(f"{scenario.id}.sample_on_manifold returned {len(on)} samples; need at least 2")
+    near = _near_obstacles(scenario, on, n_obstacle, config, rng)
+    pool = np.concatenate([on, near])
     n = config.n_pairs
-    i_start = rng.integers(len(on), size=n)
-    i_goal = rng.integers(len(on), size=n)
+    i_start = rng.integers(len(pool), size=n)
+    i_goal = rng.integers(len(pool), size=n)
     n_local = int(round(config.local_fraction * n))
     if n_local:
-        k = min(config.local_neighbours + 1, len(on))
-        nbrs = _nearest(on, on[i_start[:n_local]], k)
+        k = min(config.local_neighbours + 1, len(pool))
+        nbrs = _nearest(pool, pool[i_start[:n_local]], k)
         i_goal[:n_local] = nbrs[np.arange(n_local), rng.integers(1, k, size=n_local)]
-    starts, goals = on[i_start].copy(), on[i_goal].copy()
+    n_cross = 0
+    if config.crossing_fraction > 0 and len(near):
+        ca, cb = _crossing_pairs(scenario, pool, int(round(config.crossing_fraction * n)), rng)
+        n_cross = len(ca)
+        i_start[n_local:n_local + n_cross], i_goal[n_local:n_local + n_cross] = ca, cb
+    starts, goals = pool[i_start].copy(), pool[i_goal].copy()
     for ends in (starts, goals):
         off = rng.random(n) < config.off_fraction
         ends[off] = _perturb(scenario, ends[off], config, rng)
     speeds = speed_labels(scenario, np.concatenate([starts, goals]), config)
-    return Dataset(starts, goals, speeds[:n], speeds[n:], time.perf_counter() - t0)
+    ends = np.concatenate([starts, goals])
+    clearance = _clearance(scenario, ends)
+    stats = {"n_manifold_valid": len(on), "n_near_obstacles": len(near), "n_local_pairs": n_local,
+             "n_crossing_pairs": n_cross, "share_endpoints_in_collision": float(np.mean(clearance <= 0)),
+             "pair_length_quartiles": [float(x) for x in np.quantile(np.linalg.norm(starts - goals, axis=1), [0.25, 0.5, 0.75])],
+             **speed_histogram(speeds)}
+    return Dataset(starts, goals, speeds[:n], speeds[n:], time.perf_counter() - t0, stats)

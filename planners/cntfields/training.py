@@ -87,6 +87,15 @@ def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "c
     from tqdm import tqdm
 
     torch.set_flush_denormal(True)   # denormals made late-training steps ~2.5x slower (probe)
+    threads_before = torch.get_num_threads()
+    torch.set_num_threads(config.threads)
+    try:
+        return _train(scenario, config, device, progress, tangential, tqdm)
+    finally:
+        torch.set_num_threads(threads_before)
+
+
+def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: bool, tangential: bool, tqdm) -> dict:
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     data = generate(scenario, config, rng)
@@ -103,6 +112,7 @@ def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "c
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=decay)
 
     history, validation = [], []
+    previous = 1.0                   # the previous epoch's mean loss (P-NTFields' normalisation)
     best, best_key = None, None
     snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
     retries = 0
@@ -117,7 +127,7 @@ def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "c
             s0, s_t, _, _, _ = model.both_endpoints(q0, q_t)
             loss = (isotropic_loss(s0, 1 - beta + beta * s0_star) + isotropic_loss(s_t, 1 - beta + beta * st_star)).mean()
             opt.zero_grad(set_to_none=True)
-            loss.backward()
+            (loss / previous if config.loss_normalise else loss).backward()
             opt.step()
             losses.append(loss.item())
         value = float(np.mean(losses))
@@ -131,6 +141,7 @@ def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "c
             opt.load_state_dict(snapshot[1])
             continue
         history.append(value)
+        previous = max(value, 1e-6)
         sched.step()
         if epoch % config.snapshot_every == 0:
             snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
@@ -147,7 +158,7 @@ def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "c
             "state_dict": best, "selected_epoch": best_key[2], "data_generation_s": data.seconds,
             "training_s": train_s, "loss_history": history, "validation": validation, "guard_restores": retries,
             "validation_query_ids": [q.id for q in val_queries], "device": device,
-            "threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
+            "threads": torch.get_num_threads(), "data_stats": data.stats, "cpu": platform.processor() or platform.machine(),
             "torch": str(torch.__version__), "n_parameters": model.n_parameters(), "n_pairs": len(data)}
 
 
