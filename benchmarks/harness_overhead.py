@@ -14,7 +14,7 @@ import time
 
 import pandas as pd
 
-from cmpbench.runner import run_suite
+from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
 
 

@@ -1,7 +1,8 @@
 """Command line: ``cmpbench list | run | report | validate | train | queries | export``.
 
-User errors (bad suite file, unknown id, existing results) print one line and exit with code 2,
-before anything is written.
+User errors (bad suite file, unknown id or parameter, existing results, no rows to read) print
+one line and exit with code 2, before anything is written. A run in which a shard failed to set
+up exits with 1 after writing its rows; an interrupted run (Ctrl-C) exits with 130.
 """
 from __future__ import annotations
 
@@ -30,17 +31,46 @@ def _list(args) -> None:
                 print(f"  {id:<24} (cannot import {target}: {type(err).__name__}: {err})")
 
 
-def _run(args) -> None:
-    from cmpbench.runner import run_suite, summary_line
-    from cmpbench.suite import load_suite, select
+def _suite_for(args):
+    """The suite a ``run`` names: a file or shipped suite name, or one built from --scenario and
+    --planner specs; the command-line overrides applied either way."""
+    from cmpbench.suite import check_device, inline_suite, load_suite, select
 
-    suite = select(load_suite(args.suite), args.group, args.max_queries, args.planner)
+    overrides = {"budget_s": args.budget, "repetitions": args.repetitions, "queries": args.queries,
+                 "max_iterations": args.max_iterations}
     if args.device:
-        suite = dataclasses.replace(suite, device=args.device)
-    out = Path(args.out or Path("results") / suite.name)
+        check_device(args.device)
+    if args.suite is None:
+        if args.group:
+            raise CmpbenchError("--group selects groups of a suite file; name the suite, e.g. `cmpbench run paper`")
+        suite = inline_suite(args.scenario or [], args.planner or [], split=args.split or "test",
+                             device=args.device or "cpu", **overrides)
+        return select(suite, max_queries=args.max_queries)
+    if args.split:
+        raise CmpbenchError("--split only applies to a run without a suite file (a suite sets its own split)")
+    specs = [p for p in args.planner or [] if "[" in p]
+    if specs:
+        raise CmpbenchError(f"--planner {specs[0]!r}: with a suite, --planner selects planner ids of the suite; "
+                            "give parameters in the suite file, or run without one")
+    suite = select(load_suite(args.suite, **overrides), args.group, args.max_queries, args.planner, args.scenario)
+    return dataclasses.replace(suite, device=args.device) if args.device else suite
+
+
+def _run(args) -> None:
+    from cmpbench.execution import LocalExecutor, RayExecutor, run_suite
+
+    suite = _suite_for(args)
+    executor = RayExecutor() if args.executor == "ray" else LocalExecutor(args.jobs)
+    # Never into a tracked directory by default: results/ holds committed reference outputs.
+    out = Path(args.out or Path("build") / suite.name)
     # Recorded in the manifest as the user would type it (no path of the machine it ran on).
-    run_suite(suite, out, resume=args.resume, jobs=args.jobs, executor=args.executor, argv=["cmpbench", *sys.argv[1:]])
-    print(summary_line(out))
+    result = run_suite(suite, out, resume=args.resume, executor=executor, argv=["cmpbench", *sys.argv[1:]])
+    print(result.summary_line())
+    if result.setup_failures:
+        shard, failure = result.setup_failures[0]
+        print(f"cmpbench: {len(result.setup_failures)} shard(s) failed to set up; first, {shard.config.label} on "
+              f"{shard.scenario_id}: {failure.reason}", file=sys.stderr)
+        sys.exit(1)
 
 
 def _report(args) -> None:
@@ -66,9 +96,9 @@ def _train(args) -> None:
     from cmpbench.registry import planners
 
     cls = planners.resolve(args.planner)
-    if not hasattr(cls, "train"):
-        raise CmpbenchError(f"planner {args.planner!r} is not trained (it has no train method)")
-    ids = args.scenario or getattr(cls, "default_training_scenarios", [])
+    if not cls.learned:
+        raise CmpbenchError(f"planner {args.planner!r} is not a learned planner: it has nothing to train")
+    ids = args.scenario or cls.default_training_scenarios
     if not ids:
         raise CmpbenchError("name the scenario to train on with --scenario ID")
     for sid in ids:
@@ -92,7 +122,12 @@ def _queries(args) -> None:
 
 def _export(args) -> None:
     from cmpbench.report.ompl_db import export_ompl_database
+    from cmpbench.results import read_runs
 
+    read_runs(args.results)   # one line when there are no finished rows
+    if not (Path(args.results) / "manifest.json").is_file():
+        raise CmpbenchError(f"no manifest.json in {args.results}: the export needs the run's provenance, which "
+                            "`cmpbench run` writes beside runs.csv")
     print(export_ompl_database(Path(args.results), Path(args.db) if args.db else None))
 
 
@@ -100,15 +135,25 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cmpbench", description="Constrained motion planning benchmark")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="registered scenarios and planners").set_defaults(fn=_list)
-    r = sub.add_parser("run", help="run a suite file")
-    r.add_argument("suite")
-    r.add_argument("--out", help="results directory (default results/<suite name>)")
-    r.add_argument("--resume", action="store_true", help="continue a killed run, skipping finished rows")
+    r = sub.add_parser("run", help="run a suite (a file or a shipped name), or planners on scenarios without one",
+                       description="cmpbench run paper | cmpbench run SUITE.yaml | cmpbench run --scenario "
+                                   "geometric-v1 --planner 'ompl-rrtconnect[space=atlas]' --budget 10")
+    r.add_argument("suite", nargs="?", help="suite file or shipped suite name (paper, smoke); omit to build one "
+                                            "from --scenario and --planner")
+    r.add_argument("--out", help="results directory (default build/<suite name>)")
+    r.add_argument("--resume", action="store_true", help="continue a stopped run, planning only missing rows")
     r.add_argument("--jobs", type=int, default=1, help="shards run at once (1 keeps timings clean)")
     r.add_argument("--executor", default="local", choices=["local", "ray"])
     r.add_argument("--device", help="device for neural planners, e.g. cuda (overrides the suite)")
     r.add_argument("--group", action="append", help="run only this group of the suite (repeatable)")
-    r.add_argument("--planner", action="append", help="run only this planner id of the suite (repeatable)")
+    r.add_argument("--scenario", action="append", help="scenario id (repeatable): with a suite, run only it")
+    r.add_argument("--planner", action="append", help="planner spec `id`, `id[param=value,...]`, a grid as "
+                                                      "`id[param=[a,b]]` (repeatable); with a suite, an id to keep")
+    r.add_argument("--budget", type=float, help="per-query time budget in seconds (overrides the suite)")
+    r.add_argument("--repetitions", type=int, help="repetitions per planner (overrides the suite)")
+    r.add_argument("--max-iterations", type=int, help="iteration cap per query (overrides the suite)")
+    r.add_argument("--queries", help="query ids, ranges or slices: paper-0,test-3 | test-0:20 | 0:20")
+    r.add_argument("--split", help="query split of a run without a suite file (default test)")
     r.add_argument("--max-queries", type=int, help="at most this many queries per scenario (a quick subset)")
     r.set_defaults(fn=_run)
     rep = sub.add_parser("report", help="tables and figures from a results directory")

@@ -1,4 +1,5 @@
-"""What a result was measured with: code version, packages, machine, threads, seeds, query files.
+"""What a result was measured with: code version, packages, machine, threads, seeds, query files,
+the distribution behind every planner and scenario used, the checkpoints loaded.
 
 Written as ``manifest.json`` beside ``runs.csv``; each invocation of the runner appends one
 batch record, so a resumed run keeps the history of every machine and commit that contributed.
@@ -57,6 +58,41 @@ def package_versions() -> dict:
     return out
 
 
+def _distribution_of(module: str) -> tuple[str, str] | None:
+    top = module.split(".")[0]
+    for name in metadata.packages_distributions().get(top, []):
+        try:
+            return name, metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return None
+
+
+def entry_point_origins(suite) -> dict:
+    """``{"planners"|"scenarios": {id: {target, distribution, version}}}`` for every id the
+    suite uses: a third-party plugin's rows are tied to the package version that made them.
+    Built-in ids belong to cmpbench; ids registered at run time name their module's package."""
+    from importlib.metadata import entry_points
+
+    used = {"planners": {s.config.planner_id: s.config.target for s in suite.shards},
+            "scenarios": {s.scenario_id: s.scenario_target for s in suite.shards}}
+    out: dict = {}
+    for kind, ids in used.items():
+        plugins = {ep.name: ep for ep in entry_points(group=f"cmpbench.{kind}")}
+        out[kind] = {}
+        for id, target in sorted(ids.items()):
+            ep = plugins.get(id)
+            if ep is not None and ep.value == target and ep.dist is not None:
+                origin = (ep.dist.name, ep.dist.version)
+            elif target.split(".")[0] in ("cmpbench", "planners", "scenarios"):
+                origin = ("cmpbench", package_versions().get("cmpbench"))
+            else:
+                origin = _distribution_of(target.partition(":")[0])
+            out[kind][id] = {"target": target, "distribution": origin[0] if origin else None,
+                             "version": origin[1] if origin else None}
+    return out
+
+
 def batch_record(suite, argv: list[str], query_files: list[Path]) -> dict:
     dirty = _git("status", "--porcelain", "--untracked-files=no")
     return {
@@ -72,13 +108,26 @@ def batch_record(suite, argv: list[str], query_files: list[Path]) -> dict:
         "suite": suite.raw,
         "query_files": {p.name: file_sha256(p) for p in query_files if p.exists()},
         "checkpoints": checkpoint_digests(),
+        "entry_points": entry_point_origins(suite),
     }
+
+
+CHECKPOINT_ROOT = REPO / "planners" / "checkpoints"
 
 
 def checkpoint_digests() -> dict:
     """sha256 of every committed checkpoint, so rows can be tied to the weights that made them."""
-    root = REPO / "planners" / "checkpoints"
-    return {str(p.relative_to(root)): file_sha256(p) for p in sorted(root.glob("*/*.pt"))}
+    return {checkpoint_name(p): file_sha256(p) for p in sorted(CHECKPOINT_ROOT.glob("*/*.pt"))}
+
+
+def checkpoint_name(path: Path) -> str:
+    """How the manifest names a checkpoint: relative to the committed checkpoints
+    (``cntfields/cup-v1.pt``) or to the working directory, never a path of this machine."""
+    path = Path(path).resolve()
+    for root in (CHECKPOINT_ROOT, Path.cwd()):
+        if path.is_relative_to(root):
+            return str(path.relative_to(root))
+    return path.name
 
 
 def append_batch(directory: Path, record: dict) -> None:
@@ -88,8 +137,15 @@ def append_batch(directory: Path, record: dict) -> None:
     path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
 
 
-def finish_batch(directory: Path, **fields) -> None:
+def update_batch(directory: Path, **fields) -> None:
+    """Set ``fields`` on the running batch (e.g. a checkpoint a worker just loaded)."""
     path = Path(directory) / "manifest.json"
     manifest = json.loads(path.read_text())
-    manifest["batches"][-1].update(fields, finished_at=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"))
-    path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    manifest["batches"][-1].update(fields)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+def finish_batch(directory: Path, **fields) -> None:
+    update_batch(directory, **fields, finished_at=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"))

@@ -3,11 +3,15 @@
 ``runs.csv`` has a fixed set of columns (so it can be appended to and read by any CSV tool);
 planner-specific extras go as JSON in ``planner_extras``. ``paths.jsonl`` holds each row's
 waypoints losslessly (zlib-compressed float64, base64) for ``cmpbench validate``.
+
+A kill can leave a half-written last line; the writer drops it before appending and every
+reader (:func:`read_runs`, :func:`read_paths`) drops it the same way (:func:`complete_lines`).
 """
 from __future__ import annotations
 
 import base64
 import csv
+import io
 import json
 import math
 import threading
@@ -17,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cmpbench.types import CmpbenchError
+
 KEY_COLUMNS = ("config", "scenario", "split", "query_id", "repetition")
 COLUMNS = (
     "suite", "group", "config", "planner", "params", "scenario", "split", "query_id", "repetition",
@@ -24,6 +30,11 @@ COLUMNS = (
     "time_s", "setup_s", "worker_start_s", "validate_s", "length", "margin", "max_margin", "n_waypoints", "n_checked",
     "planner_extras", "worker_pid", "finished_at",
 )
+
+
+#: Rows that record no attempt, only input to fix (a missing checkpoint): a resumed run plans
+#: their keys again instead of keeping them.
+RETRIED_STATUSES = ("setup_error",)
 
 
 def row_key(row: dict) -> tuple:
@@ -55,24 +66,46 @@ def decode_path(record: dict) -> np.ndarray:
     return np.frombuffer(zlib.decompress(base64.b64decode(record["b64"])), dtype="<f8").reshape(record["shape"])
 
 
+def complete_lines(data: bytes) -> bytes:
+    """``data`` without a half-written last line (one a kill cut before its newline)."""
+    return data if not data or data.endswith(b"\n") else data[: data.rfind(b"\n") + 1]
+
+
 def _repair_tail(path: Path) -> None:
     """Drop a half-written last line left by a kill, so appended rows stay well-formed."""
     if not path.exists() or path.stat().st_size == 0:
         return
     data = path.read_bytes()
-    if not data.endswith(b"\n"):
-        path.write_bytes(data[: data.rfind(b"\n") + 1])
+    if complete_lines(data) != data:
+        path.write_bytes(complete_lines(data))
+
+
+def _drop_rows(path: Path, statuses: tuple[str, ...]) -> None:
+    """Rewrite ``runs.csv`` without rows of ``statuses`` (atomically: a kill leaves the old file)."""
+    if not statuses or not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    status = rows[0].index("status") if rows and "status" in rows[0] else None
+    keep = [r for r in rows[1:] if status is None or len(r) <= status or r[status] not in statuses]
+    if len(keep) == len(rows) - 1:
+        return
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        csv.writer(f).writerows([rows[0], *keep])
+    tmp.replace(path)
 
 
 class ResultStore:
     """Appends rows to ``runs.csv`` and paths to ``paths.jsonl`` in ``directory``; thread-safe."""
 
-    def __init__(self, directory: Path) -> None:
+    def __init__(self, directory: Path, *, retry: tuple[str, ...] = ()) -> None:
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.csv_path, self.paths_path = self.dir / "runs.csv", self.dir / "paths.jsonl"
         for p in (self.csv_path, self.paths_path):
             _repair_tail(p)
+        _drop_rows(self.csv_path, retry)
         self._lock = threading.Lock()
         new = not self.csv_path.exists() or self.csv_path.stat().st_size == 0
         self._csv = open(self.csv_path, "a", newline="")
@@ -108,19 +141,24 @@ class ResultStore:
         self._paths.close()
 
 
+def no_rows_error(directory: str | Path) -> CmpbenchError:
+    return CmpbenchError(f"no finished rows in {directory}: run `cmpbench run SUITE --out {directory}`")
+
+
 def read_runs(directory: str | Path) -> pd.DataFrame:
+    """The finished rows of ``directory/runs.csv``; one line naming the fix when there are none."""
     path = Path(directory) / "runs.csv"
-    if not path.exists():
-        from cmpbench.types import CmpbenchError
-        raise CmpbenchError(f"{path} does not exist; run `cmpbench run SUITE --out {directory}` first")
-    return pd.read_csv(path, keep_default_na=False, na_values=[""], dtype={"query_id": str, "reason": str})
+    data = complete_lines(path.read_bytes()) if path.is_file() else b""
+    if data.count(b"\n") < 2:   # missing, empty or only the header
+        raise no_rows_error(directory)
+    return pd.read_csv(io.BytesIO(data), keep_default_na=False, na_values=[""], dtype={"query_id": str, "reason": str})
 
 
 def read_paths(directory: str | Path) -> dict[tuple, np.ndarray]:
     path = Path(directory) / "paths.jsonl"
     out: dict[tuple, np.ndarray] = {}
     if path.exists():
-        for line in path.read_text().splitlines():
+        for line in complete_lines(path.read_bytes()).decode().splitlines():
             if line.strip():
                 rec = json.loads(line)
                 out[tuple(rec["key"])] = decode_path(rec)

@@ -4,11 +4,13 @@ A suite is YAML. Either one implicit group (top-level ``scenarios`` and ``planne
 of ``groups``, each with its own scenarios and planners::
 
     name: smoke
-    split: test            # query split: test | train | warmup
+    split: test            # query split: one of cmpbench.scenario.SPLITS
     base_seed: 0
     repetitions: 1         # default per planner
     budget_s: 5            # default per-query time budget
+    max_iterations: 1000   # optional iteration cap per query (Budget.max_iterations)
     threads: 1             # torch/BLAS threads in each worker
+    queries: test-0:10     # optional query selection (see `select_queries`)
     groups:
       - name: sphere
         scenarios: [sphere-v1]
@@ -20,14 +22,18 @@ of ``groups``, each with its own scenarios and planners::
             repetitions: 3
             budget_s: 10
 
-Everything is checked before anything runs; an error names the field (``groups[0].planners[1].grid``).
+Everything is checked before anything runs, including every parameter name against the
+planner's ``__init__``; an error names the field (``groups[0].planners[1].grid``).
+The same checks apply to a suite built on the command line (:func:`inline_suite`).
 """
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
 import itertools
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -38,10 +44,12 @@ from cmpbench.registry import scenarios as scenario_registry
 from cmpbench.scenario import SPLITS
 from cmpbench.types import CmpbenchError
 
-_TOP_KEYS = {"name", "description", "split", "base_seed", "repetitions", "budget_s", "threads", "device",
-             "max_queries", "setup_timeout_s", "groups", "scenarios", "planners"}
-_GROUP_KEYS = {"name", "scenarios", "planners", "split", "max_queries"}
-_PLANNER_KEYS = {"id", "label", "params", "grid", "repetitions", "budget_s"}
+SUITE_DIR = Path(__file__).resolve().parent / "suites"
+_TOP_KEYS = {"name", "description", "split", "base_seed", "repetitions", "budget_s", "max_iterations", "threads",
+             "device", "max_queries", "queries", "setup_timeout_s", "groups", "scenarios", "planners"}
+_GROUP_KEYS = {"name", "scenarios", "planners", "split", "max_queries", "queries"}
+_PLANNER_KEYS = {"id", "label", "params", "grid", "repetitions", "budget_s", "max_iterations"}
+DEVICES = ("cpu", "cuda", "mps")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +60,7 @@ class PlannerConfig:
     repetitions: int
     budget_s: float
     target: str                # "module:Class", resolved in the parent so workers need no registry
+    max_iterations: int | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,8 +72,20 @@ class Shard:
     scenario_target: str
     split: str
     repetition: int
-    seed: int
+    base_seed: int
     max_queries: int | None
+    queries: str | None = None   # a query selection, see `select_queries`
+
+    @property
+    def seed(self) -> int:
+        """The seed ``setup`` gets: the same for every planner on this scenario and repetition."""
+        return derive_seed(self.base_seed, self.scenario_id, self.repetition)
+
+    def tasks(self, split_ids: list[str]) -> list[tuple[str, int]]:
+        """``(query id, seed)`` of every query this shard plans, in order."""
+        ids = select_queries(split_ids, self.queries) if self.queries else split_ids
+        ids = ids[: self.max_queries] if self.max_queries else ids
+        return [(qid, derive_seed(self.base_seed, self.scenario_id, self.repetition, qid)) for qid in ids]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,10 +99,40 @@ class Suite:
     base_seed: int
 
 
-def stable_seed(*parts: Any) -> int:
-    """A seed that depends only on its parts (not on Python's hash salt or run order)."""
+def derive_seed(base_seed: int, scenario_id: str, repetition: int, query_id: str | None = None) -> int:
+    """The one place seeds come from: a shard's (no ``query_id``) and each query's. They depend
+    only on these parts, never on Python's hash salt, the planner or the order queries ran in,
+    so every planner meets the same seeds and a resumed or restarted shard reproduces its rows."""
+    parts = (base_seed, scenario_id, repetition) if query_id is None else (base_seed, scenario_id, query_id, repetition)
     digest = hashlib.sha256("/".join(map(str, parts)).encode()).digest()
     return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+_RANGE = re.compile(r"^(?P<prefix>.*?)(?P<a>\d*):(?P<b>\d*)$")
+
+
+def select_queries(ids: list[str], selection: str) -> list[str]:
+    """The ids named by ``selection``: comma-separated items, each an id (``paper-0``), a range
+    of numbered ids (``test-0:20`` is ``test-0`` … ``test-19``) or a slice of the split's order
+    (``0:20``, ``:5``). Raises on a name that matches nothing."""
+    chosen: list[str] = []
+    for item in (s.strip() for s in str(selection).split(",")):
+        m = _RANGE.match(item)
+        if item in ids:
+            picked = [item]
+        elif m and not m["prefix"]:
+            picked = ids[slice(int(m["a"]) if m["a"] else None, int(m["b"]) if m["b"] else None)]
+        elif m and m["a"] and m["b"]:
+            wanted = {f"{m['prefix']}{i}" for i in range(int(m["a"]), int(m["b"]))}
+            picked = [q for q in ids if q in wanted]
+        else:
+            picked = []
+        if not picked:
+            shown = ", ".join(ids[:3]) + (", …" if len(ids) > 3 else "")
+            raise CmpbenchError(f"query selection {item!r} matches no query (ids: {shown}); give ids, "
+                                "a range like test-0:20 or a slice like 0:20")
+        chosen += [q for q in picked if q not in chosen]
+    return chosen
 
 
 def _fail(where: str, msg: str) -> None:
@@ -94,7 +145,34 @@ def _number(value, where: str, kind=float, minimum=0.0):
     return kind(value)
 
 
-def _planner_configs(entries, where: str, defaults: dict) -> list[PlannerConfig]:
+def _accepted_params(planner_id: str) -> tuple[set[str] | None, set[str]]:
+    """(accepted keyword names or None for any, required names) of a planner's ``__init__``."""
+    from cmpbench.planner import Planner
+
+    cls = planner_registry.resolve(planner_id)
+    if cls.__init__ is Planner.__init__:
+        return set(), set()
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None, set()
+    named = [p for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    return {p.name for p in named}, {p.name for p in named if p.default is p.empty}
+
+
+def _check_params(planner_id: str, params: dict, grid: dict, where: str) -> None:
+    """Every name in ``params`` and ``grid`` must be a keyword of the planner's ``__init__``,
+    so a typo is an error now, not a crash row for every query later."""
+    accepted, required = _accepted_params(planner_id)
+    for field, names in (("params", params), ("grid", grid)):
+        for name in sorted(set(names) - (set(names) if accepted is None else accepted)):
+            _fail(f"{where}.{field}.{name}", f"planner {planner_id!r} has no parameter {name!r}; it accepts: "
+                  f"{', '.join(sorted(accepted)) or '(no parameters)'}")
+    missing = sorted(required - set(params) - set(grid))
+    if missing:
+        _fail(f"{where}.params", f"planner {planner_id!r} needs parameter {missing[0]!r}")
+
+
+def _planner_configs(entries, where: str, defaults: dict, overrides: dict) -> list[PlannerConfig]:
     if not isinstance(entries, list) or not entries:
         _fail(where, "expected a non-empty list of planners ({id: ..., params: ..., grid: ...})")
     configs = []
@@ -107,7 +185,7 @@ def _planner_configs(entries, where: str, defaults: dict) -> list[PlannerConfig]
         if unknown:
             _fail(f"{w}.{sorted(unknown)[0]}", f"unknown key; allowed: {', '.join(sorted(_PLANNER_KEYS))}")
         try:
-            planner_registry.target(entry["id"])
+            target = planner_registry.target(entry["id"])
         except CmpbenchError as err:
             _fail(f"{w}.id", str(err))
         params, grid = entry.get("params") or {}, entry.get("grid") or {}
@@ -115,8 +193,11 @@ def _planner_configs(entries, where: str, defaults: dict) -> list[PlannerConfig]
             _fail(f"{w}.params", "expected a mapping of keyword arguments")
         if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
             _fail(f"{w}.grid", "expected a mapping from parameter name to a non-empty list of values")
-        reps = _number(entry.get("repetitions", defaults["repetitions"]), f"{w}.repetitions", int)
-        budget = _number(entry.get("budget_s", defaults["budget_s"]), f"{w}.budget_s")
+        _check_params(entry["id"], params, grid, w)
+        value = {k: overrides.get(k, entry.get(k, defaults[k])) for k in ("repetitions", "budget_s", "max_iterations")}
+        reps = _number(value["repetitions"], f"{w}.repetitions", int)
+        budget = _number(value["budget_s"], f"{w}.budget_s")
+        max_it = None if value["max_iterations"] is None else _number(value["max_iterations"], f"{w}.max_iterations", int)
         for combo in itertools.product(*grid.values()):
             p = {**params, **dict(zip(grid, combo))}
             # An explicit label names the fixed params; the grid's values are always spelled out.
@@ -124,28 +205,60 @@ def _planner_configs(entries, where: str, defaults: dict) -> list[PlannerConfig]
             label = entry.get("label") or entry["id"]
             if shown:
                 label += "[" + ",".join(f"{k}={shown[k]}" for k in sorted(shown)) + "]"
-            configs.append(PlannerConfig(label, entry["id"], p, reps, budget, planner_registry.target(entry["id"])))
+            configs.append(PlannerConfig(label, entry["id"], p, reps, budget, target, max_it))
     return configs
 
 
-def load_suite(path: str | Path) -> Suite:
-    path = Path(path)
+def suite_path(name_or_path: str | Path) -> Path:
+    """A suite file by path, or by the name of a suite that ships with cmpbench (``paper``)."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix:
+        return path
+    shipped = SUITE_DIR / f"{path}.yaml"
+    if shipped.exists():
+        return shipped
+    names = ", ".join(sorted(p.stem for p in SUITE_DIR.glob("*.yaml")))
+    raise CmpbenchError(f"no suite file {path} and no shipped suite of that name (shipped: {names})")
+
+
+def load_suite(path: str | Path, **overrides) -> Suite:
+    path = suite_path(path)
     if not path.exists():
         raise CmpbenchError(f"suite file {path} does not exist (suites ship in cmpbench/suites/)")
     try:
         raw = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
-        raise CmpbenchError(f"suite file {path} is not valid YAML: {str(err).splitlines()[0]}") from None
-    return parse_suite(raw, name=path.stem)
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        what = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise CmpbenchError(f"suite file {path} is not valid YAML{where}: {what}") from None
+    return parse_suite(raw, name=path.stem, **overrides)
 
 
-def parse_suite(raw: Any, name: str = "suite") -> Suite:
+def parse_suite(raw: Any, name: str = "suite", *, budget_s: float | None = None, repetitions: int | None = None,
+                queries: str | None = None, max_iterations: int | None = None) -> Suite:
+    """A checked :class:`Suite`; the keyword arguments override the file's values everywhere
+    (``cmpbench run SUITE --budget 10 --repetitions 3 --queries test-0:20``)."""
     if not isinstance(raw, dict):
         _fail("<top>", "expected a mapping at the top level")
     unknown = set(raw) - _TOP_KEYS
     if unknown:
         _fail(sorted(unknown)[0], f"unknown key; allowed: {', '.join(sorted(_TOP_KEYS))}")
-    defaults = {"repetitions": raw.get("repetitions", 1), "budget_s": raw.get("budget_s", 10.0)}
+    overrides = {k: v for k, v in (("budget_s", budget_s), ("repetitions", repetitions),
+                                   ("max_iterations", max_iterations)) if v is not None}
+    for key, where in (("budget_s", "--budget"), ("repetitions", "--repetitions"),
+                       ("max_iterations", "--max-iterations")):
+        if key in overrides:
+            try:
+                _number(overrides[key], where, int if key != "budget_s" else float)
+            except CmpbenchError:
+                raise CmpbenchError(f"{where} must be a number > 0, got {overrides[key]!r}") from None
+    defaults = {"repetitions": raw.get("repetitions", 1), "budget_s": raw.get("budget_s", 10.0),
+                "max_iterations": raw.get("max_iterations")}
+    _number(defaults["repetitions"], "repetitions", int)
+    _number(defaults["budget_s"], "budget_s")
+    if defaults["max_iterations"] is not None:
+        _number(defaults["max_iterations"], "max_iterations", int)
     base_seed = raw.get("base_seed", 0)
     if not isinstance(base_seed, int) or isinstance(base_seed, bool):
         _fail("base_seed", f"expected an integer, got {base_seed!r}")
@@ -172,6 +285,11 @@ def parse_suite(raw: Any, name: str = "suite") -> Suite:
         max_q = group.get("max_queries", raw.get("max_queries"))
         if max_q is not None:
             max_q = _number(max_q, f"{pre}max_queries", int)
+        selection = queries if queries is not None else group.get("queries", raw.get("queries"))
+        if selection is not None and (not isinstance(selection, (str, list)) or not selection):
+            _fail(f"{pre}queries", "expected query ids, ranges or slices, e.g. `test-0:20` or [paper-0, test-3]")
+        if isinstance(selection, list):
+            selection = ",".join(map(str, selection))
         scen = group.get("scenarios")
         if not isinstance(scen, list) or not scen or not all(isinstance(s, str) for s in scen):
             _fail(f"{pre}scenarios", "expected a non-empty list of scenario ids")
@@ -181,25 +299,79 @@ def parse_suite(raw: Any, name: str = "suite") -> Suite:
                 targets[sid] = scenario_registry.target(sid)
             except CmpbenchError as err:
                 _fail(f"{pre}scenarios[{si}]", str(err))
-        for cfg in _planner_configs(group.get("planners"), f"{pre}planners", defaults):
+        for cfg in _planner_configs(group.get("planners"), f"{pre}planners", defaults, overrides):
             for sid in scen:
                 if (cfg.label, sid) in labels:
                     _fail(f"{pre}planners", f"planner config {cfg.label!r} appears twice on {sid}; give it a `label`")
                 labels.add((cfg.label, sid))
                 for rep in range(cfg.repetitions):
                     shards.append(Shard(group.get("name", f"group{gi}"), cfg, sid, targets[sid], split, rep,
-                                        stable_seed(base_seed, sid, rep), max_q))
+                                        base_seed, max_q, selection))
     threads = _number(raw.get("threads", 1), "threads", int)
     setup_timeout = _number(raw.get("setup_timeout_s", 1800), "setup_timeout_s")
-    return Suite(raw.get("name", name), json.loads(json.dumps(raw)), tuple(shards), threads,
-                 str(raw.get("device", "cpu")), setup_timeout, base_seed)
+    device = str(raw.get("device", "cpu"))
+    check_device(device, "suite field device")
+    return Suite(raw.get("name", name), json.loads(json.dumps(raw)), tuple(shards), threads, device,
+                 setup_timeout, base_seed)
+
+
+def check_device(device: str, where: str = "--device") -> None:
+    """Refuse a device torch cannot name before any worker starts (``cuda:1`` is fine)."""
+    if device.split(":")[0] not in DEVICES:
+        raise CmpbenchError(f"{where}: unknown device {device!r}; use one of {', '.join(DEVICES)} (e.g. cuda:0)")
+
+
+def parse_planner_spec(spec: str) -> dict:
+    """A planner entry from a command-line spec in benchopt's style: ``id``,
+    ``id[param=value,...]``, a grid as ``id[step=[0.02,0.05]]``; values are read as YAML
+    scalars (numbers, booleans, strings)."""
+    m = re.fullmatch(r"\s*([^\[\]\s]+)\s*(?:\[(.*)\])?\s*", spec)
+    if not m:
+        raise CmpbenchError(f"planner spec {spec!r} is not `id` or `id[param=value,...]`")
+    entry: dict[str, Any] = {"id": m[1]}
+    body, depth, item, items = m[2] or "", 0, "", []
+    for ch in body:
+        depth += {"[": 1, "]": -1}.get(ch, 0)
+        if ch == "," and depth == 0:
+            items.append(item)
+            item = ""
+        else:
+            item += ch
+    items += [item] if item.strip() else []
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise CmpbenchError(f"planner spec {spec!r}: {item!r} is not `param=value`")
+        try:
+            parsed = yaml.safe_load(value.strip())
+        except yaml.YAMLError:
+            raise CmpbenchError(f"planner spec {spec!r}: cannot read the value of {key.strip()!r}") from None
+        entry.setdefault("grid" if isinstance(parsed, list) else "params", {})[key.strip()] = parsed
+    return entry
+
+
+def inline_suite(scenarios: list[str], planner_specs: list[str], *, split: str = "test", device: str = "cpu",
+                 threads: int = 1, **overrides) -> Suite:
+    """A suite from the command line: ``cmpbench run --scenario S --planner 'id[p=v]' ...``."""
+    if not scenarios or not planner_specs:
+        raise CmpbenchError("a run without a suite file needs --scenario ID and --planner SPEC (each repeatable)")
+    raw = {"name": "+".join(scenarios), "split": split, "device": device, "threads": threads,
+           "scenarios": list(scenarios), "planners": [parse_planner_spec(s) for s in planner_specs]}
+    return parse_suite(raw, **overrides)
 
 
 def select(suite: Suite, groups: list[str] | None = None, max_queries: int | None = None,
-           planners: list[str] | None = None) -> Suite:
-    """A subset of a suite: only the named groups and planner ids, and at most ``max_queries``
-    queries per shard. Rows keep their keys, so a subset run can later be resumed into the full suite."""
+           planners: list[str] | None = None, scenarios: list[str] | None = None) -> Suite:
+    """A subset of a suite: only the named groups, planner ids and scenario ids, and at most
+    ``max_queries`` queries per shard. Rows keep their keys, so a subset run can later be
+    resumed into the full suite."""
     shards = suite.shards
+    if scenarios:
+        known = sorted({s.scenario_id for s in shards})
+        unknown = [s for s in scenarios if s not in known]
+        if unknown:
+            raise CmpbenchError(f"scenario {unknown[0]!r} in --scenario is not in the suite; it has: {', '.join(known)}")
+        shards = tuple(s for s in shards if s.scenario_id in scenarios)
     if planners:
         known = sorted({s.config.planner_id for s in shards})
         unknown = [p for p in planners if p not in known]

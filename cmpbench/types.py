@@ -11,7 +11,10 @@ from typing import Any
 
 import numpy as np
 
-STATUSES = ("success", "invalid_path", "no_solution", "timeout", "crash", "invalid_query", "skipped")
+#: Every status a row can have, the single list reports and exports read. ``setup_error``: the
+#: planner's setup refused its input (a missing or corrupt checkpoint, a scenario it cannot
+#: handle); the reason says how to fix it, and a resumed run plans those keys again.
+STATUSES = ("success", "invalid_path", "no_solution", "timeout", "crash", "setup_error", "invalid_query", "skipped")
 
 
 @dataclasses.dataclass(frozen=True)

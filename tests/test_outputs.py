@@ -8,7 +8,7 @@ import pytest
 from cmpbench.report import write_report
 from cmpbench.report.ompl_db import export_ompl_database
 from cmpbench.rescore import rescore
-from cmpbench.runner import run_suite
+from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
 
 

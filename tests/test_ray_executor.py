@@ -2,7 +2,7 @@
 import pandas as pd
 import pytest
 
-from cmpbench.runner import run_suite
+from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
 
 ray = pytest.importorskip("ray")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from cmpbench.registry import planners
-from cmpbench.runner import run_suite
+from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
 
 HERE = Path(__file__).resolve().parent
@@ -111,7 +111,7 @@ def test_sigkill_in_the_middle_then_resume_gives_exactly_one_row_per_key(tmp_pat
     ("name: x\nscenarios: [sphere-v1]\nplanners: [{id: great-circle, grid: {step: 0.1}}]\n", "planners[0].grid"),
     ("name: x\nscenarios: [sphere-v1]\nplanners: [great-circel]\n", "planners[0].id"),
     ("name: x\nscenarios: [spehre-v1]\nplanners: [great-circle]\n", "scenarios[0]"),
-    ("name: x\nbudget_s: -1\nscenarios: [sphere-v1]\nplanners: [great-circle]\n", "planners[0].budget_s"),
+    ("name: x\nbudget_s: -1\nscenarios: [sphere-v1]\nplanners: [great-circle]\n", "suite field budget_s:"),
     ("name: x\nscenarios: [sphere-v1]\nplanners: [great-circle]\ntimeout: 3\n", "timeout"),
     ("name: x\nscenarios: [sphere-v1\n", "not valid YAML"),
 ])

@@ -1,0 +1,102 @@
+"""The child side of a shard: set up one planner on one scenario, then plan and validate queries
+as the parent sends them.
+
+The planner and the validator get *separate* scenario instances, so nothing a planner does to
+its scenario (caches, monkey-patching, a pybullet state it leaves behind) can change how its
+paths are judged. The worker announces :class:`Solved` the moment ``solve`` returns, so the
+parent's hard timeout covers planning only, never validation. It ignores SIGINT: only the
+parent decides how a run stops, so an interrupted query gets no row at all.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import time
+import traceback
+
+from cmpbench.execution.messages import Ready, RowReady, SetupFailed, Solved, Task
+from cmpbench.types import Budget, CmpbenchError
+
+
+def one_line(err: BaseException) -> str:
+    last = traceback.extract_tb(err.__traceback__)[-1:] if err.__traceback__ else []
+    where = f" (at {os.path.basename(last[0].filename)}:{last[0].lineno})" if last else ""
+    return f"{type(err).__name__}: {err}".replace("\n", " ")[:400] + where
+
+
+def _set_up(shard, device: str):
+    """(planner, judge scenario, queries by id, Ready) or a :class:`SetupFailed`."""
+    from cmpbench.planner import recording_checkpoints
+    from cmpbench.registry import import_target
+
+    try:
+        scenario_cls = import_target(shard.scenario_target)
+        planner_scenario, judge = scenario_cls(), scenario_cls()
+        planner = import_target(shard.config.target)(**shard.config.params)
+        ok, reason = planner.supports(planner_scenario)
+        if not ok:
+            return SetupFailed("unsupported", reason or "planner does not support this scenario")
+        t0 = time.perf_counter()
+        with recording_checkpoints() as checkpoints:
+            planner.setup(planner_scenario, seed=shard.seed, device=device)
+        setup_s = time.perf_counter() - t0
+        seen = tuple(sorted(planner.training_query_ids())) if planner.learned else ()
+        queries = {q.id: q for q in judge.queries(shard.split)}
+    except CmpbenchError as err:  # bad input the user can fix: setup_error rows
+        return SetupFailed("bad_input", str(err).replace("\n", " "))
+    except Exception as err:  # a bug: crash rows; the batch goes on
+        return SetupFailed("error", f"setup failed: {one_line(err)}")
+    return planner, judge, queries, Ready(setup_s, seen, dict(checkpoints))
+
+
+def worker_main(conn, shard, threads: int, device: str) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = str(threads)
+    import numpy as np
+    import torch
+
+    from cmpbench.validator import check_query, validate
+
+    torch.set_num_threads(threads)
+    torch.set_flush_denormal(True)
+    got = _set_up(shard, device)
+    if isinstance(got, SetupFailed):
+        conn.send(got)
+        return
+    planner, judge, queries, ready = got
+    conn.send(ready)
+    budget = Budget(time_s=shard.config.budget_s, max_iterations=shard.config.max_iterations)
+    cuda = device.startswith("cuda")
+    while True:
+        task: Task | None = conn.recv()
+        if task is None:
+            return
+        query = queries[task.query_id].with_seed(task.seed)
+        bad = check_query(judge, query)
+        if bad:
+            conn.send(Solved(None))
+            conn.send(RowReady({"status": "invalid_query", "reason": bad}, None))
+            continue
+        if cuda:
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        try:
+            result = planner.solve(query, budget)
+            error = None
+        except Exception as err:
+            result, error = None, one_line(err)
+        if cuda:
+            torch.cuda.synchronize()
+        time_s = time.perf_counter() - t0
+        conn.send(Solved(time_s))
+        if error is not None:
+            conn.send(RowReady({"status": "crash", "reason": f"solve raised {error}", "time_s": time_s}, None))
+            continue
+        t1 = time.perf_counter()
+        verdict = validate(judge, query, result.waypoints, result.claimed_solved)
+        row = {**verdict.as_row(), "time_s": time_s, "validate_s": time.perf_counter() - t1,
+               "claimed_solved": bool(result.claimed_solved), "planner_extras": result.extras}
+        if time_s > budget.time_s:
+            row["status"], row["reason"] = "timeout", f"solve took {time_s:.3g} s > budget {budget.time_s:g} s"
+        waypoints = None if result.waypoints is None else np.asarray(result.waypoints, dtype=np.float64)
+        conn.send(RowReady(row, waypoints))
