@@ -32,6 +32,7 @@ from cmpbench.queries import random_pairs
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from scenarios._closest import ON_SET, closest_point_distance
+from scenarios.hard_splits import hard_queries
 
 MESH_FILE = Path(__file__).resolve().parent / "assets" / "bunny" / "bunny.npz"
 QUERY_SEED = 20261215
@@ -215,6 +216,9 @@ class BunnyScenario(Scenario):
 
     id = "bunny-v1"
     capabilities = frozenset({"implicit_constraint", "mesh_surface"})
+    #: d_M is a distance to a set, so 1-Lipschitz (certified segments, cmpbench.certify); the
+    #: computed d_M is the distance to a point of the mesh, never below the true distance.
+    manifold_lipschitz = 1.0
     query_sha256 = "6539db2129f177d08efc07dbfe3cca74bed7e3ab1ff745313c83e10fab9f500d"
 
     def __init__(self) -> None:
@@ -260,31 +264,27 @@ class BunnyScenario(Scenario):
         rng = np.random.default_rng(QUERY_SEED)
         splits = {name: random_pairs(self, rng, count, name, min_separation=MIN_SEPARATION)
                   for name, count in (("test", 100), ("train", 200), ("warmup", 5))}
+        splits["hard"] = hard_queries(self, QUERY_SEED)
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.bunny:BunnyScenario.generate_queries",
                 "splits": splits}
 
     def render(self, paths: list[np.ndarray], file, *, title: str | None = None, labels: list[str] | None = None,
                max_faces: int = 4000) -> None:
-        """The mesh (decimated to ``max_faces`` for drawing only) with the paths, drawn with
-        the bunny's up axis (+y) vertical."""
+        """The mesh (decimated to ``max_faces`` for drawing only) under each path, one panel per
+        path, drawn with the bunny's up axis (+y) vertical."""
         import fast_simplification
-        import matplotlib
 
-        from cmpbench.report.figures import draw_paths_3d, finish_3d
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from cmpbench.report.figures import path_panels
 
         verts, faces = self.vertices, self.faces
         if len(faces) > max_faces:
             verts, faces = fast_simplification.simplify(verts, faces.astype(np.int32), target_count=max_faces)
         up = [0, 2, 1]  # draw (x, z, y): matplotlib's vertical axis is its third
-        fig = plt.figure(figsize=(6, 6))
-        ax = fig.add_subplot(projection="3d")
         v = verts[:, up]
-        ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=faces, color="0.85", alpha=0.35, linewidth=0.05,
-                        edgecolor="0.6", shade=True)
-        draw_paths_3d(ax, paths, labels, axes=up)
-        ax.set(xlabel="x", ylabel="z", zlabel="y", xlim=(-0.5, 0.5), ylim=(-0.5, 0.5), zlim=(-0.5, 0.5))
-        ax.view_init(elev=15, azim=-60)
-        finish_3d(fig, ax, file, title=title, legend=bool(labels))
+
+        def background(ax):
+            ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=faces, color="0.85", alpha=0.35, linewidth=0.05,
+                            edgecolor="0.6", shade=True)
+
+        path_panels(paths, file, background, labels=labels, title=title, axes=up, view=(15, -60),
+                    limits=[(-0.5, 0.5)] * 3, axis_labels=("x", "z", "y"))

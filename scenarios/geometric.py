@@ -32,10 +32,12 @@ import math
 import numpy as np
 import torch
 
+from cmpbench.certify import certify_point_segments, segments_hit_boxes
 from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from scenarios._closest import ON_SET, closest_point_distance
+from scenarios.hard_splits import hard_queries
 
 A, C, R = 0.1, 2.0, 2.0          # paraboloids z = ±(A ρ² + C), cylinder ρ = R
 Z_EDGE = A * R**2 + C            # 2.4: height of the two transition circles
@@ -244,6 +246,7 @@ class GeometricScenario(Scenario):
     """
 
     id = "geometric-v1"
+    manifold_lipschitz = 1.0     # d_M is the exact distance to the union: 1-Lipschitz (cmpbench.certify)
     query_sha256 = "c9a83d1663bdb069adf327809580c43aa95db58b11d07303564f6639c99a0c96"
 
     def __init__(self) -> None:
@@ -363,7 +366,8 @@ class GeometricScenario(Scenario):
             test.append(query_record(f"test-{len(test) - 1}", s, g, stages=[a, b]))
         splits = {"test": test,
                   "train": random_pairs(self, rng, 100, "train", min_separation=MIN_SEPARATION),
-                  "warmup": random_pairs(self, rng, 5, "warmup", min_separation=MIN_SEPARATION)}
+                  "warmup": random_pairs(self, rng, 5, "warmup", min_separation=MIN_SEPARATION),
+                  "hard": hard_queries(self, QUERY_SEED)}
         return {"scenario": self.id, "seed": QUERY_SEED,
                 "generator": f"scenarios.geometric:{type(self).__name__}.generate_queries", "splits": splits}
 
@@ -387,6 +391,11 @@ class GeometricObstaclesScenario(GeometricScenario):
         q = as_batch(q, 3)
         depth = np.abs(q[:, None, :] - self.boxes[None, :, :3]) - self.boxes[None, :, 3:]   # [N, 4, 3]
         return ~np.any(np.all(depth <= 0, axis=2), axis=1)
+
+    def certify_segments(self, a: np.ndarray, b: np.ndarray) -> list[str]:
+        """Boxes by the exact slab test on each segment; ``d_M`` by the Lipschitz bisection."""
+        a, b = as_batch(a, 3), as_batch(b, 3)
+        return certify_point_segments(self, a, b, blocked=segments_hit_boxes(a, b, self.boxes))
 
     def clearance(self, q: torch.Tensor) -> torch.Tensor:
         """Signed distance to the union of the boxes: exact outside, negative inside."""
@@ -423,32 +432,27 @@ def _area_uniform(i: int, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def _render(scenario: GeometricScenario, paths: list[np.ndarray], file, title: str | None, labels) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from cmpbench.report.figures import draw_paths_3d, finish_3d
+    from cmpbench.report.figures import path_panels
 
-    fig = plt.figure(figsize=(6.5, 6.5))
-    ax = fig.add_subplot(projection="3d")
     phi = np.linspace(0, 2 * np.pi, 73)
     rho = np.linspace(R, HALF_WIDTH, 17)
-    for sheet in (1.0, -1.0):
-        rr, pp = np.meshgrid(rho, phi)
-        ax.plot_surface(rr * np.cos(pp), rr * np.sin(pp), sheet * (A * rr**2 + C), color="C0", alpha=0.18,
-                        linewidth=0.2, edgecolor="C0")
-    zz, pp = np.meshgrid(np.linspace(-Z_EDGE, Z_EDGE, 9), phi)
-    ax.plot_surface(R * np.cos(pp), R * np.sin(pp), zz, color="C2", alpha=0.18, linewidth=0.2, edgecolor="C2")
     corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
     quads = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
-    for box in getattr(scenario, "boxes", []):
-        v = box[:3] + corners * box[3:]
-        ax.add_collection3d(Poly3DCollection([v[f] for f in quads], facecolor="0.4", edgecolor="0.2",
-                                             alpha=0.3, linewidth=0.3))
-    draw_paths_3d(ax, paths, labels, first_color=3)
+
+    def background(ax):
+        for sheet in (1.0, -1.0):
+            rr, pp = np.meshgrid(rho, phi)
+            ax.plot_surface(rr * np.cos(pp), rr * np.sin(pp), sheet * (A * rr**2 + C), color="C0", alpha=0.15,
+                            linewidth=0.1, edgecolor="C0")
+        zz, pp = np.meshgrid(np.linspace(-Z_EDGE, Z_EDGE, 9), phi)
+        ax.plot_surface(R * np.cos(pp), R * np.sin(pp), zz, color="C2", alpha=0.15, linewidth=0.1, edgecolor="C2")
+        for box in getattr(scenario, "boxes", []):
+            v = box[:3] + corners * box[3:]
+            ax.add_collection3d(Poly3DCollection([v[f] for f in quads], facecolor="0.4", edgecolor="0.2",
+                                                 alpha=0.3, linewidth=0.3))
+
     lim = (-HALF_WIDTH, HALF_WIDTH)
-    ax.set(xlabel="x", ylabel="y", zlabel="z", xlim=lim, ylim=lim, zlim=lim)
-    ax.view_init(elev=20, azim=-50)
-    finish_3d(fig, ax, file, title=title, legend=bool(labels))
+    path_panels(paths, file, background, labels=labels, title=title, view=(20, -50), limits=[lim] * 3,
+                first_color=3)

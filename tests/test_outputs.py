@@ -49,7 +49,7 @@ def test_ompl_database_has_one_run_per_row_and_the_validator_verdict(results):
     with sqlite3.connect(db) as c:
         n, solved = c.execute("SELECT count(*), sum(solved) FROM runs").fetchone()
         configs = {r[0] for r in c.execute("SELECT name FROM plannerConfigs")}
-        best = c.execute("SELECT plannerName, solved_rate FROM bestPlannerConfigs").fetchall()
+        best = c.execute("SELECT name, avg_solved FROM bestPlannerConfigs JOIN plannerConfigs ON id = plannerid").fetchall()
     assert n == len(rows) and solved == (rows["status"] == "success").sum()
     assert configs == {"great-circle", "straight-projection"} and dict(best)["great-circle"] == 1.0
 

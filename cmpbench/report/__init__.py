@@ -1,22 +1,56 @@
 """Reports: tables (Markdown, LaTeX, CSV) and figures (PNG, PDF) from a results directory.
 
 Everything here is a function of ``runs.csv`` (and ``paths.jsonl`` for path pictures), so a
-report can be rebuilt at any time, on any machine, without planning again.
+report can be rebuilt at any time, on any machine, without planning again. :func:`write_report`
+is a plain list of sections; a new section is a function ``(directory, runs, out) -> files``
+that writes Markdown/CSV/LaTeX tables or figures into ``out`` (``report/``) — the HTML page
+(:mod:`cmpbench.report.html`) shows every Markdown table and figure found there.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from cmpbench.report.figures import success_vs_budget, time_distributions
-from cmpbench.report.tables import display_table, summarize, to_latex, to_markdown
+import pandas as pd
+
+from cmpbench.report.figures import ECDF_CAPTION, success_vs_budget, time_distributions
+from cmpbench.report.tables import display_table, flag_note, summarize, to_latex, to_markdown
 from cmpbench.results import read_runs
 
 __all__ = ["write_report", "summarize", "display_table"]
 
 
-def _path_pictures(directory: Path, runs, out: Path, n_queries: int = 2) -> list[Path]:
-    """Per scenario, the successful paths of every planner on the same few queries (those that
-    the most planners solved), as PNG and PDF: the paper's "paths of each planner" figures."""
+def results_tables(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
+    """``summary.csv`` (fixed columns), and per group one table, rows grouped by scenario."""
+    summary = summarize(runs)
+    table = display_table(summary)
+    written = [out / "summary.csv", out / "tables.md", out / "tables.tex"]
+    summary.to_csv(written[0], index=False)
+    md = ["# Results", "", f"{len(runs)} rows from `runs.csv`; time/length/margin over successful runs "
+          "(mean ± std, median [IQR]); success rate over all attempted runs with a Wilson 95 % interval; "
+          "runs = attempts (queries × repetitions).", ""]
+    tex = []
+    for group, g in table.groupby(summary["group"], sort=False):
+        note = flag_note(summary[summary["group"] == group])
+        md += [f"## {group}", "", to_markdown(g), ""] + ([note, ""] if note else [])
+        tex.append(to_latex(g, caption=f"{group}: planning results (time in s, over successful runs).",
+                            label=f"tab:{group}", note=note))
+    written[1].write_text("\n".join(md))
+    written[2].write_text("\n".join(tex))
+    return written
+
+
+def run_figures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
+    """Per scenario: planning time of every attempt, and the ECDF of solve time."""
+    written = []
+    for scenario in runs["scenario"].unique():
+        written += time_distributions(runs, scenario, out / "figures" / f"time_{scenario}")
+        written += success_vs_budget(runs, scenario, out / "figures" / f"success_vs_budget_{scenario}")
+    return written
+
+
+def path_pictures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
+    """Per scenario, every planner's path on one query — the one the most planners solved
+    (first such in query order) — one panel or row per planner, as PNG and PDF."""
     from cmpbench.registry import make_scenario
     from cmpbench.results import read_paths, row_key
 
@@ -24,50 +58,54 @@ def _path_pictures(directory: Path, runs, out: Path, n_queries: int = 2) -> list
     written = []
     for scenario_id, rows in runs.groupby("scenario", sort=False):
         ok = rows[(rows["status"] == "success") & (rows["repetition"] == 0)]
+        ok = ok[[row_key(r) in paths for r in ok.to_dict("records")]]
         if ok.empty:
             continue
-        solved_by = ok.groupby("query_id", sort=False)["config"].nunique().sort_values(ascending=False, kind="stable")
-        chosen, labels = [], []
-        for qid in solved_by.index[:n_queries]:
-            for rec in ok[ok["query_id"] == qid].to_dict("records"):
-                if row_key(rec) in paths:
-                    chosen.append(paths[row_key(rec)])
-                    labels.append(f"{rec['config']} / {qid}")
-        if not chosen:
-            continue
+        solved_by = ok.groupby("query_id", sort=False)["config"].nunique()
+        qid = solved_by.index[int(solved_by.to_numpy().argmax())]
+        chosen = ok[ok["query_id"] == qid].drop_duplicates("config").to_dict("records")
+        failed = sorted(set(rows["config"]) - {r["config"] for r in chosen})
         scenario = make_scenario(scenario_id)
+        title = f"{scenario_id}, query {qid}" + (f" (no valid path: {', '.join(failed)})" if failed else "")
         for suffix in (".png", ".pdf"):
-            file = out / f"paths_{scenario_id}{suffix}"
-            scenario.render(chosen, file, title=f"{scenario_id}: paths of each planner", labels=labels)
+            file = out / "figures" / f"paths_{scenario_id}{suffix}"
+            scenario.render([paths[row_key(r)] for r in chosen], file, title=title, labels=[r["config"] for r in chosen])
             written.append(file)
     return written
 
 
-def write_report(directory: Path, *, paper: bool = False, pictures: bool = True) -> list[Path]:
+def paper_comparison(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
+    """Ours beside the paper's tables, and the training costs."""
+    from cmpbench.report.paper import training_costs, write_paper_comparison
+
+    return write_paper_comparison(runs, out, costs=training_costs())
+
+
+def write_report(directory: Path, *, paper: bool = False, pictures: bool = True, html: bool = False) -> list[Path]:
     """Write ``report/`` inside ``directory``; returns the files written."""
     directory = Path(directory)
     runs = read_runs(directory)
     out = directory / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    summary = summarize(runs)
-    table = display_table(summary)
-    written = [out / "summary.csv", out / "tables.md", out / "tables.tex"]
-    summary.to_csv(written[0], index=False)
-    md = ["# Results", "", f"{len(runs)} rows from `runs.csv`; time/length/margin over successful runs "
-          "(mean ± std, median [IQR]); success rate over all attempted runs with a Wilson 95 % interval.", ""]
-    tex = []
-    for group, g in table.groupby(summary["group"], sort=False):
-        md += [f"## {group}", "", to_markdown(g), ""]
-        tex.append(to_latex(g, caption=f"{group}: planning results", label=f"tab:{group}"))
-    written[1].write_text("\n".join(md))
-    written[2].write_text("\n".join(tex))
-    for scenario in runs["scenario"].unique():
-        written += time_distributions(runs, scenario, out / "figures" / f"time_{scenario}")
-        written += success_vs_budget(runs, scenario, out / "figures" / f"success_vs_budget_{scenario}")
+    sections = [results_tables, run_figures]
     if pictures:
-        written += _path_pictures(directory, runs, out / "figures")
+        sections.append(path_pictures)
     if paper:
-        from cmpbench.report.paper import training_costs, write_paper_comparison
+        sections.append(paper_comparison)
+    written = []
+    for section in sections:
+        written += section(directory, runs, out)
+    if html:
+        from cmpbench.report.html import write_html
 
-        written += write_paper_comparison(runs, out, costs=training_costs())
+        written.append(write_html(directory))
     return written
+
+
+#: Captions of the figures, by file-name prefix (the HTML page shows them under each figure).
+FIGURE_CAPTIONS = {
+    "time_": "Planning time of every attempted run per planner (log scale): successes in blue, failures in grey, "
+             "red bar the median of the successes.",
+    "success_vs_budget_": ECDF_CAPTION,
+    "paths_": "Each planner's path on one query (the query the most planners solved): dot = start, star = goal.",
+}

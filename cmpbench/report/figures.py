@@ -1,4 +1,7 @@
-"""Figures (PNG and PDF): time distributions, success rate versus time budget, scenario renders."""
+"""Figures (PNG and PDF): time distributions, the ECDF of solve time, scenario renders.
+
+Sized for a paper column (about 3.4 in wide) with legends outside the data; written without
+a date, so that an unchanged figure regenerates byte for byte."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -28,79 +31,118 @@ def save(fig, stem: Path) -> list[Path]:
     return paths
 
 
+def legend_outside(ax, **kwargs) -> None:
+    """The legend to the right of the axes, so it never covers data (``save`` crops tight)."""
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False, **kwargs)
+
+
 def time_distributions(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Path]:
     """Planning time of every attempted run per planner, log scale; failures in grey."""
     cell = runs[(runs["scenario"] == scenario) & ~runs["status"].isin(EXCLUDED) & runs["time_s"].notna()]
     configs = list(dict.fromkeys(cell["config"]))
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(configs) + 2), 3.2))
+    fig, ax = plt.subplots(figsize=(max(3.4, 0.9 * len(configs) + 1.2), 2.8))
     rng = np.random.default_rng(0)
     for i, cfg in enumerate(configs):
         rows = cell[cell["config"] == cfg]
         ok = rows["status"] == "success"
         jitter = rng.uniform(-0.18, 0.18, len(rows))
-        ax.scatter(i + jitter[~ok.to_numpy()], rows.loc[~ok, "time_s"], s=9, c="0.6", label="failed" if i == 0 else None)
-        ax.scatter(i + jitter[ok.to_numpy()], rows.loc[ok, "time_s"], s=9, c="C0", label="success" if i == 0 else None)
+        ax.scatter(i + jitter[~ok.to_numpy()], rows.loc[~ok, "time_s"], s=7, c="0.6", label="failed" if i == 0 else None)
+        ax.scatter(i + jitter[ok.to_numpy()], rows.loc[ok, "time_s"], s=7, c="C0", label="success" if i == 0 else None)
         if ok.any():
-            ax.hlines(rows.loc[ok, "time_s"].median(), i - 0.3, i + 0.3, colors="C3", lw=2)
+            ax.hlines(rows.loc[ok, "time_s"].median(), i - 0.3, i + 0.3, colors="C3", lw=2,
+                      label="median of successes" if i == 0 else None)
     ax.set_yscale("log")
-    ax.set_xticks(range(len(configs)), configs, rotation=20, ha="right", fontsize=8)
+    ax.set_xticks(range(len(configs)), configs, rotation=25, ha="right", fontsize=7)
     ax.set_ylabel("planning time (s)")
-    ax.set_title(f"{scenario}: time per query (red: median of successes)", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    ax.set_title(f"{scenario}: planning time of every attempt", fontsize=9)
+    legend_outside(ax)
     ax.grid(True, which="both", axis="y", alpha=0.3)
     return save(fig, stem)
 
 
+#: The caption the report and the HTML page give the ``success_vs_budget_*`` figures.
+ECDF_CAPTION = ("Empirical CDF of solve time over all attempts: the share of attempted runs that a planner "
+                "solved (validated path) within time t. Every run had one fixed budget (dotted line), so this is "
+                "the distribution of solve times, not a sweep over budgets; a failed run counts as unsolved at "
+                "every t, so each curve ends at the planner's success rate.")
+
+
 def success_vs_budget(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Path]:
-    """Fraction of attempted runs solved within each time budget t (an anytime profile)."""
+    """ECDF of solve time over all attempted runs (failures never reach 1): see :data:`ECDF_CAPTION`."""
     cell = runs[(runs["scenario"] == scenario) & ~runs["status"].isin(EXCLUDED)]
-    fig, ax = plt.subplots(figsize=(4.8, 3.2))
+    fig, ax = plt.subplots(figsize=(3.4, 2.6))
     times = cell.loc[cell["status"] == "success", "time_s"]
     lo = max(1e-4, float(times.min()) / 2) if len(times) else 1e-3
     hi = float(cell["budget_s"].max()) if len(cell) else 1.0
-    grid = np.logspace(np.log10(lo), np.log10(max(hi, lo * 10)), 200)
+    grid = np.logspace(np.log10(lo), np.log10(max(hi, lo * 10)), 400)
     for cfg, rows in cell.groupby("config", sort=False):
         solved = np.sort(rows.loc[rows["status"] == "success", "time_s"].to_numpy(dtype=float))
-        ax.step(grid, 100 * np.searchsorted(solved, grid, side="right") / max(1, len(rows)), where="post", label=cfg)
+        ax.step(grid, 100 * np.searchsorted(solved, grid, side="right") / max(1, len(rows)), where="post", label=cfg,
+                lw=1.3)
+    for budget in sorted(cell["budget_s"].dropna().unique()):
+        ax.axvline(float(budget), color="0.3", ls=":", lw=1)
     ax.set_xscale("log")
     ax.set_ylim(0, 102)
-    ax.set_xlabel("time budget (s)")
-    ax.set_ylabel("success rate (%)")
-    ax.set_title(f"{scenario}: success rate vs. budget", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("attempts solved within t (%)")
+    ax.set_title(f"{scenario}: ECDF of solve time\n(all attempts; failures unsolved at the budget)", fontsize=8)
+    legend_outside(ax)
     ax.grid(True, which="both", alpha=0.3)
     return save(fig, stem)
 
 
 def draw_paths_3d(ax, paths: list[np.ndarray], labels: list[str] | None = None, *, axes=(0, 1, 2),
-                  first_color: int = 0) -> None:
+                  first_color: int = 0, lw: float = 1.8) -> None:
     """Paths as lines with a dot at the start and a star at the goal; ``axes`` reorders the
     coordinates for drawing (matplotlib's vertical axis is its third)."""
     for k, path in enumerate(paths):
         w, color = np.asarray(path, float)[:, list(axes)], f"C{(k + first_color) % 10}"
-        ax.plot(*w.T, lw=1.8, color=color, label=labels[k] if labels else None)
-        ax.scatter(*w[0], color=color, marker="o", s=18)
-        ax.scatter(*w[-1], color=color, marker="*", s=40)
+        ax.plot(*w.T, lw=lw, color=color, label=labels[k] if labels else None)
+        ax.scatter(*w[0], color="k", marker="o", s=14, depthshade=False)
+        ax.scatter(*w[-1], color="k", marker="*", s=34, depthshade=False)
 
 
-def finish_3d(fig, ax, file, *, title: str | None = None, legend: bool = False) -> None:
-    """Cubic box, legend and title, then write ``file`` and close the figure."""
-    ax.set_box_aspect((1, 1, 1))
-    if legend:
-        ax.legend(fontsize=7, loc="upper left")
+def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] | None = None,
+                title: str | None = None, axes=(0, 1, 2), view: tuple[float, float] = (20, -50),
+                limits=None, axis_labels=("x", "y", "z"), first_color: int = 0) -> None:
+    """Small multiples: one 3-D panel per path (titled by its label) over the same
+    ``background(ax)``, so every planner's path is visible however much the paths overlap."""
+    n = max(1, len(paths))
+    ncols = min(3, n)
+    nrows = -(-n // ncols)
+    fig = plt.figure(figsize=(2.3 * ncols, 2.3 * nrows + (0.3 if title else 0)))
+    for k in range(n):
+        ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
+        background(ax)
+        if paths:
+            draw_paths_3d(ax, [paths[k]], axes=axes, first_color=first_color + k)
+        if limits is not None:
+            ax.set(xlim=limits[0], ylim=limits[1], zlim=limits[2])
+        ax.set_xlabel(axis_labels[0], fontsize=6, labelpad=-12)
+        ax.set_ylabel(axis_labels[1], fontsize=6, labelpad=-12)
+        ax.set_zlabel(axis_labels[2], fontsize=6, labelpad=-12)
+        ax.set_xticklabels([])
+        ax.set_yticklabels([])
+        ax.set_zticklabels([])
+        ax.tick_params(length=0, pad=0)
+        ax.view_init(elev=view[0], azim=view[1])
+        ax.set_box_aspect((1, 1, 1))
+        if labels:
+            ax.set_title(labels[k], fontsize=7, color=f"C{(first_color + k) % 10}")
     if title:
-        ax.set_title(title, fontsize=9)
+        fig.suptitle(title, fontsize=9)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.9 if title else 0.97, wspace=0.02, hspace=0.12)
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=150, bbox_inches="tight", metadata=reproducible_metadata(file))
+    fig.savefig(file, dpi=200, bbox_inches="tight", metadata=reproducible_metadata(file))
     plt.close(fig)
 
 
 def render_point_scenario(scenario, paths: list[np.ndarray], file, *, title: str | None = None,
                           labels: list[str] | None = None, n_samples: int = 3000) -> None:
-    """Default picture of a 3-D point scenario: manifold samples as a light cloud and the paths."""
-    fig = plt.figure(figsize=(5, 5))
-    ax = fig.add_subplot(projection="3d")
+    """Default picture of a 3-D point scenario: manifold samples as a light cloud under each path."""
     cloud = scenario.sample_on_manifold(n_samples, np.random.default_rng(0))
-    ax.scatter(*cloud.T, s=1, c="0.75", alpha=0.4, depthshade=False)
-    draw_paths_3d(ax, paths, labels)
-    finish_3d(fig, ax, file, title=title or scenario.id, legend=bool(labels))
+
+    def background(ax):
+        ax.scatter(*cloud.T, s=0.5, c="0.75", alpha=0.4, depthshade=False)
+
+    path_panels(paths, file, background, labels=labels, title=title or scenario.id)

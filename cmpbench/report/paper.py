@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cmpbench.report.tables import summarize, to_latex, to_markdown
+from cmpbench.report.tables import pm, sig, summarize, to_latex, to_markdown
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCENARIOS = {"bunny": "bunny-v1", "geometric-no-obstacles": "geometric-v1",
@@ -53,7 +53,7 @@ def _fmt(v: float, digits: int = 2) -> str:
 def _ratio(ours: float, theirs: float) -> str:
     if any(isinstance(x, float) and math.isnan(x) for x in (ours, theirs)) or not theirs:
         return "–"
-    return f"{ours / theirs:.2f}×"
+    return f"{sig(ours / theirs, 2)}×"
 
 
 def comparison(runs: pd.DataFrame) -> pd.DataFrame:
@@ -83,9 +83,9 @@ def comparison(runs: pd.DataFrame) -> pd.DataFrame:
                 continue
             for s in summarize(runs[m]).to_dict("records"):
                 out.append({**rec, "ours config": s["config"],
-                            "ours time (s)": f"{_fmt(s['time_s_mean'], 3)} ± {_fmt(s['time_s_std'], 3)}",
-                            "ours length": f"{_fmt(s['length_mean'])} ± {_fmt(s['length_std'])}",
-                            "ours margin": f"{_fmt(s['margin_mean'], 3)} ± {_fmt(s['margin_std'], 3)}",
+                            "ours time (s)": pm(s["time_s_mean"], s["time_s_std"]),
+                            "ours length": pm(s["length_mean"], s["length_std"]),
+                            "ours margin": pm(s["margin_mean"], s["margin_std"]),
                             "ours sr (%)": f"{_fmt(s['success_rate_pct'], 0)} [{_fmt(s['sr_ci_low_pct'], 0)}, "
                                            f"{_fmt(s['sr_ci_high_pct'], 0)}]",
                             "n": s["n"], "time ratio": _ratio(s["time_s_mean"], p["time_mean_s"]),
@@ -120,10 +120,12 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
     for name, g in table.groupby("table", sort=False):
         md += [f"## {name}", ""] + ([TABLE_NOTES[name], ""] if name in TABLE_NOTES else [])
         md += [to_markdown(g.drop(columns=["table"])), ""]
-        tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper"))
+        tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper",
+                            label=f"tab:paper-{name}", note=TABLE_NOTES.get(name, "")))
     if costs is not None and len(costs):
         md += ["## Data generation and training time", "", to_markdown(costs), ""]
-        tex.append(to_latex(costs, caption="Data generation and training time: ours vs. the paper"))
+        tex.append(to_latex(costs, caption="Data generation and training time: ours vs. the paper",
+                            label="tab:paper-costs", group_column="planner"))
         files.append(out / "costs.csv")
         costs.to_csv(files[-1], index=False)
     files[1].write_text("\n".join(md))

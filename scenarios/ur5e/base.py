@@ -129,7 +129,7 @@ class ArmScenario(Scenario):
         return np.atleast_2d(q), q.ndim == 1
 
     # ------------------------------------------------------------------------ render
-    def render(self, paths, file, *, title=None, labels=None, frames: int = 4) -> None:
+    def render(self, paths, file, *, title=None, labels=None, frames: int = 3) -> None:
         from scenarios.ur5e.render import render_strip
 
         render_strip(self, [np.asarray(p, dtype=np.float64) for p in paths], file, frames=frames, title=title,

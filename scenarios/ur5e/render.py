@@ -1,4 +1,5 @@
-"""Offscreen pybullet (TinyRenderer) snapshots of the arm along paths, as one PNG strip."""
+"""Offscreen pybullet (TinyRenderer) snapshots of the arm along paths: a few key frames per
+planner, as one figure a paper column wide (PNG or PDF)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -21,10 +22,27 @@ def _snapshot(scenario, q: np.ndarray) -> np.ndarray:
     return np.reshape(img[2], (HEIGHT, WIDTH, 4))[:, :, :3]
 
 
-def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, title: str | None = None,
+def _crop(images: list[np.ndarray], margin: int = 6) -> list[np.ndarray]:
+    """Cut the background around the scene, by one box common to all frames (so they align)."""
+    stack = np.stack(images).astype(np.int16)
+    background = stack[:, :1, :1, :]
+    busy = np.any(np.abs(stack - background) > 8, axis=(0, 3))
+    rows, cols = np.flatnonzero(busy.any(axis=1)), np.flatnonzero(busy.any(axis=0))
+    if len(rows) == 0:
+        return images
+    r0, r1 = max(0, rows[0] - margin), min(busy.shape[0], rows[-1] + margin + 1)
+    c0, c1 = max(0, cols[0] - margin), min(busy.shape[1], cols[-1] + margin + 1)
+    return [im[r0:r1, c0:c1] for im in images]
+
+
+#: Figure width: one column of a two-column paper.
+COLUMN_IN = 3.4
+
+
+def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 3, title: str | None = None,
                  labels: list[str] | None = None) -> None:
-    """One row per path (titled by its ``labels`` entry), ``frames`` evenly spaced snapshots per
-    row (first and last included)."""
+    """One row per path (labelled by its ``labels`` entry) of ``frames`` key frames — start,
+    evenly spaced middle ones, goal — one paper column wide."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -32,18 +50,29 @@ def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 4, ti
 
     from cmpbench.report.figures import reproducible_metadata
 
-    rows = [[_snapshot(scenario, path[i]) for i in np.linspace(0, len(path) - 1, frames).round().astype(int)]
-            for path in paths]
-    fig, axes = plt.subplots(len(rows), frames, figsize=(3.6 * frames, 3.0 * len(rows)), squeeze=False)
-    for r, row in enumerate(rows):
-        for c, im in enumerate(row):
-            axes[r, c].imshow(im)
-            axes[r, c].axis("off")
+    picks = [np.linspace(0, len(path) - 1, frames).round().astype(int) for path in paths]
+    flat = _crop([_snapshot(scenario, path[i]) for path, idx in zip(paths, picks) for i in idx])
+    h, w = flat[0].shape[:2]
+    panel_w = COLUMN_IN / frames
+    fig, axes = plt.subplots(len(paths), frames, figsize=(COLUMN_IN, len(paths) * panel_w * h / w + (0.25 if title else 0.1)),
+                             squeeze=False)
+    names = ["start"] + [f"{k / (frames - 1):.0%}" for k in range(1, frames - 1)] + ["goal"] if frames > 1 else ["start"]
+    for r in range(len(paths)):
+        for c in range(frames):
+            ax = axes[r, c]
+            ax.imshow(flat[r * frames + c])
+            ax.set_xticks([])
+            ax.set_yticks([])
+            for spine in ax.spines.values():
+                spine.set_linewidth(0.3)
+            if r == 0:
+                ax.set_title(names[c], fontsize=6, pad=2)
         if labels:
-            axes[r, 0].set_title(labels[r], fontsize=9, loc="left")
+            axes[r, 0].set_ylabel(labels[r].replace("[", "\n["), fontsize=5, rotation=90, labelpad=2)
     if title:
-        fig.suptitle(title)
-    fig.tight_layout()
+        fig.suptitle(title, fontsize=7)
+    fig.subplots_adjust(left=0.08, right=1.0, bottom=0.0, top=1 - (0.25 if title else 0.1) / fig.get_figheight(),
+                        wspace=0.02, hspace=0.04)
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=100, metadata=reproducible_metadata(file))
+    fig.savefig(file, dpi=300, metadata=reproducible_metadata(file))
     plt.close(fig)
