@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import abc
 import hashlib
+import inspect
 import json
 from pathlib import Path
 from typing import ClassVar
@@ -21,13 +22,16 @@ import torch
 
 from cmpbench.types import CmpbenchError, Query
 
-QUERY_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "queries"
 SPLITS = ("test", "train", "warmup")
 
 
 class Scenario(abc.ABC):
     id: ClassVar[str]
     #: Feature tags planners can require, e.g. ``{"implicit_constraint", "mesh_surface"}``.
+    #: ``"staged"`` declares a union of manifolds planned as a sequence: the scenario then has
+    #: ``stages`` (pieces with their own ``constraint``/``constraint_jacobian``/``project``),
+    #: ``stage_index(q)`` ``[N]`` and ``sample_transition(i, n, rng)`` (points where stage ``i``
+    #: meets ``i + 1``); planners test the tag, never the attributes.
     capabilities: ClassVar[frozenset[str]] = frozenset({"implicit_constraint"})
     #: sha256 of the committed query file; a mismatch at load is an error, never a silent change.
     query_sha256: ClassVar[str | None] = None
@@ -125,7 +129,19 @@ class Scenario(abc.ABC):
     # -------------------------------------------------------------------------- queries
     @property
     def query_file(self) -> Path:
-        return QUERY_DIR / f"{self.id}.json"
+        """The frozen query file ``queries/<id>.json``: the first found beside the module that
+        defines the scenario or in a package folder above it, so a scenario package ships its
+        own queries (``my_package/queries/my-scenario-v1.json``). Where none exists yet
+        (``cmpbench queries ID --write``) it goes beside the module. Override to put it elsewhere."""
+        module_dir = Path(inspect.getfile(type(self))).resolve().parent
+        folder = module_dir
+        while True:
+            candidate = folder / "queries" / f"{self.id}.json"
+            if candidate.exists():
+                return candidate
+            if not (folder / "__init__.py").exists():
+                return module_dir / "queries" / f"{self.id}.json"
+            folder = folder.parent
 
     def generate_queries(self) -> dict:
         """Rebuild the query file's content deterministically from its seed (for the
