@@ -25,9 +25,9 @@ two (``F`` and ``J``) per Newton iteration. A scenario that keeps
 native Newton loop, which is faster than calling ours; ``projection="ompl"`` forces that for
 every scenario.
 
-**Sequenced manifolds** (``geometric-v1``): a scenario that exposes ``stages`` (surfaces with
-their own ``constraint``/``constraint_jacobian``), ``stage_index(q)`` and
-``sample_transition(i, n, rng)`` (points where stage ``i`` meets ``i + 1``) is planned as a
+**Sequenced manifolds** (``geometric-v1``): a scenario with the ``staged`` capability (its
+``stages`` are surfaces with their own ``constraint``/``constraint_jacobian``, ``stage_index(q)``
+and ``sample_transition(i, n, rng)`` give points where stage ``i`` meets ``i + 1``) is planned as a
 *sequence of stage problems*, not on the union: the union is not a manifold (its Jacobian
 jumps at the intersection circles, which breaks atlas charts and stalls Newton projection
 there). From the stage of the start to the stage of the goal, each stage problem runs the
@@ -223,7 +223,7 @@ class _OMPLConstrainedPlanner(Planner):
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
         self._deadline = [math.inf]  # shared with the callbacks; set per query
         self._checker = _validity_checker(scenario, self._deadline)
-        self._staged = all(hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
+        self._staged = "staged" in scenario.capabilities
 
     # ------------------------------------------------------------------------ solve
     def solve(self, query: Query, budget: Budget) -> PlanResult:

@@ -246,8 +246,9 @@ class GeometricScenario(Scenario):
     """
 
     id = "geometric-v1"
+    capabilities = frozenset({"implicit_constraint", "staged"})   # stages, stage_index, sample_transition
     manifold_lipschitz = 1.0     # d_M is the exact distance to the union: 1-Lipschitz (cmpbench.certify)
-    query_sha256 = "c9a83d1663bdb069adf327809580c43aa95db58b11d07303564f6639c99a0c96"
+    query_sha256 = "dedd4d22f7d26729bae83799e4eafe92cc4adcd5e6f8744483ab0172559f94a2"
 
     def __init__(self) -> None:
         self.dim, self.constraint_dim = 3, 1
@@ -380,7 +381,7 @@ class GeometricObstaclesScenario(GeometricScenario):
     """The same surfaces with the four boxes of §4.2 (plus-shaped walls above and below z = 0)."""
 
     id = "geometric-obstacles-v1"
-    query_sha256 = "3b7c9c71b85ab9fba6994e09035aca52402363d158dadc6f8962373d87d60fc2"
+    query_sha256 = "4b84ba71191bfb3a580d3b54c98a0035360ad1ae89be952ca056d82bfc9a8528"
 
     def __init__(self) -> None:
         super().__init__()
