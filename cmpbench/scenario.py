@@ -22,7 +22,7 @@ import torch
 
 from cmpbench.types import CmpbenchError, Query
 
-SPLITS = ("test", "train", "warmup")
+SPLITS = ("test", "train", "warmup", "hard")
 
 
 class Scenario(abc.ABC):
@@ -113,14 +113,48 @@ class Scenario(abc.ABC):
             ok[ok] = self.collision_free(q[ok])
         return ok
 
+    #: A Lipschitz constant of ``d_M`` in the Euclidean C-space norm. Declaring it opts a point
+    #: scenario (C-space = workspace, ``clearance`` a lower bound on the Euclidean distance to the
+    #: obstacles) into the generic certified segment check; None: override ``certify_segments``.
+    manifold_lipschitz: ClassVar[float | None] = None
+
+    def certify_segments(self, a: np.ndarray, b: np.ndarray) -> list[str]:
+        """Certify the straight segments ``a[s] → b[s]`` (``[S, m]`` each): ``''`` where the
+        whole segment is proven in bounds, collision-free and within ``tolerance`` of the
+        manifold, else why not (the first invalid state found on it, or that it could not be
+        certified within the subdivision cap). The validator judges every path with this.
+
+        This generic version bisects adaptively (:mod:`cmpbench.certify`): ``d_M`` is bounded
+        between samples by ``manifold_lipschitz``, obstacles are excluded by the free balls of
+        ``clearance``. A scenario that declares no Lipschitz constant cannot certify: every
+        segment is refused with that reason."""
+        from cmpbench.certify import certify_point_segments
+
+        a, b = as_batch(a, self.dim), as_batch(b, self.dim)
+        if self.manifold_lipschitz is None:
+            return [f"{self.id} cannot certify segments (it declares no manifold_lipschitz and no "
+                    "certify_segments)"] * len(a)
+        has_obstacles = type(self).clearance is not Scenario.clearance
+        return certify_point_segments(self, a, b, lipschitz=self.manifold_lipschitz,
+                                      free_radius=self.clearance_numpy if has_obstacles else None)
+
+    def clearance_numpy(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` for numpy ``[N, m]`` (override where a faster path exists)."""
+        with torch.no_grad():
+            return self.clearance(torch.as_tensor(as_batch(q, self.dim), dtype=torch.float64)).numpy()
+
+    def certify_segment(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, str]:
+        """One segment ``a → b`` (``[m]`` each): ``(proven, why not)``."""
+        reason = self.certify_segments(np.asarray(a, dtype=np.float64)[None], np.asarray(b, dtype=np.float64)[None])[0]
+        return not reason, reason
+
     def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Whether the straight C-space segment ``a → b`` (two states of shape ``[m]``) stays in
-        bounds, collision-free and within ``tolerance`` of the manifold along its whole length.
-        The validator judges every segment of a path with this; planners may use it for their
-        own edge checks so that their paths pass. This base version samples the segment at
-        ``resolution``; scenarios override it with a certified check."""
-        dense = np.linspace(a, b, max(2, int(np.ceil(np.linalg.norm(b - a) / self.resolution)) + 1))
-        return bool(self.is_valid(dense).all() and self.manifold_distance(dense).max() <= self.tolerance)
+        """Whether the straight C-space segment ``a → b`` (two states of shape ``[m]``) is proven
+        to stay in bounds, collision-free and within ``tolerance`` of the manifold along its
+        whole length (:meth:`certify_segments`). The validator judges every segment of a path
+        this way; planners may use it for their own edge checks so that their paths pass.
+        False also where the segment could not be certified."""
+        return self.certify_segment(a, b)[0]
 
     @abc.abstractmethod
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -1,10 +1,18 @@
 """The one validator (SPEC §3.3): the only code that decides success and computes metrics.
 
-Every planner's waypoints are densified linearly in C-space at the scenario's resolution and
-checked the same way: finite values, endpoints within ``goal_radius`` of the query, bounds,
-collisions (``scenario.is_valid``) and ``max d_M ≤ scenario.tolerance``. Length is measured on
-the waypoints as returned (the paper's definition); margin on the densified path, because a
-coarse path could otherwise hide how far its segments leave the manifold.
+A returned path is ``success`` only if its values are finite, its endpoints lie within
+``goal_radius`` of the query, and every straight segment between consecutive waypoints is
+*certified* by the scenario (``Scenario.certify_segments``): proven in bounds, collision-free
+and within ``tolerance`` of the manifold along its whole length, not merely at samples. A
+segment the scenario cannot certify within its subdivision cap is ``invalid_path`` with that
+reason. Length is measured on the waypoints as returned (the paper's definition); margin on the
+path densified at the scenario's resolution, because a coarse path could otherwise hide how far
+its segments leave the manifold.
+
+The former judge, which checked only the densified samples, stays as a diagnostic
+(:func:`sampled_verdict`, recorded as ``sampled_status``) so that reports can count the paths it
+accepted and the certified check rejects: a straight segment can cut a box corner between two
+samples.
 """
 from __future__ import annotations
 
@@ -25,10 +33,12 @@ class Validation:
     max_margin: float = float("nan")
     n_waypoints: int = 0
     n_checked: int = 0                  # densified states checked
+    sampled_status: str = ""            # the former sampled check's verdict (diagnostic, not the judge)
 
     def as_row(self) -> dict:
         return {"status": self.status, "reason": self.reason, "length": self.length, "margin": self.margin,
-                "max_margin": self.max_margin, "n_waypoints": self.n_waypoints, "n_checked": self.n_checked}
+                "max_margin": self.max_margin, "n_waypoints": self.n_waypoints, "n_checked": self.n_checked,
+                "sampled_status": self.sampled_status}
 
 
 def densify(waypoints: np.ndarray, resolution: float) -> np.ndarray:
@@ -65,30 +75,53 @@ def validate(scenario: Scenario, query: Query, waypoints: np.ndarray | None, cla
     """Judge a returned path. ``claimed_solved=False`` or no waypoints means ``no_solution``;
     a claimed path that fails any check is ``invalid_path`` with the first failing check."""
     if waypoints is None or not claimed_solved:
-        return Validation("no_solution", "planner reported no solution")
+        return Validation("no_solution", "planner reported no solution", sampled_status="no_solution")
     wp = np.asarray(waypoints, dtype=np.float64)
     if wp.ndim != 2 or wp.shape[1] != scenario.dim or len(wp) < 2:
-        return Validation("invalid_path", f"waypoints have shape {list(wp.shape)}; expected [T>=2, {scenario.dim}]")
+        return Validation("invalid_path", f"waypoints have shape {list(wp.shape)}; expected [T>=2, {scenario.dim}]",
+                          sampled_status="invalid_path")
     if not np.all(np.isfinite(wp)):
-        return Validation("invalid_path", "waypoints contain NaN or inf", n_waypoints=len(wp))
-    length = path_length(wp)
+        return Validation("invalid_path", "waypoints contain NaN or inf", n_waypoints=len(wp),
+                          sampled_status="invalid_path")
     dense = densify(wp, scenario.resolution)
     d_m = scenario.manifold_distance(dense)
-    common = dict(length=length, margin=float(d_m.mean()), max_margin=float(d_m.max()),
-                  n_waypoints=len(wp), n_checked=len(dense))
+    sampled = sampled_verdict(scenario, query, wp, dense, d_m)
+    common = dict(length=path_length(wp), margin=float(d_m.mean()), max_margin=float(d_m.max()),
+                  n_waypoints=len(wp), n_checked=len(dense), sampled_status="success" if not sampled else "invalid_path")
+    endpoints = _endpoint_gap(scenario, query, wp)
+    if endpoints:
+        return Validation("invalid_path", endpoints, **common)
+    for i, reason in enumerate(scenario.certify_segments(wp[:-1], wp[1:])):
+        if reason:
+            return Validation("invalid_path", f"segment {i} of {len(wp) - 1} {reason}", **common)
+    return Validation("success", "", **common)
+
+
+def _endpoint_gap(scenario: Scenario, query: Query, wp: np.ndarray) -> str:
     for name, end, target in (("start", wp[0], query.start), ("goal", wp[-1], query.goal)):
         gap = float(np.linalg.norm(end - target))
         if gap > scenario.goal_radius:
-            return Validation("invalid_path", f"path {name} is {gap:.3g} from the query's {name} "
-                              f"(> goal_radius {scenario.goal_radius:.3g})", **common)
+            return f"path {name} is {gap:.3g} from the query's {name} (> goal_radius {scenario.goal_radius:.3g})"
+    return ""
+
+
+def sampled_verdict(scenario: Scenario, query: Query, wp: np.ndarray, dense: np.ndarray | None = None,
+                    d_m: np.ndarray | None = None) -> str:
+    """The former, sampled judge — a diagnostic, not the verdict: why the path densified at
+    ``resolution`` fails (endpoints, bounds, collisions, ``max d_M``), or ``''`` if every sample
+    passes. It misses whatever happens between samples."""
+    dense = densify(wp, scenario.resolution) if dense is None else dense
+    d_m = scenario.manifold_distance(dense) if d_m is None else d_m
+    endpoints = _endpoint_gap(scenario, query, wp)
+    if endpoints:
+        return endpoints
     in_bounds = scenario.in_bounds(dense)
     if not in_bounds.all():
-        return Validation("invalid_path", f"state {int(np.argmin(in_bounds))} of {len(dense)} is out of bounds", **common)
+        return f"state {int(np.argmin(in_bounds))} of {len(dense)} is out of bounds"
     valid = scenario.is_valid(dense)
     if not valid.all():
-        return Validation("invalid_path", f"state {int(np.argmin(valid))} of {len(dense)} is in collision", **common)
-    if common["max_margin"] > scenario.tolerance:
-        worst = int(np.argmax(d_m))
-        return Validation("invalid_path", f"path leaves the manifold: max d_M {common['max_margin']:.3g} "
-                          f"> tolerance {scenario.tolerance:.3g} at state {worst} of {len(dense)}", **common)
-    return Validation("success", "", **common)
+        return f"state {int(np.argmin(valid))} of {len(dense)} is in collision"
+    if d_m.max() > scenario.tolerance:
+        return (f"path leaves the manifold: max d_M {d_m.max():.3g} > tolerance {scenario.tolerance:.3g} "
+                f"at state {int(np.argmax(d_m))} of {len(dense)}")
+    return ""

@@ -219,7 +219,7 @@ class BunnyScenario(Scenario):
     #: d_M is a distance to a set, so 1-Lipschitz (certified segments, cmpbench.certify); the
     #: computed d_M is the distance to a point of the mesh, never below the true distance.
     manifold_lipschitz = 1.0
-    query_sha256 = "6539db2129f177d08efc07dbfe3cca74bed7e3ab1ff745313c83e10fab9f500d"
+    query_sha256 = "5c6eb48f9b86add2c7a113f8629eebfc3b5b7e1ae9d8797d917ba7a107b54641"
 
     def __init__(self) -> None:
         with np.load(MESH_FILE) as data:

@@ -15,6 +15,7 @@ import torch
 
 from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario
+from scenarios.hard_splits import hard_queries
 
 BAND_HALF_HEIGHT = 0.15
 GAP_HALF_ANGLE = 0.35
@@ -25,7 +26,8 @@ QUERY_SEED = 20261214
 class SphereScenario(Scenario):
     id = "sphere-v1"
     capabilities = frozenset({"implicit_constraint", "sphere"})
-    query_sha256 = "be1b7279624615179f9405f00cf334525b744357569a2ea32985f214c3c5d363"
+    manifold_lipschitz = 1.0     # d_M = |‖q‖ − 1| is 1-Lipschitz: certified segments (cmpbench.certify)
+    query_sha256 = "4826d185df573f719241587cec216476389fe753634b01962035119b8be8703d"
 
     def __init__(self) -> None:
         self.dim, self.constraint_dim = 3, 1
@@ -64,6 +66,15 @@ class SphereScenario(Scenario):
         out_shell = torch.maximum(SHELL[0] - r, r - SHELL[1])
         return torch.maximum(torch.maximum(out_band, in_gap), out_shell)
 
+    def clearance_numpy(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` in numpy (the certified segment check's free radius): each of the
+        three terms is a lower bound on the distance to its set, so their max bounds the
+        distance to ``O``, their intersection."""
+        azimuth = np.abs(np.arctan2(q[:, 1], q[:, 0]))
+        in_gap = np.hypot(q[:, 0], q[:, 1]) * np.sin(np.clip(GAP_HALF_ANGLE - azimuth, -np.pi / 2, np.pi / 2))
+        r = np.linalg.norm(q, axis=1)
+        return np.maximum.reduce([np.abs(q[:, 2]) - BAND_HALF_HEIGHT, in_gap, np.maximum(SHELL[0] - r, r - SHELL[1])])
+
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         azimuth = np.abs(np.arctan2(q[:, 1], q[:, 0]))
         r = np.linalg.norm(q, axis=1)
@@ -85,4 +96,5 @@ class SphereScenario(Scenario):
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.sphere:SphereScenario.generate_queries",
                 "splits": {"test": test,
                            "train": random_pairs(self, rng, 50, "train", min_separation=0.5),
-                           "warmup": random_pairs(self, rng, 5, "warmup", min_separation=0.5)}}
+                           "warmup": random_pairs(self, rng, 5, "warmup", min_separation=0.5),
+                           "hard": hard_queries(self, QUERY_SEED)}}

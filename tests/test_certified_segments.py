@@ -1,0 +1,120 @@
+"""Certified segment checks: paths that cut an obstacle between their samples are rejected, and
+the certified check never accepts what a dense check rejects."""
+import numpy as np
+import pytest
+
+from cmpbench import Query, make_scenario, validate
+from cmpbench.certify import segments_hit_boxes
+from cmpbench.validator import sampled_verdict
+from scenarios.geometric import A, C
+
+DEPTH = 0.0095           # how far the chord cuts into the box corner
+CORNER = np.array([0.5, 3.0])   # a vertical edge of the first box (|x| ≤ 0.5, |y| ≤ 3, z ∈ [0.5, 3.5])
+
+
+@pytest.fixture(scope="module")
+def obstacles():
+    return make_scenario("geometric-obstacles-v1")
+
+
+def on_upper_sheet(xy):
+    xy = np.atleast_2d(xy)
+    return np.column_stack([xy, A * (xy ** 2).sum(1) + C])
+
+
+def corner_cut(angle, t_cut, length=0.09):
+    """Two surface points 0.09 apart, outside the boxes, whose chord is ``DEPTH`` inside the box
+    edge at parameter ``t_cut`` (between the validator's samples at t = 0, ½, 1)."""
+    d = np.array([-np.cos(angle), np.sin(angle)])
+    inside = CORNER - DEPTH
+    return on_upper_sheet(np.stack([inside - t_cut * length * d, inside + (1 - t_cut) * length * d]))
+
+
+# 13 cuts; all but the last fall between the samples at t = 0, ½, 1 (the last is at a sample)
+CUTS = ([(angle, t) for angle in np.radians([40, 45, 50]) for t in (0.2, 0.25, 0.3)]
+        + [(np.radians(45), t) for t in (0.7, 0.75, 0.8, 0.5)])
+
+
+def test_corner_cuts_are_rejected_though_every_sample_passes(obstacles):
+    sampled_accepts = 0
+    for angle, t_cut in CUTS:
+        path = corner_cut(angle, t_cut)
+        assert obstacles.is_valid(path).all() and obstacles.manifold_distance(path).max() < 1e-9
+        chord = path[0] + t_cut * (path[1] - path[0])
+        assert not obstacles.collision_free(chord[None])[0]             # the chord is in the box
+        query = Query("cut", path[0], path[1])
+        sampled_accepts += sampled_verdict(obstacles, query, path) == ""
+        v = validate(obstacles, query, path)
+        assert v.status == "invalid_path" and "obstacle" in v.reason, v.reason
+        assert v.sampled_status in ("success", "invalid_path")
+    assert sampled_accepts == len(CUTS) - 1      # the old judge is fooled by all but the sampled one
+
+
+def test_segment_through_a_box_face_is_rejected(obstacles):
+    # x = 2.5 on the upper sheet, across the second box (|x| ≤ 3, |y| ≤ 0.5): both ends outside
+    path = on_upper_sheet([[2.5, -0.6], [2.5, 0.6]])
+    assert obstacles.is_valid(path).all()
+    v = validate(obstacles, Query("face", path[0], path[1]), path)
+    assert v.status == "invalid_path" and "obstacle" in v.reason
+    # the same ends routed around the box's end (x > 3): no obstacle, but the chords leave the sheet
+    assert obstacles.segment_free(path[0], path[0]) and not obstacles.segment_free(path[0], path[1])
+
+
+def test_slab_test_is_exact_on_faces_edges_and_parallels():
+    box = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 1.0]])
+    a = np.array([[2.0, 0, 0], [2.0, 1.0, 0], [2.0, 1.0 + 1e-9, 0], [1.0, -3, 0], [1.0 + 1e-9, -3, 0],
+                  [0.5, 0.5, 0.5], [3.0, 0, 0], [2.0, 2.0, 0]])
+    b = np.array([[1.5, 0, 0], [-2.0, 1.0, 0], [-2.0, 1.0 + 1e-9, 0], [1.0, 3, 0], [1.0 + 1e-9, 3, 0],
+                  [0.5, 0.5, 0.5], [1.0, 0, 0], [1.0 + 1e-9, 0.0, 0]])
+    expected = [False, True, False, True, False, True, True, False]
+    assert segments_hit_boxes(a, b, box).tolist() == expected
+
+
+def test_sphere_chord_and_band(sphere):
+    # a chord between two sphere points dips h²/8 below the surface: 0.3 apart -> 0.011 < 0.02
+    assert sphere.segment_free(np.array([1.0, 0, 0.5]) / np.hypot(1, 0.5), np.array([1.0, 0.3, 0.5]) / np.linalg.norm([1, 0.3, 0.5]))
+    ok, reason = sphere.certify_segment(np.array([0.0, 1.0, 0.2]), np.array([0.0, 1.0, -0.2]) )
+    assert not ok and "collision" in reason           # through the band
+
+
+def random_short_segments(scenario, n, rng, max_length):
+    """Segments from manifold samples (near the obstacles where there are any) in random
+    directions; half of the ends are projected back onto the manifold, half are not."""
+    starts = scenario.sample_on_manifold(32 * n, rng)
+    starts = starts[np.argsort(scenario.clearance_numpy(starts), kind="stable")]   # +inf without obstacles
+    starts = starts[:n]
+    direction = rng.normal(size=starts.shape)
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    ends = starts + direction * rng.uniform(0, max_length, (n, 1))
+    projected = rng.random(n) < 0.5
+    ends[projected] = np.array([scenario.project(e)[0] for e in ends[projected]])
+    return starts, ends
+
+
+def dense_free(scenario, a, b, step=1e-4):
+    """The reference: states every ``step`` along each segment (batched over all segments)."""
+    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
+    seg = np.repeat(np.arange(len(a)), k + 1)
+    t = np.concatenate([np.arange(n + 1) / n for n in k])
+    q = a[seg] + t[:, None] * (b[seg] - a[seg])
+    ok = scenario.is_valid(q) & (scenario.manifold_distance(q) <= scenario.tolerance)
+    return np.bincount(seg, weights=~ok, minlength=len(a)) == 0
+
+
+# geometric: tolerance 0.2 and thick boxes leave short random segments almost nothing to reject
+# (the corner-cut tests above cover the boxes); sphere and bunny have plenty
+@pytest.mark.parametrize("sid, max_length, n, min_rejected", [
+    ("sphere-v1", 0.1, 1600, 50), ("geometric-obstacles-v1", 0.12, 1250, 0), ("geometric-v1", 0.12, 1100, 0),
+    ("bunny-v1", 0.03, 1100, 10)])
+def test_certified_never_accepts_what_a_dense_check_rejects(sid, max_length, n, min_rejected):
+    scenario = make_scenario(sid)
+    rng = np.random.default_rng(11)
+    a, b = random_short_segments(scenario, n, rng, max_length)
+    keep = scenario.is_valid(a) & scenario.is_valid(b)
+    a, b = a[keep], b[keep]
+    assert len(a) >= 1000
+    certified = np.array([not r for r in scenario.certify_segments(a, b)])
+    dense = dense_free(scenario, a, b)
+    assert not np.any(certified & ~dense)                 # zero false accepts
+    assert certified.sum() >= 0.5 * dense.sum()           # and not trivially rejecting everything
+    assert (~certified).sum() >= min_rejected              # the sample holds segments to reject
