@@ -31,11 +31,12 @@ PAPER = {
 }
 
 
-def evaluate(planner_id: str, scenario_id: str, budget_s: float, limit: int | None = None) -> dict:
+def evaluate(planner_id: str, scenario_id: str, budget_s: float, limit: int | None = None, split: str = "test",
+             checkpoint: str | None = None) -> dict:
     sc = make_scenario(scenario_id)
-    planner = make_planner(planner_id)
+    planner = make_planner(planner_id, **({"checkpoint": checkpoint} if checkpoint and planner_id != "euclid-tangent" else {}))
     planner.setup(sc, seed=0)
-    queries = sc.queries("test")[:limit]
+    queries = sc.queries(split)[:limit]
     budget = Budget(time_s=budget_s)
     planner.solve(queries[0], budget)   # warm-up (allocations), not counted
     times, vals = [], []
@@ -76,13 +77,15 @@ def main() -> None:
     ap.add_argument("--planner", nargs="+", default=["cntfields", "euclid-tangent"])
     ap.add_argument("--budget", type=float, default=10.0, help="seconds per query")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--limit", type=int, help="only the first LIMIT test queries (printed n says how many ran)")
+    ap.add_argument("--limit", type=int, help="only the first LIMIT queries (printed n says how many ran)")
+    ap.add_argument("--split", default="test", help="query split (train: what a recipe is chosen on)")
+    ap.add_argument("--checkpoint", help="evaluate this checkpoint file instead of the committed one")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"threads {args.threads}; times in s; length/margin over successful paths (mean ± std)")
+    print(f"split {args.split}; threads {args.threads}; times in s; length/margin over successful paths (mean ± std)")
     for sid in args.scenario:
         for pid in args.planner:
-            r = evaluate(pid, sid, args.budget, args.limit)
+            r = evaluate(pid, sid, args.budget, args.limit, args.split, args.checkpoint)
             print(f"{pid:15s} {sid:23s} n={r['n']:3d} sr {100 * r['success']:5.1f}% (batch {100 * r['batch_success']:5.1f}%)  "
                   f"time median {r['time_median']:.4f} mean {r['time_mean']:.4f} (successes {r['time_ok_mean']:.4f}) "
                   f"batch/query {r['batch_per_query']:.4f}  length {r['length'][0]:.3f}±{r['length'][1]:.3f}  "
