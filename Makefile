@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 THREADS ?= 2
 JOBS   ?= 1
 
-.PHONY: install test smoke bench publish report perf train clean
+.PHONY: install test smoke bench publish report paper-pdf perf train clean
 
 install: $(STAMP)
 
@@ -42,6 +42,11 @@ publish:
 
 report: install
 	$(PY) -m cmpbench report results/paper --paper
+
+# One PDF of every LaTeX table in results/paper/report (needs pdflatex: TeX Live's
+# texlive-latex-base and texlive-latex-recommended) -> results/paper/report/tables.pdf.
+paper-pdf: install
+	$(PY) -m cmpbench.report.latex results/paper
 
 # Throughput and overhead benchmarks (timings: ratios within one run; see each script's docstring).
 PERF_SCRIPTS ?= harness_overhead bunny_distance ur5e_clearance ompl_profile
