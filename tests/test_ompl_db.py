@@ -1,53 +1,50 @@
-"""benchmark.db against the schema OMPL 2.x's scripts/ompl_benchmark_statistics.py writes.
+"""benchmark.db against the database OMPL 2.x's scripts/ompl_benchmark_statistics.py writes.
 
-The reference below is copied from OMPL's ``py-bindings/ompl/_benchmark_statistics.py``
-(``readBenchmarkLog``'s CREATE statements and ``computeViews``' SQL for a log without
-simplification), independently of cmpbench's own copy, so that a drift in either shows here.
+The reference is built by OMPL's own code (``readBenchmarkLog`` and ``computeViews`` from the
+installed ``ompl`` package, which that script calls) from a benchmark log, so a drift on
+either side shows here.
 """
 import json
 import sqlite3
 
 import pandas as pd
 import pytest
+from ompl._benchmark_statistics import computeViews, readBenchmarkLog
 
 from cmpbench.report.ompl_db import export_ompl_database
 from cmpbench.results import COLUMNS
 from cmpbench.types import STATUSES
 
-OMPL_TABLES = """CREATE TABLE IF NOT EXISTS experiments
-        (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512),
-        totaltime REAL, timelimit REAL, memorylimit REAL, runcount INTEGER,
-        version VARCHAR(128), hostname VARCHAR(1024), cpuinfo TEXT,
-        date DATETIME, seed VARCHAR(24), setup TEXT);
-        CREATE TABLE IF NOT EXISTS plannerConfigs
-        (id INTEGER PRIMARY KEY AUTOINCREMENT,
-        name VARCHAR(512) NOT NULL, settings TEXT);
-        CREATE TABLE IF NOT EXISTS enums
-        (name VARCHAR(512), value INTEGER, description TEXT,
-        PRIMARY KEY (name, value));
-        CREATE TABLE IF NOT EXISTS runs
-        (id INTEGER PRIMARY KEY AUTOINCREMENT, experimentid INTEGER, plannerid INTEGER,
-        FOREIGN KEY (experimentid) REFERENCES experiments(id) ON DELETE CASCADE,
-        FOREIGN KEY (plannerid) REFERENCES plannerConfigs(id) ON DELETE CASCADE);
-        CREATE TABLE IF NOT EXISTS progress
-        (runid INTEGER, time REAL, PRIMARY KEY (runid, time),
-        FOREIGN KEY (runid) REFERENCES runs(id) ON DELETE CASCADE)"""
-S0 = """SELECT plannerid, plannerConfigs.name AS plannerName, experimentid,
-            solved, time AS total_time
-            FROM plannerConfigs INNER JOIN experiments INNER JOIN runs
-            ON plannerConfigs.id=runs.plannerid AND experiments.id=runs.experimentid"""
-OMPL_VIEWS = {
-    "bestPlannerConfigsPerExperiment": """SELECT plannerid, experimentid, MIN(avg_solved) AS avg_solved, avg_total_time
-        FROM (%s) GROUP BY plannerName, experimentid ORDER BY avg_solved DESC,
-        avg_total_time ASC""" % ("""SELECT plannerid, plannerName, experimentid, AVG(solved) AS avg_solved,
-        AVG(total_time) AS avg_total_time
-        FROM (%s) GROUP BY plannerid, experimentid""" % S0),
-    "bestPlannerConfigs": """SELECT plannerid, MIN(avg_solved) AS avg_solved, avg_total_time
-        FROM (%s) GROUP BY plannerName ORDER BY avg_solved DESC, avg_total_time ASC""" % (
-        """SELECT plannerid, plannerName, AVG(solved) AS avg_solved,
-        AVG(total_time) AS avg_total_time
-        FROM (%s) GROUP BY plannerid""" % S0),
-}
+#: The smallest benchmark log in OMPL's format (every OMPL log has the time and solved properties).
+OMPL_LOG = """OMPL version 2.0.1
+Experiment reference
+0 experiment properties
+Running on host
+Starting at 2026-01-01 00:00:00
+<<<|
+setup
+|>>>
+<<<|
+cpu
+|>>>
+0 is the random seed
+10 seconds per run
+4096 MB per run
+1 runs per planner
+0.5 seconds spent to collect the data
+1 enum type
+status|Unknown status|Exact solution
+1 planners
+geometric_RRTConnect
+0 common properties
+2 properties for each run
+time REAL
+solved BOOLEAN
+1 runs
+0.5; 1; 
+.
+"""
+VIEWS = ("bestPlannerConfigsPerExperiment", "bestPlannerConfigs")
 
 
 def _row(config, scenario, query, rep, status, time_s, extras):
@@ -73,15 +70,15 @@ def db(tmp_path):
         "packages": {"cmpbench": "0.1.0"}, "machine": {"platform": "Linux", "cpu": "CPU", "cores": 2},
         "started_at": "2026-01-01T00:00:00+00:00", "base_seed": 0, "suite": {"name": "s"}}]}))
     path = export_ompl_database(tmp_path)
+    (tmp_path / "ompl.log").write_text(OMPL_LOG)
     reference = tmp_path / "ompl.db"
-    with sqlite3.connect(reference) as c:
-        c.executescript(OMPL_TABLES)
-        for prop in ("time REAL", "solved BOOLEAN"):  # every OMPL log has these run properties
-            c.execute(f"ALTER TABLE runs ADD {prop}")
-        for name, sql in OMPL_VIEWS.items():
-            c.execute(f"CREATE VIEW {name} AS {sql}")
-    with sqlite3.connect(path) as ours, sqlite3.connect(reference) as ompl:
-        yield ours, ompl
+    readBenchmarkLog(str(reference), [str(tmp_path / "ompl.log")], False)
+    computeViews(str(reference), False)
+    recomputed = tmp_path / "recomputed.db"  # our runs, with the views as OMPL computes them
+    recomputed.write_bytes(path.read_bytes())
+    computeViews(str(recomputed), False)
+    with sqlite3.connect(path) as ours, sqlite3.connect(reference) as ompl, sqlite3.connect(recomputed) as again:
+        yield ours, ompl, again
 
 
 def _info(c, table):
@@ -89,7 +86,7 @@ def _info(c, table):
 
 
 def test_tables_and_views_are_ompls(db):
-    ours, ompl = db
+    ours, ompl, _ = db
     kinds = "SELECT type, name FROM sqlite_master WHERE name NOT LIKE 'sqlite_%' ORDER BY name"
     assert ours.execute(kinds).fetchall() == ompl.execute(kinds).fetchall()
     for table in ("experiments", "plannerConfigs", "enums", "progress",
@@ -100,16 +97,17 @@ def test_tables_and_views_are_ompls(db):
     assert all(" " not in name and kind in ("REAL", "INTEGER", "BOOLEAN", "ENUM") for name, kind, *_ in runs[3:])
 
 
-def test_views_give_what_ompls_sql_gives_on_the_same_runs(db):
-    ours, _ = db
-    for name, sql in OMPL_VIEWS.items():
-        assert sorted(ours.execute(f"SELECT * FROM {name}").fetchall()) == sorted(ours.execute(sql).fetchall()), name
+def test_views_give_what_ompls_views_give_on_the_same_runs(db):
+    ours, _, again = db
+    for name in VIEWS:
+        sql = f"SELECT * FROM {name}"
+        assert sorted(ours.execute(sql).fetchall()) == sorted(again.execute(sql).fetchall()), name
     best = dict(ours.execute("SELECT name, avg_solved FROM bestPlannerConfigs JOIN plannerConfigs ON id = plannerid"))
     assert best == {"cntfields": pytest.approx(5 / 6), "ompl-rrtconnect[space=atlas]": pytest.approx(0.8)}
 
 
 def test_runcount_is_runs_per_planner_and_no_memory_limit_is_claimed(db):
-    ours, _ = db
+    ours, *_ = db
     exps = ours.execute("SELECT name, runcount, timelimit, memorylimit, version FROM experiments ORDER BY id").fetchall()
     assert exps == [("cup-v1", 10, 10.0, None, "cmpbench 0.1.0"), ("door-v1", 1, 10.0, None, "cmpbench 0.1.0")]
     settings = ours.execute("SELECT settings FROM plannerConfigs WHERE name LIKE 'ompl%'").fetchone()[0]
@@ -117,7 +115,7 @@ def test_runcount_is_runs_per_planner_and_no_memory_limit_is_claimed(db):
 
 
 def test_status_query_and_planner_extras_are_run_properties(db):
-    ours, _ = db
+    ours, *_ = db
     enums = ours.execute("SELECT name, value, description FROM enums").fetchall()
     assert [d for n, _, d in sorted(enums) if n == "status"] == list(STATUSES)
     decoded = ours.execute("""SELECT q.description, s.description, runs.solved, runs.iterations, runs.space
