@@ -80,7 +80,7 @@ class CNTFieldsPlanner(Planner):
         retrain = f"`cmpbench train {self.checkpoint_id} --scenario {scenario.id}`"
         if not path.exists():
             raise CmpbenchError(f"{self.id} has no checkpoint for {scenario.id} ({path.name}); train one with {retrain}")
-        content = load_checkpoint(path)
+        content = load_checkpoint(path, retrain=retrain)
         try:
             config = CNTFieldsConfig.from_dict(content["config"])
         except (CmpbenchError, TypeError) as err:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cmpbench.planner import read_checkpoint
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
 from cmpbench.validator import validate
@@ -172,8 +173,9 @@ def save_checkpoint(content: dict, path: Path) -> None:
     loss_figure(content, path.with_suffix(".png"))
 
 
-def load_checkpoint(path: Path, map_location: str = "cpu") -> dict:
-    content = torch.load(path, map_location=map_location, weights_only=True)
+def load_checkpoint(path: Path, retrain: str = "`cmpbench train cntfields`") -> dict:
+    """The checkpoint's content (on CPU); a missing or corrupt file is an error naming ``retrain``."""
+    content = read_checkpoint(path, retrain=retrain)
     if content.get("format") != CHECKPOINT_FORMAT:
         raise CmpbenchError(f"checkpoint {path.name} has format {content.get('format')}, expected {CHECKPOINT_FORMAT}")
     return content

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from cmpbench.planner import read_checkpoint
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
 from planners.compnetx.data import ExpertData, training_pairs
@@ -182,7 +183,7 @@ def load_checkpoint(path: Path, scenario: Scenario) -> tuple[SampleGenerator, di
     if not path.exists():
         raise CmpbenchError(f"no compnetx checkpoint for {scenario.id} at {path.name}; "
                             f"train one with `cmpbench train compnetx --scenario {scenario.id}`")
-    checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    checkpoint = read_checkpoint(path, retrain=f"`cmpbench train compnetx --scenario {scenario.id}`")
     if checkpoint.get("format") != FORMAT or checkpoint.get("scenario_id") != scenario.id:
         raise CmpbenchError(f"checkpoint {path.name} is a {checkpoint.get('format')!r} model for "
                             f"{checkpoint.get('scenario_id')!r}, not a {FORMAT!r} model for {scenario.id}; "
