@@ -39,6 +39,15 @@ class ArmScenario(Scenario):
             self.scene.add_box(name, half, centre, rgba=(0.6, 0.6, 0.62, 1) if name == "table" else (0.78, 0.62, 0.45, 1))
         self._geometry: ArmGeometry | None = None
 
+    def certify_segments(self, a: np.ndarray, b: np.ndarray) -> list[str]:
+        """The certified motion check of :mod:`scenarios.ur5e.motion` (collisions, self-collisions,
+        the moving door and the manifold, bounded between samples)."""
+        from scenarios.ur5e.motion import MotionCertifier
+
+        if getattr(self, "_motion", None) is None:
+            self._motion = MotionCertifier(self)
+        return self._motion.certify(as_batch(a, self.dim), as_batch(b, self.dim))
+
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:
         """``T_tcp [N, 4, 4]`` (numpy)."""
