@@ -28,6 +28,7 @@ COLUMNS = (
     "suite", "group", "config", "planner", "params", "scenario", "split", "query_id", "repetition",
     "seed", "budget_s", "device", "threads", "status", "reason", "claimed_solved",
     "time_s", "setup_s", "worker_start_s", "validate_s", "length", "margin", "max_margin", "n_waypoints", "n_checked",
+    "sampled_status",
     "planner_extras", "worker_pid", "finished_at",
 )
 
