@@ -87,3 +87,14 @@ def test_tiny_preset_trains_end_to_end_and_plans(tmp_path):
     sc = make_scenario("geometric-obstacles-v1")
     planner.setup(sc, seed=0)
     assert len(planner.solve_batch(sc.queries("train")[:2], __import__("cmpbench").Budget(time_s=10))) == 2
+
+
+def test_checkpoint_configs_written_before_the_obstacle_fields_still_load():
+    from planners.cntfields.config import ADDED_FIELDS, CNTFieldsConfig
+
+    old = {k: v for k, v in CNTFieldsConfig().as_dict().items() if k not in ADDED_FIELDS}
+    assert CNTFieldsConfig.from_dict(old) == CNTFieldsConfig()
+    with pytest.raises(CmpbenchError, match="extra \\['bogus'\\]"):
+        CNTFieldsConfig.from_dict({**old, "bogus": 1})
+    with pytest.raises(CmpbenchError, match="missing \\['width'\\]"):
+        CNTFieldsConfig.from_dict({k: v for k, v in old.items() if k != "width"})

@@ -94,11 +94,19 @@ class CNTFieldsConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "CNTFieldsConfig":
+        """Fields added after a checkpoint was written (``ADDED_FIELDS``, whose defaults are the
+        behaviour before they existed) take their defaults; any other difference is an error."""
         names = {f.name for f in dataclasses.fields(cls)}
-        if set(data) != names:
+        missing, extra = names - set(data) - ADDED_FIELDS, set(data) - names
+        if missing or extra:
             raise CmpbenchError(f"checkpoint config fields differ from this version's "
-                                f"(missing {sorted(names - set(data))}, extra {sorted(set(data) - names)})")
+                                f"(missing {sorted(missing)}, extra {sorted(extra)})")
         return cls(**data)
+
+
+#: Data/training fields added later; their defaults reproduce the data and training before them.
+ADDED_FIELDS = frozenset({"obstacle_fraction", "obstacle_margin", "obstacle_step", "obstacle_rounds",
+                          "crossing_fraction", "loss_normalise", "threads"})
 
 
 #: Per-scenario values (everything else is the default above). Chosen from the scenario's

@@ -15,6 +15,7 @@ import torch
 from cmpbench.queries import query_record
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
+from scenarios.hard_splits import hard_queries
 from scenarios.ur5e.cabinet import Cabinet
 
 CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0), (0.8, 0.1, 0.1, 1.0))
@@ -42,7 +43,7 @@ def upright_pose(position, yaw: float) -> np.ndarray:
 class CupScenario(ArmScenario):
     id = "cup-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
-    query_sha256 = "b3be8d356b711945d760f9626ad38807dab2561a59e24563c2c488179e464399"
+    query_sha256 = "e30dfc985750f9805d3f01f6f3abef3105a9e8fbcdcdf3daa259286191fdb5b7"
 
     tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
     cabinet = Cabinet(front=0.50, centre_y=0.15)
@@ -151,4 +152,4 @@ class CupScenario(ArmScenario):
         rng = np.random.default_rng(QUERY_SEED)
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.ur5e:CupScenario.generate_queries",
                 "splits": {"test": self._pairs(rng, 100, "test"), "train": self._pairs(rng, 200, "train"),
-                           "warmup": self._pairs(rng, 5, "warmup")}}
+                           "warmup": self._pairs(rng, 5, "warmup"), "hard": hard_queries(self, QUERY_SEED)}}

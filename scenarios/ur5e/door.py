@@ -26,6 +26,7 @@ from cmpbench.queries import query_record
 from cmpbench.scenario import as_batch
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
+from scenarios.hard_splits import hard_queries
 from scenarios.ur5e.cabinet import Cabinet, Door
 
 QUERY_SEED = 20261215
@@ -53,7 +54,7 @@ def _right_jacobian_inv(e: np.ndarray) -> np.ndarray:
 class DoorScenario(ArmScenario):
     id = "door-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
-    query_sha256 = "5c58fbeb08ecc1096efa64378aaaa25aed3bc3c851043a355e03d56179da8653"
+    query_sha256 = "4efcb35556c247f20b947158ab7606585eb8bf21aefcfba3a8019940ba90b181"
 
     tool = rb.Tool(parts=(GRIPPER,), tcp_z=0.13)
     cabinet = Cabinet(front=0.35, centre_y=0.5)
@@ -257,7 +258,7 @@ class DoorScenario(ArmScenario):
         rng = np.random.default_rng(QUERY_SEED)
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.ur5e:DoorScenario.generate_queries",
                 "splits": {"test": self._pairs(rng, 30, "test"), "train": self._pairs(rng, 100, "train"),
-                           "warmup": self._pairs(rng, 5, "warmup")}}
+                           "warmup": self._pairs(rng, 5, "warmup"), "hard": hard_queries(self, QUERY_SEED)}}
 
 
 def rotation_angle(rel: np.ndarray) -> np.ndarray:
