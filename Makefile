@@ -57,8 +57,8 @@ perf: install
 POINT_SCENARIOS := bunny-v1 geometric-v1 geometric-obstacles-v1
 ARM_SCENARIOS   := cup-v1 door-v1
 train: install
-	$(PY) -m cmpbench train cntfields $(foreach s,$(POINT_SCENARIOS) $(ARM_SCENARIOS),--scenario $(s))
-	$(PY) -m cmpbench train pntfields --scenario bunny-v1
+	$(PY) -m cmpbench train cntfields $(foreach s,$(POINT_SCENARIOS) $(ARM_SCENARIOS) sphere-v1,--scenario $(s))
+	$(PY) -m cmpbench train pntfields --scenario bunny-v1 --scenario sphere-v1
 	$(PY) -m cmpbench train compnetx $(foreach s,geometric-v1 geometric-obstacles-v1 $(ARM_SCENARIOS),--scenario $(s))
 
 clean:
