@@ -36,6 +36,8 @@ def _run_checks(subject: str, checks: list[tuple[str, Callable[[], None]]]) -> N
             failures.append(f"  - {name}: {type(err).__name__}: {err}")
     if failures:
         raise ConformanceError(f"{subject} fails {len(failures)} of {len(checks)} checks:\n" + "\n".join(failures))
+    # A silent pass reads like nothing ran: say what passed.
+    print(f"{subject} passes all {len(checks)} checks: {', '.join(name for name, _ in checks)}")
 
 
 def finite_difference_jacobian(scenario: Scenario, q: np.ndarray, h: float = 1e-6) -> np.ndarray:

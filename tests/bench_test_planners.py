@@ -61,3 +61,20 @@ class SlowPlanner(Planner):
     def solve(self, query, budget):
         time.sleep(self.delay_s)
         return PlanResult(_arc(query), True)
+
+
+class CheckpointPlanner(Planner):
+    """Loads ``checkpoint`` in setup the way learned planners do (``read_checkpoint``)."""
+    id = "test-checkpoint"
+
+    def __init__(self, checkpoint="missing.pt"):
+        self.checkpoint = checkpoint
+
+    def setup(self, scenario, *, seed, device="cpu"):
+        from cmpbench.planner import read_checkpoint
+
+        super().setup(scenario, seed=seed, device=device)
+        read_checkpoint(self.checkpoint, retrain="`cmpbench train test-checkpoint`")
+
+    def solve(self, query, budget):
+        return PlanResult(_arc(query), True)

@@ -1,5 +1,6 @@
 """The runner: hard timeouts, crashes, kill-and-resume, and refusing bad suite files."""
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -11,15 +12,15 @@ from pathlib import Path
 import pytest
 
 from cmpbench.registry import planners
+from cmpbench.scenario import file_sha256
 from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 
-for cls in ("SleepPlanner", "AbortPlanner", "RaisePlanner", "SlowPlanner"):
-    pid = {"SleepPlanner": "test-sleep", "AbortPlanner": "test-abort", "RaisePlanner": "test-raise",
-           "SlowPlanner": "test-slow"}[cls]
+for cls, pid in (("SleepPlanner", "test-sleep"), ("AbortPlanner", "test-abort"), ("RaisePlanner", "test-raise"),
+                 ("SlowPlanner", "test-slow"), ("CheckpointPlanner", "test-checkpoint")):
     if pid not in planners.ids():
         planners.register(pid, f"bench_test_planners:{cls}")
 
@@ -50,10 +51,11 @@ def test_aborting_planner_is_a_crash_row_and_the_batch_goes_on(tmp_path):
     assert by_query["test-2"]["status"] == "success"
 
 
-def test_setup_failure_gives_one_crash_row_per_query(tmp_path):
-    run_suite(suite({"id": "test-raise"}, budget_s=5), tmp_path, progress=False)
+def test_a_bug_in_setup_gives_one_crash_row_per_query(tmp_path):
+    result = run_suite(suite({"id": "test-raise"}, budget_s=5), tmp_path, progress=False)
     got = rows(tmp_path)
     assert len(got) == 4 and all(r["status"] == "crash" and "model file is corrupt" in r["reason"] for r in got)
+    assert [f.kind for _, f in result.setup_failures] == ["error"]
 
 
 def test_unsupported_scenario_gives_skipped_rows_with_the_reason(tmp_path):
@@ -105,6 +107,22 @@ def test_sigkill_in_the_middle_then_resume_gives_exactly_one_row_per_key(tmp_pat
     keys = [(r["config"], r["query_id"], r["repetition"]) for r in rows(out)]
     assert len(keys) == 24 and len(set(keys)) == 24
     assert all(r["status"] in ("success", "invalid_path") for r in rows(out)), {(r["status"], r["reason"]) for r in rows(out)}
+    plugin = json.loads((out / "manifest.json").read_text())["batches"][-1]["entry_points"]["planners"]["test-slow-ep"]
+    assert plugin == {"target": "bench_test_planners:SlowPlanner", "distribution": "cmpbench-testplanners",
+                      "version": "0.0"}
+
+
+def run_cli(capsys, *argv):
+    """``cmpbench ARGV`` in this process: (exit code, stdout, stderr)."""
+    from cmpbench.cli import main
+
+    try:
+        main(list(map(str, argv)))
+        code = 0
+    except SystemExit as exit:
+        code = exit.code
+    out, err = capsys.readouterr()
+    return code, out, err
 
 
 @pytest.mark.parametrize("content, field", [
@@ -113,26 +131,68 @@ def test_sigkill_in_the_middle_then_resume_gives_exactly_one_row_per_key(tmp_pat
     ("name: x\nscenarios: [spehre-v1]\nplanners: [great-circle]\n", "scenarios[0]"),
     ("name: x\nbudget_s: -1\nscenarios: [sphere-v1]\nplanners: [great-circle]\n", "suite field budget_s:"),
     ("name: x\nscenarios: [sphere-v1]\nplanners: [great-circle]\ntimeout: 3\n", "timeout"),
-    ("name: x\nscenarios: [sphere-v1\n", "not valid YAML"),
+    ("name: x\nscenarios: [sphere-v1\n", "not valid YAML at line 3"),
+    ("name: x\nscenarios: [sphere-v1]\nplanners: [{id: great-circle, params: {foo: 1}}]\n",
+     "planners[0].params.foo: planner 'great-circle' has no parameter 'foo'; it accepts: chunk, n_via, step"),
+    ("name: x\nscenarios: [sphere-v1]\nplanners: [{id: great-circle, grid: {stp: [1, 2]}}]\n",
+     "planners[0].grid.stp: planner 'great-circle' has no parameter 'stp'"),
+    ("name: x\nscenarios: [sphere-v1]\nplanners: [{id: heat-method, params: {t: 1}}]\n", "it accepts: t_coef"),
+    ("name: x\nscenarios: [sphere-v1]\nplanners: [{id: test-raise, params: {x: 1}}]\n", "(no parameters)"),
+    ("name: x\ndevice: tpu\nscenarios: [sphere-v1]\nplanners: [great-circle]\n", "unknown device 'tpu'"),
+    ("name: x\nscenarios: [sphere-v1]\nqueries: nope-0\nplanners: [great-circle]\n", "'nope-0' matches no query"),
 ])
-def test_bad_suite_exits_2_with_one_line_naming_the_field_and_writes_nothing(tmp_path, content, field):
+def test_bad_suite_exits_2_with_one_line_naming_the_field_and_writes_nothing(tmp_path, capsys, content, field):
     suite_file = tmp_path / "bad.yaml"
     suite_file.write_text(content)
     out = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-m", "cmpbench", "run", str(suite_file), "--out", str(out)],
-                          capture_output=True, text=True, cwd=REPO, timeout=120)
-    assert done.returncode == 2
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0], done.stderr
+    code, _, err = run_cli(capsys, "run", suite_file, "--out", out)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], err
     assert not out.exists()
 
 
-def test_unknown_planner_id_suggests_the_close_one(tmp_path):
+def test_unknown_planner_id_suggests_the_close_one(tmp_path, capsys):
     suite_file = tmp_path / "bad.yaml"
     suite_file.write_text("name: x\nscenarios: [sphere-v1]\nplanners: [ompl-rrtconect]\n")
-    done = subprocess.run([sys.executable, "-m", "cmpbench", "run", str(suite_file), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, cwd=REPO, timeout=120)
-    assert done.returncode == 2 and "did you mean 'ompl-rrtconnect'" in done.stderr
+    code, _, err = run_cli(capsys, "run", suite_file, "--out", tmp_path / "o")
+    assert code == 2 and "did you mean 'ompl-rrtconnect'" in err
+
+
+def test_missing_or_corrupt_checkpoint_is_a_setup_error_naming_the_file_and_the_fix(tmp_path, capsys):
+    (tmp_path / "truncated.pt").write_bytes(b"PK\x03\x04 not a whole file")
+    code, out, err = run_cli(capsys, "run", "--scenario", "sphere-v1", "--planner", "test-checkpoint",
+                             "--planner", f"test-checkpoint[checkpoint={tmp_path / 'truncated.pt'}]",
+                             "--queries", "0:2", "--out", tmp_path / "out")
+    assert code == 1 and "2 shard(s) failed to set up" in err
+    got = {r["config"]: r for r in rows(tmp_path / "out")}
+    assert len(rows(tmp_path / "out")) == 4 and all(r["status"] == "setup_error" for r in got.values())
+    assert "checkpoint missing.pt does not exist; train it with `cmpbench train test-checkpoint`" in \
+        got["test-checkpoint"]["reason"]
+    corrupt = got[f"test-checkpoint[checkpoint={tmp_path / 'truncated.pt'}]"]["reason"]
+    assert "truncated.pt cannot be read" in corrupt and "retrain with `cmpbench train test-checkpoint`" in corrupt
+
+
+def test_a_setup_error_is_planned_again_on_resume_once_the_input_is_fixed(tmp_path, capsys):
+    import torch
+
+    args = ["run", "--scenario", "sphere-v1", "--planner", "test-checkpoint[checkpoint=model.pt]", "--queries", "0:3",
+            "--out", tmp_path / "out"]
+    os.chdir(tmp_path)
+    try:
+        assert run_cli(capsys, *args)[0] == 1
+        assert [r["status"] for r in rows(tmp_path / "out")] == ["setup_error"] * 3
+        torch.save({"weights": torch.zeros(2)}, tmp_path / "model.pt")
+        code, _, err = run_cli(capsys, *args, "--resume")
+    finally:
+        os.chdir(REPO)
+    assert code == 0, err
+    got = rows(tmp_path / "out")
+    assert len(got) == 3 and len({r["query_id"] for r in got}) == 3
+    assert all(r["status"] in ("success", "invalid_path") for r in got)   # planned, judged by the validator
+    batch = json.loads((tmp_path / "out" / "manifest.json").read_text())["batches"][-1]
+    assert batch["checkpoints_loaded"] == {"test-checkpoint[checkpoint=model.pt] on sphere-v1":
+                                           {"model.pt": file_sha256(tmp_path / "model.pt")}}
 
 
 def test_existing_results_are_not_overwritten_without_resume(tmp_path):
@@ -152,8 +212,6 @@ def test_seeds_are_shared_across_planners_and_distinct_across_repetitions():
 
 
 def test_resume_refuses_rows_planned_on_other_query_files(tmp_path):
-    import json
-
     run_suite(suite({"id": "great-circle"}, max_queries=1, budget_s=5), tmp_path, progress=False)
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     manifest["batches"][0]["query_files"]["sphere-v1.json"] = "0" * 64
