@@ -76,7 +76,7 @@ def _run(args) -> None:
 def _report(args) -> None:
     from cmpbench.report import write_report
 
-    for path in write_report(Path(args.results), paper=args.paper):
+    for path in write_report(Path(args.results), paper=args.paper, html=args.html):
         print(path)
 
 
@@ -159,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="tables and figures from a results directory")
     rep.add_argument("results")
     rep.add_argument("--paper", action="store_true", help="add the paper's reported values beside ours")
+    rep.add_argument("--html", action="store_true", help="also write report/index.html, one self-contained page")
     rep.set_defaults(fn=_report)
     v = sub.add_parser("validate", help="re-score stored paths without planning")
     v.add_argument("results")

@@ -1,0 +1,221 @@
+"""One self-contained HTML page of a results directory: ``report/index.html``.
+
+Nothing is fetched when the page is viewed: the styles, the script, the figures (PNG as data
+URIs), the CSV files (as downloads) and the data of the per-query drill-down are all inside
+the file. The page shows every Markdown file the report wrote (``report/*.md``: the results
+tables, the paper comparison and any section added later) with its tables sortable and
+filterable, every figure in ``report/figures/``, all runs, and a drill-down: for one query of
+a scenario, each planner's status, time, length, margin and reason, with its path drawn
+(point scenarios: projected onto the manifold's two main directions, over samples of the
+manifold; arms: joint angles from start to goal).
+"""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cmpbench.results import read_paths, read_runs, row_key
+
+ASSETS = Path(__file__).resolve().parent / "assets"
+#: Markdown files shown first, in this order; any other ``report/*.md`` follows by name.
+FIRST = ("tables.md", "paper_comparison.md")
+MAX_POINTS = 60       # waypoints kept per drawn path (evenly spaced, start and goal included)
+CLOUD_POINTS = 500    # manifold samples under each projected path
+
+
+# ----------------------------------------------------------------------------- Markdown
+def _inline(text: str) -> str:
+    out = html.escape(text, quote=False)
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+
+
+def _cells(line: str) -> list[str]:
+    parts = re.split(r"(?<!\\)\|", line.strip().strip("|"))
+    return [p.strip().replace("\\|", "|") for p in parts]
+
+
+def _table(lines: list[str]) -> str:
+    head, body = _cells(lines[0]), [_cells(line) for line in lines[2:]]
+    rows = "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>" for row in body)
+    ths = "".join(f"<th>{_inline(c)}</th>" for c in head)
+    return f'<div class="tablewrap"><table class="data"><thead><tr>{ths}</tr></thead><tbody>{rows}</tbody></table></div>'
+
+
+def markdown_to_html(text: str) -> str:
+    """The Markdown the report writes — headings, pipe tables, lists, paragraphs — as HTML;
+    headings move one level down (the page's title is its only ``h1``)."""
+    out, lines, i = [], text.splitlines(), 0
+    while i < len(lines):
+        line = lines[i]
+        if not line.strip():
+            i += 1
+        elif m := re.match(r"(#{1,5})\s+(.*)", line):
+            level = len(m.group(1)) + 1
+            out.append(f"<h{level}>{_inline(m.group(2))}</h{level}>")
+            i += 1
+        elif line.lstrip().startswith("|"):
+            block = []
+            while i < len(lines) and lines[i].lstrip().startswith("|"):
+                block.append(lines[i])
+                i += 1
+            out.append(_table(block) if len(block) >= 2 else f"<p>{_inline(block[0])}</p>")
+        elif re.match(r"\s*[-*] ", line):
+            items = []
+            while i < len(lines) and re.match(r"\s*[-*] ", lines[i]):
+                items.append(f"<li>{_inline(lines[i].split(maxsplit=1)[1])}</li>")
+                i += 1
+            out.append("<ul>" + "".join(items) + "</ul>")
+        else:
+            para = []
+            while i < len(lines) and lines[i].strip() and not re.match(r"(#{1,5}\s|\s*\||\s*[-*] )", lines[i]):
+                para.append(lines[i].strip())
+                i += 1
+            out.append(f"<p>{_inline(' '.join(para))}</p>")
+    return "\n".join(out)
+
+
+# ----------------------------------------------------------------------------- pieces
+def _png(file: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(file.read_bytes()).decode()
+
+
+def _figures(figures: Path) -> str:
+    from cmpbench.report import FIGURE_CAPTIONS
+
+    blocks = []
+    for file in sorted(figures.glob("*.png")):
+        caption = next((c for prefix, c in FIGURE_CAPTIONS.items() if file.name.startswith(prefix)), "")
+        blocks.append(f'<figure><img alt="{html.escape(file.stem)}" src="{_png(file)}">'
+                      f"<figcaption><strong>{html.escape(file.stem)}</strong> {html.escape(caption)} "
+                      f"(PDF beside it: <code>figures/{html.escape(file.stem)}.pdf</code>)</figcaption></figure>")
+    return "\n".join(blocks) or "<p>No figures.</p>"
+
+
+def _downloads(directory: Path, report: Path) -> str:
+    links = []
+    for file in [directory / "runs.csv", *sorted(report.glob("*.csv"))]:
+        if file.exists():
+            data = base64.b64encode(file.read_bytes()).decode()
+            links.append(f'<a download="{html.escape(file.name)}" href="data:text/csv;base64,{data}">{html.escape(file.name)}</a>')
+    return '<p class="downloads">Data (embedded): ' + " ".join(links) + "</p>"
+
+
+def _num(v) -> float | None:
+    """A number for the page's data, to 4 significant figures (``None`` for a missing one)."""
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else float(f"{float(v):.4g}")
+
+
+RUN_COLUMNS = ["group", "scenario", "config", "query_id", "repetition", "status", "time_s", "length", "margin", "reason"]
+
+
+def _runs_table(runs: pd.DataFrame) -> str:
+    """Every run, one row each; a click opens its query in the drill-down."""
+    from cmpbench.report.tables import sig
+
+    head = "".join(f"<th>{'planner' if c == 'config' else c}</th>" for c in RUN_COLUMNS)
+    rows = []
+    for r in runs[RUN_COLUMNS].to_dict("records"):
+        cells = []
+        for c in RUN_COLUMNS:
+            v = r[c]
+            v = sig(v) if c in ("time_s", "length", "margin") else "" if isinstance(v, float) and math.isnan(v) else v
+            cls = f' class="status-{html.escape(str(v))}"' if c == "status" else ""
+            cells.append(f"<td{cls}>{html.escape(str(v))}</td>")
+        rows.append(f'<tr data-scenario="{html.escape(str(r["scenario"]))}" data-query="{html.escape(str(r["query_id"]))}">'
+                    + "".join(cells) + "</tr>")
+    return f'<div class="tablewrap"><table class="data" id="runs-table"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
+
+
+def _thin(path: np.ndarray) -> np.ndarray:
+    idx = np.unique(np.linspace(0, len(path) - 1, min(len(path), MAX_POINTS)).round().astype(int))
+    return np.asarray(path, float)[idx]
+
+
+def _drill_data(directory: Path, runs: pd.DataFrame) -> dict:
+    """Per scenario and query: every run's outcome, and repetition 0's valid paths for drawing."""
+    queries: dict = {}
+    for r in runs.to_dict("records"):
+        queries.setdefault(r["scenario"], {}).setdefault(str(r["query_id"]), []).append(
+            [r["config"], int(r["repetition"]), r["status"], _num(r["time_s"]), _num(r["length"]), _num(r["margin"]),
+             "" if not isinstance(r["reason"], str) else r["reason"][:300]])
+    stored = read_paths(directory)
+    paths: dict = {}
+    ok = runs[(runs["status"] == "success") & (runs["repetition"] == 0)]
+    for scenario_id, rows in ok.groupby("scenario", sort=False):
+        found = [(r, stored[row_key(r)]) for r in rows.to_dict("records") if row_key(r) in stored]
+        if not found:
+            continue
+        dim = found[0][1].shape[1]
+        info = {"kind": "projected" if dim == 3 else "joints", "paths": {}}
+        project = None
+        if dim == 3:
+            project, info["cloud"] = _projection(scenario_id, np.vstack([p for _, p in found]))
+        for r, p in found:
+            drawn = _thin(p) if project is None else _thin(p) @ project
+            info["paths"].setdefault(str(r["query_id"]), {})[r["config"]] = np.round(drawn, 4).tolist()
+        paths[scenario_id] = info
+    return {"queries": queries, "paths": paths}
+
+
+def _projection(scenario_id: str, points: np.ndarray) -> tuple[np.ndarray, list]:
+    """The manifold's two main directions (PCA of samples on it) and the projected samples."""
+    from cmpbench.registry import make_scenario
+
+    try:
+        cloud = make_scenario(scenario_id).sample_on_manifold(CLOUD_POINTS, np.random.default_rng(0))
+    except Exception:  # a scenario that cannot sample its manifold: project the paths' own points
+        cloud = points[np.linspace(0, len(points) - 1, min(len(points), CLOUD_POINTS)).astype(int)]
+    centred = cloud - cloud.mean(axis=0)
+    axes = np.linalg.svd(centred, full_matrices=False)[2][:2].T       # [3, 2]
+    axes *= np.sign(axes[np.abs(axes).argmax(axis=0), [0, 1]])        # a fixed sign: deterministic pictures
+    return axes, np.round(cloud @ axes, 4).tolist()
+
+
+def _header(directory: Path, runs: pd.DataFrame) -> str:
+    manifest = directory / "manifest.json"
+    facts = [f"{len(runs)} runs", f"{runs['scenario'].nunique()} scenarios", f"{runs['config'].nunique()} planner configurations"]
+    if manifest.exists():
+        batch = json.loads(manifest.read_text())["batches"][-1]
+        machine = batch.get("machine", {})
+        facts += [f"{machine.get('cpu', '?')}, {machine.get('cores', '?')} cores, GPU: {machine.get('gpu') or 'none'}",
+                  f"commit {(batch.get('git_sha') or '')[:10]}"]
+    return " · ".join(html.escape(str(f)) for f in facts)
+
+
+def write_html(directory: Path) -> Path:
+    """Write ``directory/report/index.html`` from the report already written there and the runs."""
+    directory = Path(directory)
+    runs = read_runs(directory)
+    report = directory / "report"
+    sections = []
+    for md in sorted(report.glob("*.md"), key=lambda f: (FIRST.index(f.name) if f.name in FIRST else len(FIRST), f.name)):
+        sections.append((md.stem, markdown_to_html(md.read_text())))
+    sections += [("figures", "<h2>Figures</h2>" + _figures(report / "figures")),
+                 ("drilldown", '<h2>Per-query drill-down</h2><p>Pick a scenario and a query (or click a run below): '
+                               'every planner\'s runs on it, and each valid path.</p><div class="filters">'
+                               '<select id="dd-scenario" aria-label="scenario"></select>'
+                               '<select id="dd-query" aria-label="query"></select></div>'
+                               '<div id="dd-runs"></div><div id="dd-picture" class="panels"></div>'),
+                 ("runs", "<h2>All runs</h2>" + _downloads(directory, report) + _runs_table(runs))]
+    nav = "".join(f'<a href="#{html.escape(sid)}">{html.escape(sid.replace("_", " "))}</a>' for sid, _ in sections)
+    data = json.dumps(_drill_data(directory, runs), separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    page = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            f'<meta name="viewport" content="width=device-width, initial-scale=1">'
+            f"<title>cmpbench results: {html.escape(directory.name)}</title>"
+            f"<style>{(ASSETS / 'page.css').read_text()}</style></head><body>"
+            f"<header><h1>cmpbench results: {html.escape(directory.name)}</h1><p>{_header(directory, runs)}</p></header>"
+            f"<nav>{nav}</nav><main>"
+            + "".join(f'<section id="{html.escape(sid)}">{body}</section>' for sid, body in sections)
+            + f'</main><script type="application/json" id="cmpbench-data">{data}</script>'
+            f"<script>{(ASSETS / 'page.js').read_text()}</script></body></html>\n")
+    out = report / "index.html"
+    out.write_text(page)
+    return out

@@ -1,0 +1,105 @@
+"""report/index.html: self-contained, and working in a real browser (Debian's headless chromium,
+driven by selenium through Debian's chromedriver; skipped where they are not installed —
+CI installs them)."""
+import json
+import re
+import shutil
+import tempfile
+
+import pandas as pd
+import pytest
+
+from cmpbench.report import write_report
+from cmpbench.execution import run_suite
+from cmpbench.suite import parse_suite
+
+CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    out = tmp_path_factory.mktemp("html")
+    suite = parse_suite({"name": "html", "max_queries": 6, "budget_s": 5, "scenarios": ["sphere-v1"],
+                         "planners": ["great-circle", "straight-projection"]})
+    run_suite(suite, out, progress=False)
+    files = write_report(out, html=True)
+    assert out / "report" / "index.html" in files
+    return out
+
+
+def test_the_page_embeds_everything_and_fetches_nothing(page):
+    text = (page / "report" / "index.html").read_text()
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)|url\(\s*["']?https?:|@import""", text)
+    pngs = sorted((page / "report" / "figures").glob("*.png"))
+    assert pngs and text.count('src="data:image/png;base64,') == len(pngs)
+    md_tables = sum(f.read_text().count("\n|---") for f in (page / "report").glob("*.md"))
+    assert text.count('<table class="data"') == md_tables + 1  # + the table of all runs
+    data = json.loads(re.search(r'<script type="application/json" id="cmpbench-data">(.*?)</script>', text, re.S)[1])
+    runs = pd.read_csv(page / "runs.csv", dtype={"query_id": str})
+    assert sum(len(v) for v in data["queries"]["sphere-v1"].values()) == len(runs)
+    solved = runs[(runs["status"] == "success") & (runs["repetition"] == 0)]
+    assert sum(len(v) for v in data["paths"]["sphere-v1"]["paths"].values()) == len(solved)
+
+
+@pytest.fixture()
+def browser():
+    if not (CHROMIUM and CHROMEDRIVER):
+        pytest.skip("Debian's chromium and chromium-driver are not installed")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    with tempfile.TemporaryDirectory() as profile:
+        options = webdriver.ChromeOptions()
+        options.binary_location = CHROMIUM
+        for arg in ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+                    "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
+                    "--window-size=1400,1000"):
+            options.add_argument(arg)
+        options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+        driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+        try:
+            yield driver
+        finally:
+            driver.quit()
+
+
+def _shown(table) -> list:
+    from selenium.webdriver.common.by import By
+
+    return [r for r in table.find_elements(By.CSS_SELECTOR, "tbody tr") if r.is_displayed()]
+
+
+def test_the_page_renders_without_errors_and_its_filters_and_drilldown_work(page, browser):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    browser.get((page / "report" / "index.html").as_uri())
+    runs = pd.read_csv(page / "runs.csv", dtype={"query_id": str})
+    table = browser.find_element(By.ID, "runs-table")
+    bar = browser.execute_script("return arguments[0].closest('.tablewrap').previousElementSibling", table)
+    before = len(_shown(table))
+    status = next(s for s in bar.find_elements(By.TAG_NAME, "select") if s.get_attribute("data-column") == "status")
+    Select(status).select_by_value("success")
+    after = len(_shown(table))
+    print(f"runs table: {before} rows shown before the status filter, {after} after")
+    assert before == len(runs) and after == (runs["status"] == "success").sum() < before
+    assert bar.find_element(By.CLASS_NAME, "count").text == f"{after} of {before} rows"
+
+    time_header = next(h for h in table.find_elements(By.TAG_NAME, "th") if h.text == "time_s")
+    time_header.click()
+    times = [float(r.find_elements(By.TAG_NAME, "td")[6].text) for r in _shown(table)]
+    assert times == sorted(times)
+
+    failed = runs[runs["status"] != "success"].iloc[0]
+    Select(status).select_by_value("")
+    row = next(r for r in _shown(table) if r.get_attribute("data-query") == failed["query_id"])
+    browser.execute_script("arguments[0].click()", row)
+    shown = browser.find_elements(By.CSS_SELECTOR, "#dd-table tbody tr")
+    assert len(shown) == (runs["query_id"] == failed["query_id"]).sum()
+    assert failed["status"] in {r.find_elements(By.TAG_NAME, "td")[2].text for r in shown}
+    panels = browser.find_elements(By.CSS_SELECTOR, "#dd-picture .panel svg polyline")
+    solved = runs[(runs["query_id"] == failed["query_id"]) & (runs["status"] == "success") & (runs["repetition"] == 0)]
+    assert len(panels) == len(solved)
+
+    errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+    assert errors == []
