@@ -2,6 +2,7 @@
 driven by selenium through Debian's chromedriver; skipped where they are not installed —
 CI installs them)."""
 import json
+import os
 import re
 import shutil
 import tempfile
@@ -44,7 +45,10 @@ def test_the_page_embeds_everything_and_fetches_nothing(page):
 @pytest.fixture()
 def browser():
     if not (CHROMIUM and CHROMEDRIVER):
-        pytest.skip("Debian's chromium and chromium-driver are not installed")
+        missing = "Debian's chromium and chromium-driver are not installed (scripts/system-deps.sh installs them)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(missing)  # CI installs them: a skip there would hide a broken install
+        pytest.skip(missing)
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 

@@ -1,6 +1,7 @@
 """The report's tables: significant figures, grouping, the fixed summary schema, the query-set
 flag, and LaTeX that pdflatex compiles (when pdflatex is on the PATH: CI installs TeX Live)."""
 import json
+import os
 import shutil
 
 import pandas as pd
@@ -70,7 +71,9 @@ def test_latex_escapes_every_special_and_unicode_character():
     assert r"\toprule" in tex and r"a\_b 50\%" in tex and r"\label{tab:a-b}" in tex
 
 
-needs_pdflatex = pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
+# CI installs TeX Live (scripts/system-deps.sh), so there a missing pdflatex fails instead of skipping.
+needs_pdflatex = pytest.mark.skipif(shutil.which("pdflatex") is None and os.environ.get("CI") != "true",
+                                    reason="pdflatex not installed (Debian: texlive-latex-base, -recommended)")
 
 
 @needs_pdflatex
