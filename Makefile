@@ -34,7 +34,7 @@ bench: install
 	$(MAKE) --no-print-directory publish
 
 publish:
-	$(PY) -m cmpbench report $(BENCH_DIR) --paper
+	$(PY) -m cmpbench report $(BENCH_DIR) --paper --html
 	$(PY) -m cmpbench export $(BENCH_DIR)
 	rm -rf results/paper && mkdir -p results/paper
 	cp -r $(addprefix $(BENCH_DIR)/,runs.csv manifest.json benchmark.db report) results/paper/
