@@ -34,6 +34,7 @@ _BUILTIN_PLANNERS = {
     "cntfields": "planners.cntfields:CNTFieldsPlanner",
     "cntfields-proj": "planners.cntfields:CNTFieldsProjPlanner",
     "pntfields": "planners.cntfields:PNTFieldsPlanner",
+    "cntfields-oracle": "planners.cntfields.oracle:OracleFieldPlanner",
     "compnetx": "planners.compnetx:CoMPNetXPlanner",
 }
 
