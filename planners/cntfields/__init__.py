@@ -3,7 +3,8 @@
 Modules: ``config`` (typed config, per-scenario table), ``model`` (network with exact
 forward-mode gradient and Laplacian), ``data`` (samples, pairs, speed labels), ``training``
 (loss, schedule, guard, selection, checkpoints), ``loop`` (bidirectional gradient steps),
-``planner`` (the registered planners).
+``planner`` (the registered planners), ``oracle`` (``cntfields-oracle``: the same loop on
+graph-geodesic travel times, the ceiling of the planning rule).
 """
 from planners.cntfields.planner import CNTFieldsPlanner, CNTFieldsProjPlanner, PNTFieldsPlanner
 
