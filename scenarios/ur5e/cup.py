@@ -15,6 +15,7 @@ import torch
 from cmpbench.queries import query_record
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
+from scenarios.ur5e._compiled import CUP_UPRIGHT, CompiledConstraint, CompiledRows
 from scenarios.hard_splits import hard_queries
 from scenarios.ur5e.cabinet import Cabinet
 
@@ -40,7 +41,7 @@ def upright_pose(position, yaw: float) -> np.ndarray:
     return t
 
 
-class CupScenario(ArmScenario):
+class CupScenario(CompiledConstraint, ArmScenario):
     id = "cup-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
     query_sha256 = "e30dfc985750f9805d3f01f6f3abef3105a9e8fbcdcdf3daa259286191fdb5b7"
@@ -55,6 +56,7 @@ class CupScenario(ArmScenario):
         self.tolerance = 0.1
         self.resolution = 0.02     # rad; ≤ 2 cm of motion at the 0.9 m reach
         self.goal_radius = 0.02
+        self.compiled = CompiledRows(CUP_UPRIGHT, self.kin, 2, self.bounds)   # F, ∂F/∂q, project
 
     # ----------------------------------------------------------------- manifold
     def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:

@@ -26,6 +26,7 @@ from cmpbench.queries import query_record
 from cmpbench.scenario import as_batch
 from scenarios.ur5e import robot as rb
 from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
+from scenarios.ur5e._compiled import DOOR_HANDLE, CompiledConstraint, CompiledRows, door_params
 from scenarios.hard_splits import hard_queries
 from scenarios.ur5e.cabinet import Cabinet, Door
 
@@ -51,7 +52,7 @@ def _right_jacobian_inv(e: np.ndarray) -> np.ndarray:
     return np.eye(3) + 0.5 * skew + coef[:, None, None] * skew @ skew
 
 
-class DoorScenario(ArmScenario):
+class DoorScenario(CompiledConstraint, ArmScenario):
     id = "door-v1"
     capabilities = frozenset({"implicit_constraint", "arm"})
     query_sha256 = "4efcb35556c247f20b947158ab7606585eb8bf21aefcfba3a8019940ba90b181"
@@ -66,6 +67,7 @@ class DoorScenario(ArmScenario):
         self.tolerance = 0.01     # m: ~1 cm at the fingers, what a parallel gripper on a 24 mm bar absorbs
         self.resolution = 0.02
         self.goal_radius = 0.02
+        self.compiled = CompiledRows(DOOR_HANDLE, self.kin, 5, self.bounds, door_params(self.door))   # F, ∂F/∂q, project
         centre, rot, half = self.door.panel(0.0)
         self.panel_body = self.scene.add_box("door", half, centre, rgba=(0.55, 0.4, 0.3, 1))
         # the handle bar is drawn, not collided: the gripper holds it
