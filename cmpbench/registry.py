@@ -36,6 +36,7 @@ _BUILTIN_PLANNERS = {
     "pntfields": "planners.cntfields:PNTFieldsPlanner",
     "cntfields-oracle": "planners.cntfields.oracle:OracleFieldPlanner",
     "compnetx": "planners.compnetx:CoMPNetXPlanner",
+    "cbirrt": "planners.cbirrt:CBiRRTPlanner",
 }
 
 

@@ -1,0 +1,137 @@
+"""Constrained extension and shortcutting along a manifold, shared by the sampling planners.
+
+*ConstrainedExtend* (Berenson, Srinivasa, Ferguson & Kuffner, "Manipulation planning on
+constraint manifolds", ICRA 2009) walks from a state towards a target one ``step`` at a time,
+projecting every step onto the manifold and keeping it if it is valid; it stops when the
+target is reached, when the walk gets farther from the target, when a step makes too little
+progress, or when a projection jumps (more than ``2 × step``: it left for another sheet of the
+manifold). Every kept step is joined to the previous one by an edge that the scenario's own
+segment check accepts (:meth:`cmpbench.scenario.Scenario.segment_free`), so paths made of
+these steps pass the validator.
+
+*Shortcutting* (as in Berenson et al.'s CBiRRT and Englert et al.'s reference planners)
+repeatedly picks two states of a path and replaces the stretch between them by a constrained
+extension from one to the other when that extension reaches the other state and is shorter.
+It works on any planner's path whose consecutive states the segment check accepts.
+"""
+from __future__ import annotations
+
+import inspect
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from cmpbench.scenario import Scenario
+
+Projector = Callable[[np.ndarray], tuple[np.ndarray, bool]]
+
+
+def projector(source: Any, tol: float, max_iter: int = 50) -> Projector:
+    """``q → (q', converged)`` for a scenario or a stage (whose ``project`` may take no
+    ``tol``: closed forms); one state ``[m]`` at a time."""
+    params = inspect.signature(source.project).parameters
+    kwargs = {k: v for k, v in (("tol", tol), ("max_iter", max_iter)) if k in params}
+    project = source.project
+
+    def run(q: np.ndarray) -> tuple[np.ndarray, bool]:
+        out = project(q, **kwargs)
+        q_new, ok = out if isinstance(out, tuple) else (out, True)
+        return np.asarray(q_new, dtype=np.float64), bool(ok)
+    return run
+
+
+class ConstrainedExtender:
+    """ConstrainedExtend on one scenario (edge checks, bounds) and one projection (the
+    scenario's or a stage's). ``min_progress`` is the fraction of ``step`` by which a step must
+    bring the walk closer to the target."""
+
+    def __init__(self, scenario: Scenario, project: Projector, step: float, *, min_progress: float = 0.1) -> None:
+        self.scenario, self.project, self.step, self.min_progress = scenario, project, step, min_progress
+        self.lo, self.hi = scenario.bounds[:, 0], scenario.bounds[:, 1]
+        self.calls = {"project": 0, "segment": 0}
+
+    def extend(self, q: np.ndarray, target: np.ndarray, deadline: float, *,
+               max_steps: int | None = None, check: str = "segment") -> tuple[list[np.ndarray], bool]:
+        """The kept states after ``q`` (not ``q`` itself) and whether the last one is
+        ``target`` (which is then returned exactly, so trees and paths can be joined there).
+        ``check``: ``"segment"`` proves every edge with the scenario's segment check;
+        ``"state"`` only checks each new state (``is_valid``) and ``"none"`` nothing, leaving
+        the edges to the caller (:meth:`edges_free`, one batch)."""
+        states: list[np.ndarray] = []
+        step, reach = self.step, 1e-9 * max(1.0, self.step)
+        dist = float(np.linalg.norm(target - q))
+        while dist > reach and (max_steps is None or len(states) < max_steps):
+            if time.perf_counter() > deadline:
+                return states, False
+            self.calls["project"] += 1
+            candidate, ok = self.project(target if dist <= step else q + (step / dist) * (target - q))
+            if ok and np.linalg.norm(candidate - target) <= reach:
+                candidate = target   # an on-manifold target is kept exactly, so trees and paths join there
+            if not ok or np.any(candidate < self.lo) or np.any(candidate > self.hi):
+                break
+            moved = float(np.linalg.norm(candidate - q))
+            new_dist = float(np.linalg.norm(target - candidate))
+            if moved > 2 * step or dist - new_dist < self.min_progress * min(step, dist):
+                break   # a jump to another sheet, farther from the target, or stalled
+            if check == "segment" and not self.edges_free([q, candidate]):
+                break
+            if check == "state" and not self.scenario.is_valid(candidate[None])[0]:
+                break
+            states.append(candidate)
+            q, dist = candidate, new_dist
+        return states, dist <= reach
+
+    def edges_free(self, states: list[np.ndarray] | np.ndarray) -> bool:
+        """Whether every edge between consecutive ``states`` passes the segment check."""
+        return not any(self.edge_failures(states))
+
+    def edge_failures(self, states: list[np.ndarray] | np.ndarray) -> list[bool]:
+        """For each edge between consecutive ``states``: whether the segment check refutes it."""
+        return self.edge_failures_of(states, range(len(states) - 1))
+
+    def edge_failures_of(self, states: list[np.ndarray] | np.ndarray, edges) -> list[bool]:
+        """Whether the segment check refutes the edges ``states[k] → states[k + 1]`` for ``k`` in
+        ``edges`` (one batched call where the scenario certifies segments in batches)."""
+        states, edges = np.asarray(states, dtype=np.float64), np.asarray(list(edges), dtype=np.int64)
+        if not len(edges):
+            return []
+        self.calls["segment"] += len(edges)
+        certify = getattr(self.scenario, "certify_segments", None)
+        if certify is not None:
+            return [bool(reason) for reason in certify(states[edges], states[edges + 1])]
+        return [not self.scenario.segment_free(states[k], states[k + 1]) for k in edges]
+
+
+def path_length(path: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def shortcut(path: np.ndarray, extender: ConstrainedExtender, rng: np.random.Generator, *, iterations: int,
+             deadline: float) -> tuple[np.ndarray, int]:
+    """Shorten ``path [T, m]`` (consecutive states accepted by the segment check) by up to
+    ``iterations`` constrained shortcuts between two random states, stopping at ``deadline``.
+    Returns the new path (same endpoints) and the number of shortcuts taken."""
+    path = np.asarray(path, dtype=np.float64)
+    taken = 0
+    for _ in range(iterations):
+        if len(path) < 3 or time.perf_counter() > deadline:
+            break
+        i, j = sorted(rng.choice(len(path), size=2, replace=False))
+        if j - i < 2:
+            continue
+        old = path_length(path[i:j + 1])
+        if np.linalg.norm(path[j] - path[i]) >= old:   # the stretch is already straight
+            continue
+        # project the whole walk first and check its edges only if it is a shortcut: most
+        # candidate walks are not, and the edge checks are the expensive part
+        states, reached = extender.extend(path[i], path[j], deadline, max_steps=int(np.ceil(old / extender.step)) + 1,
+                                          check="none")
+        if not reached:
+            continue
+        walk = np.array([path[i], *states])
+        if path_length(walk) < old - 1e-12 and extender.scenario.is_valid(walk[1:-1]).all() and \
+                extender.edges_free(walk):
+            path = np.concatenate([path[:i + 1], np.array(states[:-1]).reshape(-1, path.shape[1]), path[j:]])
+            taken += 1
+    return path, taken

@@ -1,0 +1,261 @@
+"""``cbirrt``: the Constrained Bidirectional RRT of Berenson, Srinivasa, Ferguson & Kuffner,
+"Manipulation planning on constraint manifolds" (ICRA 2009) — the paper's *CBiRRT* row.
+
+Two trees grow from the start and the goal. Each iteration draws an *unconstrained* uniform
+sample in the box ``Q`` (with probability ``goal_bias``: a root of the other tree), extends
+the active tree's nearest node towards it with *ConstrainedExtend*
+(:class:`planners._shortcut.ConstrainedExtender`: steps of ``step``, each projected onto the
+manifold and kept if the edge is valid), then extends the other tree from its nearest node
+towards the last state reached, the same way (the *connect*); the trees meet when that
+extension reaches the state; then the trees swap roles. The joined path is shortened by
+``shortcut_iterations`` constrained shortcuts (:func:`planners._shortcut.shortcut`), inside
+the same budget. Every edge is checked with ``scenario.segment_free`` — the check the
+validator judges paths with — so the planner's paths pass it whenever the scenario's check is
+exact.
+
+**Sequenced manifolds** (``geometric-v1``, whose manifold is a union of stages) are planned as
+the OMPL adapter does (see :mod:`planners.ompl_constrained`): one stage problem per stage from
+the start's stage to the goal's, the goal tree of each rooted at ``n_transitions`` valid
+points where the stage meets the next; the transition point reached starts the next stage.
+Each stage's piece is shortcut on its own stage.
+
+**What differs from the OpenRAVE implementation** (Berenson's ``cbirrt2`` plugin): the
+projection is the scenario's own ``project`` (Newton with joint-limit clamping on the arm, a
+closed form elsewhere) instead of the Task Space Region Jacobian pseudo-inverse; constraints
+are the scenario's implicit rows instead of TSR chains; there is no TSR-based goal sampling
+(the goal is a configuration); nearest neighbours use the Euclidean joint distance with no
+joint weights; shortcutting draws two random path states (not random path parameters) and
+keeps a shortcut only when it is shorter.
+
+Extras: ``first_solution_s`` and ``first_solution_length`` (before shortcutting),
+``shortcut_s``, ``shortcuts`` (taken), ``nodes`` and the extender's call counts.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from cmpbench.planner import Planner
+from cmpbench.scenario import Scenario
+from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
+from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+
+#: Seconds kept back from the budget for assembling the path.
+TIME_MARGIN_S = 0.02
+_TRANSITION_ATTEMPTS = 20
+
+
+class _Tree:
+    """Nodes in a growing array with parent links (−1 at roots; a goal tree may have several
+    roots); brute-force nearest neighbour, which beats an index at thousands of nodes."""
+
+    def __init__(self, roots: np.ndarray) -> None:
+        roots = np.atleast_2d(roots)
+        self.nodes = np.empty((max(256, 2 * len(roots)), roots.shape[1]))
+        self.parent = np.full(len(self.nodes), -1, dtype=np.int64)
+        self.proven = np.ones(len(self.nodes), dtype=bool)   # the edge to the parent passed the segment check
+        self.nodes[: len(roots)] = roots
+        self.n = self.n_roots = len(roots)
+
+    def add_chain(self, states: list[np.ndarray], parent: int, proven: bool) -> int:
+        """Append ``states`` as a chain below ``parent``; returns the last one's index."""
+        for q in states:
+            if self.n == len(self.nodes):
+                self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes)])
+                self.parent = np.concatenate([self.parent, np.full(len(self.parent), -1, dtype=np.int64)])
+                self.proven = np.concatenate([self.proven, np.ones(len(self.proven), dtype=bool)])
+            self.nodes[self.n], self.parent[self.n], self.proven[self.n] = q, parent, proven
+            parent = self.n
+            self.n += 1
+        return parent
+
+    def prune(self, i: int) -> None:
+        """Cut node ``i`` and everything below it out of the tree (its edge was refuted): they
+        move to infinity, where no nearest-neighbour query finds them."""
+        cut = np.zeros(self.n, dtype=bool)
+        cut[i] = True
+        while True:
+            below = cut[self.parent[: self.n]] & (self.parent[: self.n] >= 0) & ~cut
+            if not below.any():
+                break
+            cut |= below
+        self.nodes[: self.n][cut] = np.inf
+
+    def nearest(self, q: np.ndarray) -> int:
+        diff = self.nodes[: self.n] - q
+        return int(np.einsum("ij,ij->i", diff, diff).argmin())
+
+    def branch(self, i: int) -> list[int]:
+        """Node indices from ``i`` up to its root."""
+        out = []
+        while i >= 0:
+            out.append(i)
+            i = int(self.parent[i])
+        return out
+
+
+class CBiRRTPlanner(Planner):
+    id = "cbirrt"
+    capabilities = frozenset({"implicit_constraint"})
+
+    def __init__(self, *, step: float | None = None, goal_bias: float = 0.05, min_progress: float = 0.1,
+                 tolerance: float | None = None, max_iterations: int = 50, shortcut_iterations: int = 200,
+                 n_transitions: int = 8, lazy: bool = True) -> None:
+        if step is not None and step <= 0:
+            raise CmpbenchError(f"cbirrt: step must be > 0, got {step}")
+        if not 0.0 <= goal_bias < 1.0:
+            raise CmpbenchError(f"cbirrt: goal_bias must be in [0, 1), got {goal_bias}")
+        if shortcut_iterations < 0:
+            raise CmpbenchError(f"cbirrt: shortcut_iterations must be ≥ 0 (0: no shortcutting), got {shortcut_iterations}")
+        self.step = step                        # extension step; None: the scenario's resolution
+        self.goal_bias = goal_bias              # chance that a tree extends towards the other's root
+        self.min_progress = min_progress        # least progress per step, as a fraction of step
+        self.tolerance = tolerance              # ‖F‖ of a projection; None: min(1e-4, scenario tol / 100)
+        self.max_iterations = max_iterations    # Newton iterations per projection
+        self.shortcut_iterations = shortcut_iterations  # constrained shortcuts after the first solution; 0: none
+        self.n_transitions = n_transitions      # sequenced manifolds: transition roots per stage problem
+        self.lazy = lazy                        # prove edges when a path is found (True) or when grown
+
+    def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
+        super().setup(scenario, seed=seed, device=device)
+        self._step = self.step if self.step is not None else scenario.resolution
+        self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
+        self._staged = all(hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
+        if hasattr(scenario, "certify_segments"):   # builds the scenario's certifier (the arm's: convex hulls) now
+            mid = scenario.bounds.mean(axis=1)[None]
+            scenario.certify_segments(mid, mid)
+
+    def _extender(self, source: Any) -> ConstrainedExtender:
+        return ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._step,
+                                   min_progress=self.min_progress)
+
+    # ------------------------------------------------------------------------ solve
+    def solve(self, query: Query, budget: Budget) -> PlanResult:
+        t0 = time.perf_counter()
+        deadline = t0 + budget.time_s - TIME_MARGIN_S - 0.01 * budget.time_s
+        rng = np.random.default_rng(query.seed)
+        sc = self.scenario
+        sources, order = [sc], [0]
+        if self._staged:
+            a, b = (int(i) for i in np.asarray(sc.stage_index(np.stack([query.start, query.goal]))).reshape(-1))
+            order = list(range(a, b + 1)) if b >= a else list(range(a, b - 1, -1))
+            sources = [sc.stages[i] for i in order]
+        extras: dict[str, Any] = {"nodes": 0, "project": 0, "segment": 0}
+        pieces, extenders, current = [], [], np.asarray(query.start, float)
+        for n, source in enumerate(sources):
+            if n == len(sources) - 1:
+                goals = np.asarray(query.goal, float)[None]
+            else:
+                goals = self._transitions(min(order[n], order[n + 1]), rng)
+                if len(goals) == 0:
+                    return PlanResult.failure(f"no valid transition point between stages {order[n]} and "
+                                              f"{order[n + 1]} in {_TRANSITION_ATTEMPTS} draws", **extras)
+            extender = self._extender(source)
+            piece = self._connect(extender, current, goals, rng, deadline, extras)
+            self._count(extender, extras)
+            if piece is None:
+                reason = "budget spent" if time.perf_counter() > deadline else "no path"
+                return PlanResult.failure(f"{reason} on stage problem {n + 1} of {len(sources)}", **extras)
+            pieces.append(piece)
+            extenders.append(extender)
+            current = piece[-1]
+        extras["first_solution_s"] = time.perf_counter() - t0
+        extras["first_solution_length"] = sum(path_length(p) for p in pieces)
+        t1, taken = time.perf_counter(), 0
+        if self.shortcut_iterations:
+            for k, (piece, extender) in enumerate(zip(pieces, extenders)):
+                pieces[k], n_taken = shortcut(piece, extender, rng, iterations=self.shortcut_iterations,
+                                              deadline=deadline)
+                taken += n_taken
+                self._count(extender, extras)
+        extras["shortcut_s"], extras["shortcuts"] = time.perf_counter() - t1, taken
+        waypoints = np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])
+        return PlanResult(waypoints, True, extras)
+
+    @staticmethod
+    def _count(extender: ConstrainedExtender, extras: dict) -> None:
+        """Add the extender's calls since the last count to ``extras``."""
+        seen = getattr(extender, "_counted", {"project": 0, "segment": 0})
+        for key in ("project", "segment"):
+            extras[key] += extender.calls[key] - seen[key]
+        extender._counted = dict(extender.calls)
+
+    def _joined_path(self, extender: ConstrainedExtender, trees: list[_Tree], a: int, near: int, other_end: int,
+                     join_edge: bool) -> np.ndarray | None:
+        """The path start → goal through ``trees[a]``'s node ``near`` and the other tree's node
+        ``other_end`` (joined by an edge of the last extension when ``join_edge``; else they
+        are the same state). Lazily checked edges on it are proven now, in one batch; a refuted
+        one prunes its subtree and the join is dropped (None)."""
+        tree, other = trees[a], trees[1 - a]
+        # (tree, node) per path state, start tree's root first
+        mine = [(tree, i) for i in tree.branch(near)[::-1]]
+        theirs = [(other, i) for i in (other.branch(other_end) if join_edge else other.branch(other_end)[1:])]
+        seq = mine + theirs if a == 0 else theirs[::-1] + mine[::-1]
+        path = np.array([t.nodes[i] for t, i in seq])
+        if not self.lazy:
+            return path
+        # edge k joins seq[k] and seq[k + 1]; it belongs to whichever of them is the other's child
+        owners, open_edges = [], []
+        for k in range(len(seq) - 1):
+            (ta, ia), (tb, ib) = seq[k], seq[k + 1]
+            owner = (ta, ia) if ta is tb and ta.parent[ia] == ib else (tb, ib) if ta is tb and tb.parent[ib] == ia else None
+            if owner is None or not owner[0].proven[owner[1]]:
+                owners.append(owner)
+                open_edges.append(k)
+        if not open_edges:
+            return path
+        failed = extender.edge_failures_of(path, open_edges)
+        ok = True
+        for owner, bad in zip(owners, failed):
+            if owner is None:
+                ok &= not bad
+            elif bad:
+                owner[0].prune(owner[1])
+                ok = False
+            else:
+                owner[0].proven[owner[1]] = True
+        return path if ok else None
+
+    def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
+        for _ in range(_TRANSITION_ATTEMPTS):
+            pts = np.asarray(self.scenario.sample_transition(i, 4 * self.n_transitions, rng), float)
+            pts = pts[self.scenario.is_valid(pts)][: self.n_transitions]
+            if len(pts):
+                return pts
+        return np.empty((0, self.scenario.dim))
+
+    def _connect(self, extender: ConstrainedExtender, start: np.ndarray, goals: np.ndarray,
+                 rng: np.random.Generator, deadline: float, extras: dict) -> np.ndarray | None:
+        """One bidirectional search from ``start`` to any of ``goals``: the path ``[T, m]``
+        (start first, a goal last) or None when the deadline passes."""
+        lo, hi = self.scenario.bounds[:, 0], self.scenario.bounds[:, 1]
+        trees = [_Tree(start), _Tree(goals)]
+        check = "state" if self.lazy else "segment"
+        a = 0   # index of the active tree; trees[0] is always the start tree
+        while time.perf_counter() < deadline:
+            tree, other = trees[a], trees[1 - a]
+            if rng.random() < self.goal_bias:
+                target = other.nodes[int(rng.integers(other.n_roots))]
+            else:
+                target = rng.uniform(lo, hi)
+            near = tree.nearest(target)
+            states, _ = extender.extend(tree.nodes[near], target, deadline, check=check)
+            if states:
+                near = tree.add_chain(states, near, not self.lazy)
+            reached_state = tree.nodes[near]
+            other_near = other.nearest(reached_state)
+            states, joined = extender.extend(other.nodes[other_near], reached_state, deadline, check=check)
+            if joined:   # the last state is tree's node `near` itself: keep it once, in `tree`
+                other_end = other.add_chain(states[:-1], other_near, not self.lazy)
+                path = self._joined_path(extender, trees, a, near, other_end if states else other_near,
+                                         bool(states))
+                if path is not None:
+                    extras["nodes"] += trees[0].n + trees[1].n
+                    return path
+            elif states:
+                other.add_chain(states, other_near, not self.lazy)
+            a = 1 - a
+        extras["nodes"] += trees[0].n + trees[1].n
+        return None
