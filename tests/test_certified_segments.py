@@ -118,3 +118,60 @@ def test_certified_never_accepts_what_a_dense_check_rejects(sid, max_length, n, 
     assert not np.any(certified & ~dense)                 # zero false accepts
     assert certified.sum() >= 0.5 * dense.sum()           # and not trivially rejecting everything
     assert (~certified).sum() >= min_rejected              # the sample holds segments to reject
+
+
+# ------------------------------------------------------------------------------------ the arm
+@pytest.fixture(scope="module")
+def cup():
+    return make_scenario("cup-v1")
+
+
+def test_arm_swinging_through_a_board_is_rejected(cup):
+    start = {q.id: q for q in cup.queries("test")}["test-0"].start
+    a, b = start.copy(), start.copy()
+    b[0] += 0.25                                   # pan: the arm swings sideways out of its compartment
+    assert cup.is_valid(np.stack([a, b])).all() and cup.manifold_distance(np.stack([a, b])).max() < 1e-6
+    assert not cup.is_valid(np.linspace(a, b, 200)).all()
+    ok, reason = cup.certify_segment(a, b)
+    assert not ok and "collision" in reason
+
+
+def test_arm_clipping_a_divider_between_samples_is_rejected(cup):
+    # the gripper clips the top divider's edge by 0.5 mm over 0.01 rad of pan, between the two
+    # ends of a segment shorter than the sampled check's resolution
+    start = {q.id: q for q in cup.queries("test")}["test-39"].start
+    a, b = start.copy(), start.copy()
+    a[0] += 0.0412
+    b[0] += 0.0516
+    path = np.stack([a, b])
+    assert cup.is_valid(path).all() and np.linalg.norm(b - a) < cup.resolution
+    assert not cup.is_valid(np.linspace(a, b, 101)).all()
+    v = validate(cup, Query("clip", a, b), path)
+    assert v.sampled_status == "success"           # the former judge accepts it
+    assert v.status == "invalid_path" and "collision" in v.reason
+
+
+def arm_segments(scenario, n, rng, max_length):
+    """Segments from the train queries' endpoints (in the cabinet, near boards) in random joint
+    directions: 90 % up to ``max_length`` long, 10 % 3-8 times longer (most of those leave the
+    manifold or hit a board; the dense check below only runs on accepted segments)."""
+    ends = np.array([x for q in scenario.queries("train") for x in (q.start, q.goal)])
+    starts = ends[rng.integers(len(ends), size=n)]
+    direction = rng.normal(size=starts.shape)
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    length = np.where(rng.random(n) < 0.9, rng.uniform(0, 1, n), rng.uniform(3, 8, n)) * max_length
+    return starts, starts + direction * length[:, None]
+
+
+# door: the train endpoints lie on the handle arc, clear of the cabinet, and short moves stay
+# within its 1 cm tolerance, so little is rejected there; the cup's are among the boards
+@pytest.mark.parametrize("sid, max_length, min_rejected", [("cup-v1", 0.005, 5), ("door-v1", 0.002, 0)])
+def test_arm_certified_never_accepts_what_a_dense_check_rejects(sid, max_length, min_rejected):
+    # short segments keep the dense reference (1e-4 rad, pybullet and d_M per state) to seconds
+    scenario = make_scenario(sid)
+    a, b = arm_segments(scenario, 1000, np.random.default_rng(5), max_length)
+    certified = np.array([not r for r in scenario.certify_segments(a, b)])
+    dense = np.zeros(len(a), dtype=bool)
+    dense[certified] = dense_free(scenario, a[certified], b[certified])   # only accepts can be false
+    assert not np.any(certified & ~dense)
+    assert 0.5 * len(a) <= certified.sum() <= len(a) - min_rejected
