@@ -77,8 +77,9 @@ def success_vs_budget(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Pat
     grid = np.logspace(np.log10(lo), np.log10(max(hi, lo * 10)), 400)
     for cfg, rows in cell.groupby("config", sort=False):
         solved = np.sort(rows.loc[rows["status"] == "success", "time_s"].to_numpy(dtype=float))
-        ax.step(grid, 100 * np.searchsorted(solved, grid, side="right") / max(1, len(rows)), where="post", label=cfg,
-                lw=1.3)
+        rate = 100 * len(solved) / max(1, len(rows))
+        ax.step(grid, 100 * np.searchsorted(solved, grid, side="right") / max(1, len(rows)), where="post",
+                label=f"{cfg} ({rate:.0f} %)", lw=1.3)
     for budget in sorted(cell["budget_s"].dropna().unique()):
         ax.axvline(float(budget), color="0.3", ls=":", lw=1)
     ax.set_xscale("log")
@@ -110,7 +111,7 @@ def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] 
     n = max(1, len(paths))
     ncols = min(3, n)
     nrows = -(-n // ncols)
-    fig = plt.figure(figsize=(2.3 * ncols, 2.3 * nrows + (0.3 if title else 0)))
+    fig = plt.figure(figsize=(2.3 * ncols, 2.3 * nrows))
     for k in range(n):
         ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
         background(ax)
@@ -129,9 +130,9 @@ def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] 
         ax.set_box_aspect((1, 1, 1))
         if labels:
             ax.set_title(labels[k], fontsize=7, color=f"C{(first_color + k) % 10}")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.9 if title else 0.97, wspace=0.02, hspace=0.12)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.95, wspace=0.02, hspace=0.12)
+    if title:  # above the panels' own titles (the tight crop keeps it)
+        fig.suptitle(title, fontsize=9, y=1.0 + 0.2 / fig.get_figheight())
     Path(file).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(file, dpi=200, bbox_inches="tight", metadata=reproducible_metadata(file))
     plt.close(fig)
