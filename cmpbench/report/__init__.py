@@ -19,6 +19,14 @@ from cmpbench.results import read_runs
 
 __all__ = ["write_report", "summarize", "display_table"]
 
+#: Captions of the figures, by file-name prefix (the HTML page shows them under each figure).
+FIGURE_CAPTIONS = {
+    "time_": "Planning time of every attempted run per planner (log scale): successes in blue, failures in grey, "
+             "red bar the median of the successes.",
+    "success_vs_budget_": ECDF_CAPTION,
+    "paths_": "Each planner's path on one query (the query the most planners solved): dot = start, star = goal.",
+}
+
 
 def results_tables(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
     """``summary.csv`` (fixed columns), and per group one table, rows grouped by scenario."""
@@ -102,11 +110,3 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True,
         written.append(write_html(directory))
     return written
 
-
-#: Captions of the figures, by file-name prefix (the HTML page shows them under each figure).
-FIGURE_CAPTIONS = {
-    "time_": "Planning time of every attempted run per planner (log scale): successes in blue, failures in grey, "
-             "red bar the median of the successes.",
-    "success_vs_budget_": ECDF_CAPTION,
-    "paths_": "Each planner's path on one query (the query the most planners solved): dot = start, star = goal.",
-}
