@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from pathlib import Path
 
@@ -190,4 +191,8 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     except KeyboardInterrupt:
         print("cmpbench: interrupted; rerun with --resume to continue", file=sys.stderr)
-        sys.exit(130)
+        # Everything is written and closed by now; skip the interpreter's teardown of torch and
+        # friends, which took seconds on a loaded machine, so that Ctrl-C returns at once.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
