@@ -43,10 +43,11 @@ publish:
 report: install
 	$(PY) -m cmpbench report results/paper --paper
 
-# One PDF of every LaTeX table in results/paper/report (needs pdflatex: TeX Live's
-# texlive-latex-base and texlive-latex-recommended) -> results/paper/report/tables.pdf.
+# One PDF of every LaTeX table in $(REPORT_DIR)/report (needs pdflatex: TeX Live's
+# texlive-latex-base and texlive-latex-recommended) -> $(REPORT_DIR)/report/tables.pdf.
+REPORT_DIR ?= results/paper
 paper-pdf: install
-	$(PY) -m cmpbench.report.latex results/paper
+	$(PY) -m cmpbench.report.latex $(REPORT_DIR)
 
 # Throughput and overhead benchmarks (timings: ratios within one run; see each script's docstring).
 PERF_SCRIPTS ?= harness_overhead bunny_distance ur5e_clearance ompl_profile
