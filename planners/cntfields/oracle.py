@@ -9,7 +9,7 @@ on a dense sample graph of the free manifold:
   bounds and collision-free), joins each to its nearest neighbours by chords that stay
   collision-free at the checked points and do not cut across the manifold (a chord between two
   sheets bulges far from it: midpoint ``d_M`` > ``sag`` × length is refused), and weights each
-  chord by its travel time, length × mean slowness ``1/S*`` at its ends and midpoint.
+  chord by its travel time, length × mean slowness ``1/S*`` of its ends.
 * Per query, Dijkstra from the start and from the goal (each attached to the graph by the same
   chord rule) gives ``D_s`` and ``D_g`` at every node; at any ``q`` the fields extend as a soft
   minimum over ``q``'s attachable nearest nodes ``v`` of ``D(v) + ‖q − v‖ / S̄`` — a smooth
@@ -72,21 +72,19 @@ class SampleGraph:
         self.n_components = int(connected_components(self.matrix, directed=False)[0])
 
     def chords(self, a: np.ndarray, b: np.ndarray, speed_a: np.ndarray, speed_b: np.ndarray):
-        """Which chords ``a[i] → b[i]`` are usable (checked points valid, midpoint within ``sag`` ×
-        length of the manifold) and their mean slowness ``1/S*`` (ends and midpoint)."""
+        """Which chords ``a[i] → b[i]`` are usable (checked points valid; midpoint no farther from
+        the manifold than the ends' mean ``d_M`` plus ``sag`` × length) and their mean slowness
+        ``1/S*`` by the trapezoid rule on the ends (chords are about a graph spacing long, short
+        against ε on the 3-D scenarios; ``S*`` costs ~1.6 ms per arm configuration)."""
         if len(a) == 0:
             return np.zeros(0, dtype=bool), np.zeros(0)
         points = np.concatenate([a + t * (b - a) for t in CHORD_CHECKS])
         valid = self.scenario.is_valid(points).reshape(len(CHORD_CHECKS), len(a)).all(0)
         mid = a + 0.5 * (b - a)
         length = np.linalg.norm(b - a, axis=1)
-        on = self.scenario.manifold_distance(mid) <= self.sag * length
-        ok = valid & on
-        slowness = np.full(len(a), np.inf)
-        if ok.any():
-            s_mid = self.speed(mid[ok])
-            slowness[ok] = (1 / speed_a[ok] + 1 / s_mid + 1 / speed_b[ok]) / 3
-        return ok, slowness
+        d_m = self.scenario.manifold_distance(np.concatenate([mid, a, b])).reshape(3, len(a))
+        on = d_m[0] <= (d_m[1] + d_m[2]) / 2 + self.sag * length      # bulge beyond the ends' own d_M
+        return valid & on, (1 / speed_a + 1 / speed_b) / 2
 
     def attach(self, q: np.ndarray, speed_q: float, k: int):
         """Node indices and chord travel times from the point ``q`` to its attachable nearest nodes."""
