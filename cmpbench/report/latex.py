@@ -29,8 +29,9 @@ PREAMBLE = r"""\documentclass[10pt]{article}
 
 
 def document(fragments: list[Path], title: str = "") -> str:
-    """A standalone document that inputs each fragment; floats are flushed after each file."""
-    body = [rf"\section*{{{tex_escape(title)}}}" if title else ""]
+    """A standalone document that inputs each fragment (``title`` as the running head);
+    floats are flushed after each file."""
+    body = [rf"\pagestyle{{myheadings}}\markright{{{tex_escape(title)}}}" if title else ""]  # floats go on top
     for f in fragments:
         body += [rf"\input{{{f.resolve().as_posix()}}}", r"\clearpage"]
     return PREAMBLE + "\n".join(body) + "\n\\end{document}\n"
