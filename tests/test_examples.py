@@ -7,11 +7,12 @@ from cmpbench.testing import check_planner
 REPO = Path(__file__).resolve().parent.parent
 
 
-def test_template_planner_passes_the_kit():
+def test_template_planner_passes_the_kit_and_says_so(capsys):
     spec = importlib.util.spec_from_file_location("my_planner", REPO / "examples" / "my_planner.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     check_planner(module.MyPlanner(), "sphere-v1")
+    assert "planner 'my-planner' on 'sphere-v1' passes all 5 checks" in capsys.readouterr().out
 
 
 def test_readme_shows_the_template():
