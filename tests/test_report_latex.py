@@ -9,6 +9,7 @@ import pytest
 
 from cmpbench.report import write_report
 from cmpbench.report.latex import document, pdflatex, report_fragments, tables_pdf
+from cmpbench.report.paper import comparison
 from cmpbench.report.tables import SUMMARY_COLUMNS, display_table, sig, summarize, tex_escape, to_latex
 from cmpbench.results import COLUMNS
 from cmpbench.types import STATUSES
@@ -61,6 +62,8 @@ def test_a_planner_on_another_query_set_is_flagged(rows):
     assert flagged.to_dict() == {"heat-method": False, "ompl-rrtconnect[space=projected]": False, "cntfields": True}
     table = display_table(summarize(rows))
     assert table["runs"].str.contains("†").sum() == 1 and "1 (1 q) †" in set(table["runs"])
+    paper = comparison(rows).query("scenario == 'bunny-v1'").set_index("planner")
+    assert paper.loc["C-NTFields", "n"] == "1 †" and paper.loc["HM", "n"] == 4
 
 
 def test_latex_escapes_every_special_and_unicode_character():

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cmpbench.report.tables import pm, sig, summarize, to_latex, to_markdown
+from cmpbench.report.tables import QUERY_FLAG, QUERY_FLAG_NOTE, pm, sig, summarize, to_latex, to_markdown
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCENARIOS = {"bunny": "bunny-v1", "geometric-no-obstacles": "geometric-v1",
@@ -88,10 +88,22 @@ def comparison(runs: pd.DataFrame) -> pd.DataFrame:
                             "ours margin": pm(s["margin_mean"], s["margin_std"]),
                             "ours sr (%)": f"{_fmt(s['success_rate_pct'], 0)} [{_fmt(s['sr_ci_low_pct'], 0)}, "
                                            f"{_fmt(s['sr_ci_high_pct'], 0)}]",
-                            "n": s["n"], "time ratio": _ratio(s["time_s_mean"], p["time_mean_s"]),
+                            "n": s["n"], "_queries": s["n_queries"],
+                            "time ratio": _ratio(s["time_s_mean"], p["time_mean_s"]),
                             "length ratio": _ratio(s["length_mean"], p["length_mean"]),
                             "note": _verdict(s, p)})
-    return pd.DataFrame(out)
+    return _flag_query_sets(pd.DataFrame(out))
+
+
+def _flag_query_sets(table: pd.DataFrame) -> pd.DataFrame:
+    """``n`` gets the † of :data:`QUERY_FLAG_NOTE` where a row of ours ran on fewer queries than
+    another row of the same table, scenario and query subset."""
+    if "_queries" not in table:
+        return table
+    most = table.groupby(["table", "scenario", "queries"])["_queries"].transform("max")
+    fewer = table["_queries"].notna() & (table["_queries"] < most)
+    table["n"] = [f"{n} {QUERY_FLAG}" if f else n for n, f in zip(table["n"], fewer)]
+    return table.drop(columns="_queries")
 
 
 def _verdict(ours: dict, paper: dict) -> str:
@@ -119,9 +131,11 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
     tex = []
     for name, g in table.groupby("table", sort=False):
         md += [f"## {name}", ""] + ([TABLE_NOTES[name], ""] if name in TABLE_NOTES else [])
-        md += [to_markdown(g.drop(columns=["table"])), ""]
+        flagged = g["n"].astype(str).str.contains(QUERY_FLAG).any()
+        md += [to_markdown(g.drop(columns=["table"])), ""] + ([QUERY_FLAG_NOTE, ""] if flagged else [])
         tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper",
-                            label=f"tab:paper-{name}", note=TABLE_NOTES.get(name, "")))
+                            label=f"tab:paper-{name}",
+                            note=" ".join(filter(None, [TABLE_NOTES.get(name, ""), QUERY_FLAG_NOTE if flagged else ""]))))
     if costs is not None and len(costs):
         md += ["## Data generation and training time", "", to_markdown(costs), ""]
         tex.append(to_latex(costs, caption="Data generation and training time: ours vs. the paper",
