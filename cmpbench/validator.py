@@ -24,6 +24,10 @@ from cmpbench.scenario import Scenario
 from cmpbench.types import Query
 
 
+#: Segments certified per call: a rejected path stops at its first failing chunk.
+SEGMENT_CHUNK = 32
+
+
 @dataclasses.dataclass(frozen=True)
 class Validation:
     status: str               # "success", "invalid_path" or "no_solution"
@@ -91,9 +95,11 @@ def validate(scenario: Scenario, query: Query, waypoints: np.ndarray | None, cla
     endpoints = _endpoint_gap(scenario, query, wp)
     if endpoints:
         return Validation("invalid_path", endpoints, **common)
-    for i, reason in enumerate(scenario.certify_segments(wp[:-1], wp[1:])):
-        if reason:
-            return Validation("invalid_path", f"segment {i} of {len(wp) - 1} {reason}", **common)
+    for start in range(0, len(wp) - 1, SEGMENT_CHUNK):       # in path order: stop at the first failure
+        stop = min(start + SEGMENT_CHUNK, len(wp) - 1)
+        for i, reason in enumerate(scenario.certify_segments(wp[start:stop], wp[start + 1:stop + 1]), start):
+            if reason:
+                return Validation("invalid_path", f"segment {i} of {len(wp) - 1} {reason}", **common)
     return Validation("success", "", **common)
 
 

@@ -105,6 +105,11 @@ class MotionCertifier:
             self.lever = LEVER
         self._cache: OrderedDict[bytes, tuple[str, np.ndarray]] = OrderedDict()
 
+    def forget(self) -> None:
+        """Drop the cached per-configuration distances (they are keyed by the exact state, so a
+        planner's consecutive edges share their common end; benchmarks reset between runs)."""
+        self._cache.clear()
+
     # ------------------------------------------------------------------ bounds
     def motion(self, dq: np.ndarray) -> np.ndarray:
         """``δ``: the most any robot point moves along ``Δq [P, 6]`` (m)."""
