@@ -19,6 +19,7 @@ class MeshSphere(Scenario):
 
     id = "mesh-sphere-test"
     capabilities = frozenset({"implicit_constraint", "mesh_surface"})
+    manifold_lipschitz = 1.0     # |‖q‖ − 1| is 1-Lipschitz: the validator certifies its segments
 
     def __init__(self) -> None:
         mesh = trimesh.creation.icosphere(subdivisions=5)
