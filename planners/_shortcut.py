@@ -17,12 +17,18 @@ It works on any planner's path whose consecutive states the segment check accept
 from __future__ import annotations
 
 import inspect
+import math
 import time
 from typing import Any, Callable
 
 import numpy as np
 
 from cmpbench.scenario import Scenario
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm of one vector (np.linalg.norm's per-call overhead dominates tiny vectors)."""
+    return math.sqrt(v @ v)
+
 
 Projector = Callable[[np.ndarray], tuple[np.ndarray, bool]]
 
@@ -59,20 +65,22 @@ class ConstrainedExtender:
         ``"state"`` only checks each new state (``is_valid``) and ``"none"`` nothing, leaving
         the edges to the caller (:meth:`edges_free`, one batch)."""
         states: list[np.ndarray] = []
-        step, reach = self.step, 1e-9 * max(1.0, self.step)
-        dist = float(np.linalg.norm(target - q))
+        step, reach, lo, hi = self.step, 1e-9 * max(1.0, self.step), self.lo, self.hi
+        norm = _norm
+        dist = norm(target - q)
         while dist > reach and (max_steps is None or len(states) < max_steps):
             if time.perf_counter() > deadline:
                 return states, False
             self.calls["project"] += 1
             candidate, ok = self.project(target if dist <= step else q + (step / dist) * (target - q))
-            if ok and np.linalg.norm(candidate - target) <= reach:
-                candidate = target   # an on-manifold target is kept exactly, so trees and paths join there
-            if not ok or np.any(candidate < self.lo) or np.any(candidate > self.hi):
+            if not ok:
                 break
-            moved = float(np.linalg.norm(candidate - q))
-            new_dist = float(np.linalg.norm(target - candidate))
-            if moved > 2 * step or dist - new_dist < self.min_progress * min(step, dist):
+            new_dist = norm(target - candidate)
+            if new_dist <= reach:
+                candidate, new_dist = target, 0.0   # an on-manifold target is kept exactly, so trees and paths join there
+            if (candidate < lo).any() or (candidate > hi).any():
+                break
+            if norm(candidate - q) > 2 * step or dist - new_dist < self.min_progress * min(step, dist):
                 break   # a jump to another sheet, farther from the target, or stalled
             if check == "segment" and not self.edges_free([q, candidate]):
                 break

@@ -8,8 +8,8 @@ the active tree's nearest node towards it with *ConstrainedExtend*
 manifold and kept if the edge is valid), then extends the other tree from its nearest node
 towards the last state reached, the same way (the *connect*); the trees meet when that
 extension reaches the state; then the trees swap roles. The joined path is shortened by
-``shortcut_iterations`` constrained shortcuts (:func:`planners._shortcut.shortcut`), inside
-the same budget. Every edge is checked with ``scenario.segment_free`` — the check the
+``shortcut_iterations`` constrained shortcuts (:func:`planners._shortcut.shortcut`; shared
+among the stage pieces of a sequenced manifold by their lengths), inside the same budget. Every edge is checked with ``scenario.segment_free`` — the check the
 validator judges paths with — so the planner's paths pass it whenever the scenario's check is
 exact.
 
@@ -101,7 +101,7 @@ class CBiRRTPlanner(Planner):
     capabilities = frozenset({"implicit_constraint"})
 
     def __init__(self, *, step: float | None = None, goal_bias: float = 0.05, min_progress: float = 0.1,
-                 tolerance: float | None = None, max_iterations: int = 50, shortcut_iterations: int = 200,
+                 tolerance: float | None = None, max_iterations: int = 50, shortcut_iterations: int = 100,
                  n_transitions: int = 8, lazy: bool = True) -> None:
         if step is not None and step <= 0:
             raise CmpbenchError(f"cbirrt: step must be > 0, got {step}")
@@ -164,10 +164,12 @@ class CBiRRTPlanner(Planner):
         extras["first_solution_s"] = time.perf_counter() - t0
         extras["first_solution_length"] = sum(path_length(p) for p in pieces)
         t1, taken = time.perf_counter(), 0
-        if self.shortcut_iterations:
+        if self.shortcut_iterations:   # shared among the stage pieces by length
+            lengths = np.array([path_length(p) for p in pieces])
+            shares = lengths / lengths.sum() if lengths.sum() > 0 else np.full(len(pieces), 1 / len(pieces))
             for k, (piece, extender) in enumerate(zip(pieces, extenders)):
-                pieces[k], n_taken = shortcut(piece, extender, rng, iterations=self.shortcut_iterations,
-                                              deadline=deadline)
+                pieces[k], n_taken = shortcut(piece, extender, rng, deadline=deadline,
+                                              iterations=int(np.ceil(self.shortcut_iterations * shares[k])))
                 taken += n_taken
                 self._count(extender, extras)
         extras["shortcut_s"], extras["shortcuts"] = time.perf_counter() - t1, taken
