@@ -1,4 +1,4 @@
-"""The planner interface (SPEC §3.2).
+"""The planner interface.
 
 Like a scikit-learn estimator, ``__init__`` only stores parameters (so a suite file's
 parameter grid maps one-to-one onto keyword arguments and ``get_params`` can record them);

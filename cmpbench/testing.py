@@ -55,7 +55,7 @@ def _expect(cond: bool, msg: str) -> None:
 
 # --------------------------------------------------------------------------- scenarios
 def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> None:
-    """Check a scenario against the interface of SPEC §3.1."""
+    """Check a scenario against the interface of :class:`cmpbench.Scenario`."""
     sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
     rng = np.random.default_rng(seed)
     state: dict = {}
@@ -144,7 +144,7 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
 # ---------------------------------------------------------------------------- planners
 def check_planner(planner: Planner | str, scenario: Scenario | str = "sphere-v1", *, n_queries: int = 2,
                   budget_s: float = 5.0, deterministic: bool = True, seed: int = 0) -> None:
-    """Check a planner against the interface of SPEC §3.2 on a few of ``scenario``'s queries."""
+    """Check a planner against the interface of :class:`cmpbench.Planner` on a few of ``scenario``'s queries."""
     pl = make_planner(planner) if isinstance(planner, str) else planner
     sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
     budget = Budget(time_s=budget_s)

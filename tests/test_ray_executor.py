@@ -2,7 +2,7 @@
 import pandas as pd
 import pytest
 
-from cmpbench.execution import run_suite
+from cmpbench.execution import RayExecutor, run_suite
 from cmpbench.suite import parse_suite
 
 ray = pytest.importorskip("ray")
@@ -16,7 +16,7 @@ def test_ray_rows_equal_local_rows(tmp_path):
     run_suite(suite, tmp_path / "local", progress=False)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        run_suite(suite, tmp_path / "ray", executor="ray", progress=False)
+        run_suite(suite, tmp_path / "ray", executor=RayExecutor(), progress=False)
     finally:
         ray.shutdown()
     local, remote = (pd.read_csv(tmp_path / d / "runs.csv", keep_default_na=False)[SAME]

@@ -1,4 +1,4 @@
-"""Run a suite (SPEC §3.4, §3.5): expand it to shards, skip the rows already finished, hand the
+"""Run a suite: expand it to shards, skip the rows already finished, hand the
 rest to an executor, append one row per (config, scenario, query, repetition) as it comes.
 
 Nothing is averaged or dropped here: reports do that from the rows. Ctrl-C stops the run
