@@ -22,8 +22,16 @@ PLANNERS = {
     "C-NTFields": lambda pid, params: pid == "cntfields",
     "P-NTFields": lambda pid, params: pid == "pntfields",
     "HM": lambda pid, params: pid == "heat-method",
-    "CBiRRT": lambda pid, params: pid == "ompl-rrtconnect" and params.get("space", "projected") == "projected",
+    "CBiRRT": lambda pid, params: pid == "cbirrt",
     "CoMPNetX": lambda pid, params: pid == "compnetx",
+}
+#: Rows of ours that are no paper planner but are compared with a paper row: OMPL's constrained
+#: planners, named as what they are, beside the paper's CBiRRT (the closest classical baseline).
+ALSO_COMPARED = {
+    "CBiRRT": {f"OMPL {space} {name}": (lambda pid, params, space=space, ompl_id=ompl_id: pid == ompl_id
+                                         and params.get("space", "projected") == space)
+               for ompl_id, name in (("ompl-rrtconnect", "RRT-Connect"), ("ompl-prm", "PRM"))
+               for space in ("projected", "atlas", "tangent-bundle")},
 }
 SINGLE_QUERY = {"geometric-v1", "geometric-obstacles-v1"}
 #: What the reader must know to compare a table's numbers with the paper's.
@@ -64,35 +72,46 @@ def comparison(runs: pd.DataFrame) -> pd.DataFrame:
     out = []
     for p in paper_tables().to_dict("records"):
         sid = SCENARIOS[p["scenario"]]
-        match = PLANNERS[p["planner"]]
-        mask = (runs["scenario"] == sid) & pd.Series([match(pid, pr) for pid, pr in zip(runs["planner"], params)],
-                                                     index=runs.index, dtype=bool)
-        subsets = [("all test queries", mask)]
-        if sid in SINGLE_QUERY:
-            subsets.insert(0, ("paper-0 (the paper's query)", mask & (runs["query_id"] == "paper-0")))
-        for subset, m in subsets:
-            rec = {"table": p["table"], "scenario": sid, "planner": p["planner"], "queries": subset,
-                   "paper time (s)": f"{p['time_mean_s']:.2f} ± {p['time_std_s']:.2f}",
-                   "paper length": f"{p['length_mean']:.2f} ± {p['length_std']:.2f}",
-                   "paper margin": f"{p['margin_mean']:.2f} ± {p['margin_std']:.2f}",
-                   "paper sr (%)": f"{p['success_rate_pct']:.0f}"}
-            if not m.any():
-                out.append({**rec, "ours config": "–", "ours time (s)": "–", "ours length": "–", "ours margin": "–",
-                            "ours sr (%)": "–", "n": 0, "time ratio": "–", "length ratio": "–",
-                            "note": f"no rows of ours for {p['planner']} on {sid} in these results"})
-                continue
-            for s in summarize(runs[m]).to_dict("records"):
-                out.append({**rec, "ours config": s["config"],
-                            "ours time (s)": pm(s["time_s_mean"], s["time_s_std"]),
-                            "ours length": pm(s["length_mean"], s["length_std"]),
-                            "ours margin": pm(s["margin_mean"], s["margin_std"]),
-                            "ours sr (%)": f"{_fmt(s['success_rate_pct'], 0)} [{_fmt(s['sr_ci_low_pct'], 0)}, "
-                                           f"{_fmt(s['sr_ci_high_pct'], 0)}]",
-                            "n": s["n"], "_queries": s["n_queries"],
-                            "time ratio": _ratio(s["time_s_mean"], p["time_mean_s"]),
-                            "length ratio": _ratio(s["length_mean"], p["length_mean"]),
-                            "note": _verdict(s, p)})
+        for label, match in [(p["planner"], PLANNERS[p["planner"]]), *ALSO_COMPARED.get(p["planner"], {}).items()]:
+            mask = (runs["scenario"] == sid) & pd.Series([match(pid, pr) for pid, pr in zip(runs["planner"], params)],
+                                                         index=runs.index, dtype=bool)
+            if label != p["planner"] and not mask.any():
+                continue   # an extra configuration that this run did not include
+            out += _rows_for(p, sid, label, mask, runs)
     return _flag_query_sets(pd.DataFrame(out))
+
+
+def _rows_for(p: dict, sid: str, label: str, mask: pd.Series, runs: pd.DataFrame) -> list[dict]:
+    """Our rows under paper row ``p`` for the configurations in ``mask``, labelled ``label``
+    (the paper's planner name, or what an extra configuration is)."""
+    out = []
+    subsets = [("all test queries", mask)]
+    if sid in SINGLE_QUERY:
+        subsets.insert(0, ("paper-0 (the paper's query)", mask & (runs["query_id"] == "paper-0")))
+    for subset, m in subsets:
+        rec = {"table": p["table"], "scenario": sid, "planner": label, "queries": subset,
+               "paper time (s)": f"{p['time_mean_s']:.2f} ± {p['time_std_s']:.2f}",
+               "paper length": f"{p['length_mean']:.2f} ± {p['length_std']:.2f}",
+               "paper margin": f"{p['margin_mean']:.2f} ± {p['margin_std']:.2f}",
+               "paper sr (%)": f"{p['success_rate_pct']:.0f}"}
+        if not m.any():
+            out.append({**rec, "ours config": "–", "ours time (s)": "–", "ours length": "–", "ours margin": "–",
+                        "ours sr (%)": "–", "n": 0, "time ratio": "–", "length ratio": "–",
+                        "note": f"no rows of ours for {p['planner']} on {sid} in these results"})
+            continue
+        for s in summarize(runs[m]).to_dict("records"):
+            out.append({**rec, "ours config": s["config"],
+                        "ours time (s)": pm(s["time_s_mean"], s["time_s_std"]),
+                        "ours length": pm(s["length_mean"], s["length_std"]),
+                        "ours margin": pm(s["margin_mean"], s["margin_std"]),
+                        "ours sr (%)": f"{_fmt(s['success_rate_pct'], 0)} [{_fmt(s['sr_ci_low_pct'], 0)}, "
+                                       f"{_fmt(s['sr_ci_high_pct'], 0)}]",
+                        "n": s["n"], "_queries": s["n_queries"],
+                        "time ratio": _ratio(s["time_s_mean"], p["time_mean_s"]),
+                        "length ratio": _ratio(s["length_mean"], p["length_mean"]),
+                        "note": _verdict(s, p) + ("" if label == p["planner"] else
+                                                  f"; not a paper planner: beside the paper's {p['planner']}")})
+    return out
 
 
 def _flag_query_sets(table: pd.DataFrame) -> pd.DataFrame:
