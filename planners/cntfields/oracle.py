@@ -17,9 +17,10 @@ on a dense sample graph of the free manifold:
 * ``T(q0, qT)`` is then the travel time between the two *current* ends: the start end descends
   the node field rooted at the goal end and vice versa, re-rooted (one Dijkstra from the other
   end's nearest attachable node) whenever that end has moved more than half the chord radius.
-  Within the chord radius (``local_spacings`` graph spacings) and with a free chord between
-  them, ``T`` is that chord's travel time — the geodesic between nearby points is nearly the
-  chord — so the ends meet even where the graph's two half-paths run a few spacings apart.
+  Within the chord radius (``local_spacings`` graph spacings or steps) and with a free chord
+  between them, ``T`` is that chord's travel time — the geodesic between nearby points is
+  nearly the chord — so the ends meet even where the graph's two half-paths run a few
+  spacings apart.
 
 The speed given to the loop is the exact ``S*(q)``. Nothing here depends on the queries being
 planned beyond their own two endpoints, and the graph is built from manifold samples alone, so
@@ -123,7 +124,8 @@ class OracleFieldPlanner(Planner):
     Parameters: ``n_samples`` graph nodes (default: 20000 on 3-D scenarios, 3000 on the arm,
     where samples come from IK), ``neighbours`` per node, ``attach`` nearest nodes tried when
     attaching a point, ``softness`` of the soft minimum in units of the graph's median spacing,
-    ``local_spacings`` (ends closer than this many spacings use the chord between them), ``sag``
+    ``local_spacings`` (ends closer than this many graph spacings or steps α, whichever is
+    longer, use the chord between them), ``sag``
     (chord-to-manifold bulge allowed, per unit length), and the loop's ``alpha``,
     ``goal_radius``, ``max_iterations``."""
 
@@ -158,7 +160,9 @@ class OracleFieldPlanner(Planner):
         half the chord radius from where they were rooted (first: the query's goal and start)."""
         graph, k = self.graph, self.attach
         tau = self.softness * graph.spacing
-        local = self.local_spacings * graph.spacing
+        # at least as many steps as spacings: where samples cluster (the door's near 1-D manifold,
+        # spacing 4e-4 against α = 0.01) a radius in spacings alone would re-root every step
+        local = self.local_spacings * max(graph.spacing, self.alpha or self.config.alpha)
         rooted = {"start end": [None, to_goal], "goal end": [None, to_start]}   # [root, node times]
 
         def times_to(other: np.ndarray, which: str) -> np.ndarray:
