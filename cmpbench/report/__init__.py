@@ -15,6 +15,7 @@ import pandas as pd
 from cmpbench.report.failures import failure_tables
 from cmpbench.report.figures import ECDF_CAPTION, success_vs_budget, time_distributions
 from cmpbench.report.tables import display_table, flag_note, summarize, to_latex, to_markdown
+from cmpbench.report.verdicts import write_verdicts
 from cmpbench.results import read_runs
 
 __all__ = ["write_report", "summarize", "display_table"]
@@ -96,7 +97,7 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True,
     runs = read_runs(directory)
     out = directory / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    sections = [results_tables, failure_tables, run_figures]
+    sections = [results_tables, failure_tables, run_figures, write_verdicts]
     if pictures:
         sections.append(path_pictures)
     if paper:
