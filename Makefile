@@ -38,6 +38,7 @@ publish:
 	$(PY) -m cmpbench export $(BENCH_DIR)
 	rm -rf results/paper && mkdir -p results/paper
 	cp -r $(addprefix $(BENCH_DIR)/,runs.csv manifest.json benchmark.db report) results/paper/
+	$(PY) -m cmpbench.rescore archive $(BENCH_DIR) results/paper/paths
 	$(PY) scripts/readme_tables.py results/paper README.md
 
 report: install
