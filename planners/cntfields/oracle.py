@@ -64,10 +64,10 @@ class SampleGraph:
                                    self.node_speed[pair[:, 1]])
         pair, slowness = pair[ok], slowness[ok]
         length = np.linalg.norm(nodes[pair[:, 0]] - nodes[pair[:, 1]], axis=1)
-        self.edges = (pair[:, 0], pair[:, 1], length * slowness)
+        i, j, w = pair[:, 0], pair[:, 1], length * slowness
+        self.edges = (i, j, w)
         self.spacing = float(np.median(dist[:, 1]))
         self.n_edges = len(pair)
-        i, j, w = self.edges
         self.matrix = csr_matrix((np.maximum(np.concatenate([w, w]), 1e-12), (np.concatenate([i, j]), np.concatenate([j, i]))),
                                  shape=(len(nodes), len(nodes)))
         self.n_components = int(connected_components(self.matrix, directed=False)[0])
@@ -108,10 +108,11 @@ class SampleGraph:
         return dijkstra(matrix, directed=True, indices=n)[:-1]
 
     def distances_near(self, q: np.ndarray, k: int) -> np.ndarray | None:
-        """Travel time to every node from the nearest of ``q``'s attachable nodes — the cheap
-        re-rooting of the moving ends (one Dijkstra on the fixed graph; off by at most one
-        attaching chord, which the planner's chord rule covers); ``None`` if ``q`` attaches nowhere."""
-        idx, _ = self.attach(q, float(self.speed(q[None])[0]), k)
+        """Travel time to every node from ``q``'s attachable nodes, all taken as sources at time 0
+        — the cheap re-rooting of the moving ends (one Dijkstra on the fixed graph, off by at
+        most one attaching chord, which the planner's chord rule covers); ``None`` if ``q``
+        attaches nowhere."""
+        idx, _ = self.attach(q, 1.0, k)      # only which nodes attach matters here, not the cost
         if len(idx) == 0:
             return None
         return dijkstra(self.matrix, directed=True, indices=idx, min_only=True)
@@ -125,9 +126,8 @@ class OracleFieldPlanner(Planner):
     where samples come from IK), ``neighbours`` per node, ``attach`` nearest nodes tried when
     attaching a point, ``softness`` of the soft minimum in units of the graph's median spacing,
     ``local_spacings`` (ends closer than this many graph spacings or steps α, whichever is
-    longer, use the chord between them), ``sag``
-    (chord-to-manifold bulge allowed, per unit length), and the loop's ``alpha``,
-    ``goal_radius``, ``max_iterations``."""
+    longer, use the chord between them), ``sag`` (chord-to-manifold bulge allowed, per unit
+    length), and the loop's ``alpha``, ``goal_radius``, ``max_iterations``."""
 
     id: ClassVar[str] = "cntfields-oracle"
 
