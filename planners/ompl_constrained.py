@@ -4,7 +4,8 @@ One generic adapter: the scenario's implicit rows ``F(q) = 0`` and their Jacobia
 ``ompl.base.Constraint``; the planner runs in one of OMPL's three constrained state spaces
 
 * ``projected`` — Newton projection of every sample and every interpolation step (the
-  configuration the C-NTFields paper calls *CBiRRT*);
+  C-NTFields paper's *CBiRRT* rows come from :mod:`planners.cbirrt`, which implements Berenson
+  et al.'s planner; this space behaves differently, see that module);
 * ``atlas`` — a lazily grown atlas of tangent-space charts (Jaillet & Porta);
 * ``tangent-bundle`` — the same charts, with the projection deferred (Kim et al.).
 
@@ -52,6 +53,12 @@ The validator densifies them *linearly* at ``scenario.resolution`` and checks ev
 ``delta=None`` therefore means ``min(0.05, scenario.resolution)``: OMPL's default, or the
 validator's resolution where that is finer. The chords then also stay within ``κ·delta²/8``
 of the manifold (curvature κ).
+
+**Shortcutting.** ``shortcut=N`` shortens each stage problem's path by ``N`` constrained
+shortcuts (:func:`planners._shortcut.shortcut`: the extension of Berenson et al.'s CBiRRT, steps
+of ``delta``, edges proven by the scenario's segment check) within the same deadline; the
+default 0 keeps the first solution, which is what the OMPL rows report. ``simplify`` is OMPL's
+own simplifier instead.
 
 **Seeds and memory.** ``ou.RNG.setSeed`` only seeds the generators created after it, so each
 query seeds it from ``query.seed`` and then builds its spaces, charts, planner and samplers
@@ -194,7 +201,8 @@ class _OMPLConstrainedPlanner(Planner):
                  tolerance: float | None = None, max_iterations: int = 50, range: float = 0.0,
                  epsilon: float = 0.05, rho: float = 0.25, exploration: float = 0.75,
                  alpha: float = math.pi / 8, max_charts: int = 200, separated: bool = True,
-                 simplify: bool = False, n_transitions: int = 8, projection: str = "scenario") -> None:
+                 simplify: bool = False, n_transitions: int = 8, projection: str = "scenario",
+                 shortcut: int = 0) -> None:
         if space not in SPACES:
             raise CmpbenchError(f"unknown OMPL constrained space {space!r}; use one of {', '.join(SPACES)}")
         if projection not in PROJECTIONS:
@@ -214,6 +222,7 @@ class _OMPLConstrainedPlanner(Planner):
         self.simplify = simplify            # shortcut the path with OMPL's simplifier (within budget)
         self.n_transitions = n_transitions  # sequenced manifolds: transition goals per stage
         self.projection = projection        # "scenario": its own project where it has one; "ompl": Newton
+        self.shortcut = shortcut            # constrained shortcuts of the found path (planners._shortcut); 0: none
 
     # ------------------------------------------------------------------------ setup
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
@@ -252,6 +261,8 @@ class _OMPLConstrainedPlanner(Planner):
             if path is None:
                 return PlanResult.failure(f"OMPL {info['status']} on stage problem {n + 1} of {len(stages)}",
                                           **extras)
+            if self.shortcut:
+                path = self._shortcut(source, path, rng, deadline, extras)
             pieces.append(path[1:])
             current = path[-1]
         waypoints = np.concatenate(pieces)
@@ -261,6 +272,21 @@ class _OMPLConstrainedPlanner(Planner):
         # leaves a jump. The validator judges it; the largest step helps to see why.
         extras["max_step"] = float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).max())
         return PlanResult(waypoints, True, extras)
+
+    def _shortcut(self, source: Any, path: np.ndarray, rng: np.random.Generator, deadline: float,
+                  extras: dict) -> np.ndarray:
+        """``shortcut`` constrained shortcuts of one stage problem's path (steps of ``delta``,
+        edges proven by the scenario's segment check), within the query's deadline."""
+        from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+
+        t0 = time.perf_counter()
+        extender = ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._delta)
+        before = path_length(path)
+        path, taken = shortcut(path, extender, rng, iterations=self.shortcut, deadline=deadline)
+        extras["first_solution_length"] = extras.get("first_solution_length", 0.0) + before
+        extras["shortcut_s"] = extras.get("shortcut_s", 0.0) + time.perf_counter() - t0
+        extras["shortcuts"] = extras.get("shortcuts", 0) + taken
+        return path
 
     def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
         for _ in range(_TRANSITION_ATTEMPTS):
@@ -342,7 +368,7 @@ class _OMPLConstrainedPlanner(Planner):
 
 
 class OMPLRRTConnect(_OMPLConstrainedPlanner):
-    """OMPL's RRT-Connect on a constrained space (``space="projected"`` is the paper's CBiRRT)."""
+    """OMPL's RRT-Connect on a constrained space."""
 
     id = "ompl-rrtconnect"
 

@@ -104,3 +104,21 @@ def test_bad_parameters_are_named(bad):
 @pytest.mark.parametrize("scenario_id", scenarios.ids())
 def test_conformance_on_every_scenario(scenario_id, one_torch_thread):
     check_planner(make_planner("cbirrt", shortcut_iterations=20), scenario_id, budget_s=5.0)
+
+
+@pytest.mark.parametrize("planner_id, params", [("ompl-rrtconnect", {"shortcut": 40}),
+                                                ("compnetx", {"shortcut_iterations": 40})])
+def test_other_sampling_planners_shortcut_along_the_manifold_on_request(planner_id, params, one_torch_thread):
+    sc = make_scenario("geometric-obstacles-v1")
+    q = sc.queries("test")[0]
+    lengths = {}
+    for p in ({}, params):
+        planner = make_planner(planner_id, **p)
+        planner.setup(sc, seed=0)
+        res = planner.solve(q.with_seed(3), Budget(10.0))
+        verdict = validate(sc, q, res.waypoints, res.claimed_solved)
+        assert verdict.status == "success", verdict
+        lengths[bool(p)] = verdict.length
+        if p:
+            assert res.extras["shortcuts"] > 0
+    assert lengths[True] < lengths[False]

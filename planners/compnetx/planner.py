@@ -16,6 +16,9 @@ within the scenario's tolerance, the step made progress and did not jump, and th
 chord from the previous state is valid (``is_valid`` and ``d_M ≤ tolerance`` at the
 scenario's resolution). The returned path is the joined tree branches, densified so that no two
 states are more than ``resolution`` apart, every inserted state projected onto the manifold.
+With ``shortcut_iterations`` > 0 that path is then shortened by constrained shortcuts
+(:func:`planners._shortcut.shortcut`, as CBiRRT does) within the same budget; the default 0
+keeps the configuration the paper's rows use.
 """
 from __future__ import annotations
 
@@ -77,12 +80,14 @@ class CoMPNetXPlanner(Planner):
     default_training_scenarios: ClassVar[list[str]] = ["geometric-v1", "geometric-obstacles-v1", "cup-v1", "door-v1"]
 
     def __init__(self, checkpoint: str | None = None, uniform_probability: float = 0.1,
-                 extend_step: float | None = None, max_extend_steps: int = 50, shortcut: bool = True) -> None:
+                 extend_step: float | None = None, max_extend_steps: int = 50, shortcut: bool = True,
+                 shortcut_iterations: int = 0) -> None:
         self.checkpoint = checkpoint                    # None: planners/checkpoints/compnetx/<scenario>.pt
         self.uniform_probability = uniform_probability
         self.extend_step = extend_step                  # None: the value stored with the model
         self.max_extend_steps = max_extend_steps        # per extension (a connect may repeat them)
         self.shortcut = shortcut                        # lazy-states contraction of the found path
+        self.shortcut_iterations = shortcut_iterations  # then constrained shortcuts (planners._shortcut); 0: none
 
     # ------------------------------------------------------------------------- training
     @classmethod
@@ -153,7 +158,10 @@ class CoMPNetXPlanner(Planner):
                     if self.shortcut:
                         path = self._contract(path, deadline)
                         extras["contracted_waypoints"] = len(path)
-                    return PlanResult(self._densify(path), True, extras)
+                    path = self._densify(path)
+                    if self.shortcut_iterations:
+                        path = self._manifold_shortcuts(path, rng, deadline, extras)
+                    return PlanResult(path, True, extras)
             trees.reverse()
         reason = "time budget exhausted" if time.perf_counter() >= deadline else "iteration budget exhausted"
         return PlanResult.failure(reason, **stats, nodes=trees[0].n + trees[1].n)
@@ -223,6 +231,20 @@ class CoMPNetXPlanner(Planner):
                 out.append(path[i + 1:j + 1])
             i = j
         return np.concatenate(out)
+
+    def _manifold_shortcuts(self, path: np.ndarray, rng: np.random.Generator, deadline: float,
+                            extras: dict) -> np.ndarray:
+        """``shortcut_iterations`` constrained shortcuts of the densified path (steps of the
+        scenario's resolution, edges proven by its segment check), as CBiRRT shortcuts."""
+        from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+
+        sc, t0 = self.scenario, time.perf_counter()
+        extender = ConstrainedExtender(sc, projector(sc, min(1e-4, sc.tolerance / 100)), sc.resolution)
+        extras["first_solution_length"] = path_length(path)
+        path, extras["shortcuts"] = shortcut(path, extender, rng, iterations=self.shortcut_iterations,
+                                             deadline=deadline)
+        extras["shortcut_s"] = time.perf_counter() - t0
+        return path
 
     def _chords_ok(self, states: np.ndarray) -> np.ndarray:
         """For each straight chord between successive ``states``, whether it stays valid and
