@@ -60,7 +60,7 @@ class SlowPlanner(Planner):
 
     def solve(self, query, budget):
         time.sleep(self.delay_s)
-        return PlanResult(_arc(query), True)
+        return PlanResult(_arc(query), True, extras={"max_iterations": budget.max_iterations})
 
 
 class CheckpointPlanner(Planner):

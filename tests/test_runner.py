@@ -220,3 +220,13 @@ def test_resume_refuses_rows_planned_on_other_query_files(tmp_path):
 
     with pytest.raises(CmpbenchError, match="query file sphere-v1.json changed"):
         run_suite(suite({"id": "great-circle"}, max_queries=2, budget_s=5), tmp_path, resume=True, progress=False)
+
+
+def test_max_iterations_reaches_the_planner_budget_from_the_suite_and_the_command_line(tmp_path, capsys):
+    result = run_suite(suite({"id": "test-slow", "params": {"delay_s": 0}, "max_iterations": 7}, max_queries=1),
+                       tmp_path / "suite", progress=False)
+    assert result.counts and json.loads(rows(tmp_path / "suite")[0]["planner_extras"]) == {"max_iterations": 7}
+    code, _, err = run_cli(capsys, "run", "--scenario", "sphere-v1", "--planner", "test-slow[delay_s=0]",
+                           "--max-iterations", 3, "--queries", "0:1", "--out", tmp_path / "cli")
+    assert code == 0, err
+    assert json.loads(rows(tmp_path / "cli")[0]["planner_extras"]) == {"max_iterations": 3}

@@ -34,7 +34,7 @@ def test_a_scenario_package_ships_its_queries_passes_the_kit_and_runs(tmp_path):
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-package\nVersion: 1.2\n")
     (dist / "entry_points.txt").write_text("[cmpbench.scenarios]\nmy-circle-v1 = my_package.my_scenario:MyCircleScenario\n")
-    env = dict(os.environ, PYTHONPATH=str(site))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), str(REPO)]))   # this checkout
     work = tmp_path / "work"
     work.mkdir()
 
