@@ -149,7 +149,11 @@ def _accepted_params(planner_id: str) -> tuple[set[str] | None, set[str]]:
     """(accepted keyword names or None for any, required names) of a planner's ``__init__``."""
     from cmpbench.planner import Planner
 
-    cls = planner_registry.resolve(planner_id)
+    try:
+        cls = planner_registry.resolve(planner_id)
+    except ImportError as err:
+        raise CmpbenchError(f"planner {planner_id!r} cannot be imported ({type(err).__name__}: {err}); "
+                            "install what it needs or drop it from the suite") from None
     if cls.__init__ is Planner.__init__:
         return set(), set()
     params = list(inspect.signature(cls.__init__).parameters.values())[1:]
