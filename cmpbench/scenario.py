@@ -164,18 +164,21 @@ class Scenario(abc.ABC):
     @property
     def query_file(self) -> Path:
         """The frozen query file ``queries/<id>.json``: the first found beside the module that
-        defines the scenario or in a package folder above it, so a scenario package ships its
-        own queries (``my_package/queries/my-scenario-v1.json``). Where none exists yet
-        (``cmpbench queries ID --write``) it goes beside the module. Override to put it elsewhere."""
-        module_dir = Path(inspect.getfile(type(self))).resolve().parent
-        folder = module_dir
-        while True:
-            candidate = folder / "queries" / f"{self.id}.json"
-            if candidate.exists():
-                return candidate
-            if not (folder / "__init__.py").exists():
-                return module_dir / "queries" / f"{self.id}.json"
-            folder = folder.parent
+        defines the scenario (or a scenario class it derives from) or in a package folder above
+        it, so a scenario package ships its own queries (``my_package/queries/my-scenario-v1.json``).
+        Where none exists yet (``cmpbench queries ID --write``) it goes beside the module.
+        Override to put it elsewhere."""
+        classes = [c for c in type(self).__mro__ if issubclass(c, Scenario) and c is not Scenario]
+        for cls in classes:
+            folder = Path(inspect.getfile(cls)).resolve().parent
+            while True:
+                candidate = folder / "queries" / f"{self.id}.json"
+                if candidate.exists():
+                    return candidate
+                if not (folder / "__init__.py").exists():
+                    break
+                folder = folder.parent
+        return Path(inspect.getfile(type(self))).resolve().parent / "queries" / f"{self.id}.json"
 
     def generate_queries(self) -> dict:
         """Rebuild the query file's content deterministically from its seed (for the
