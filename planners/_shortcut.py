@@ -54,7 +54,6 @@ class ConstrainedExtender:
 
     def __init__(self, scenario: Scenario, project: Projector, step: float, *, min_progress: float = 0.1) -> None:
         self.scenario, self.project, self.step, self.min_progress = scenario, project, step, min_progress
-        self.lo, self.hi = scenario.bounds[:, 0], scenario.bounds[:, 1]
         self.calls = {"project": 0, "segment": 0}
 
     def extend(self, q: np.ndarray, target: np.ndarray, deadline: float, *,
@@ -65,23 +64,24 @@ class ConstrainedExtender:
         ``"state"`` only checks each new state (``is_valid``) and ``"none"`` nothing, leaving
         the edges to the caller (:meth:`edges_free`, one batch)."""
         states: list[np.ndarray] = []
-        step, reach, lo, hi = self.step, 1e-9 * max(1.0, self.step), self.lo, self.hi
-        norm = _norm
-        dist = norm(target - q)
+        step, reach, min_progress = self.step, 1e-9 * max(1.0, self.step), self.min_progress
+        diff = target - q
+        dist = math.sqrt(diff @ diff)
         while dist > reach and (max_steps is None or len(states) < max_steps):
             if time.perf_counter() > deadline:
                 return states, False
             self.calls["project"] += 1
-            candidate, ok = self.project(target if dist <= step else q + (step / dist) * (target - q))
+            candidate, ok = self.project(target if dist <= step else q + (step / dist) * diff)
             if not ok:
                 break
-            new_dist = norm(target - candidate)
+            diff = target - candidate
+            new_dist = math.sqrt(diff @ diff)
             if new_dist <= reach:
                 candidate, new_dist = target, 0.0   # an on-manifold target is kept exactly, so trees and paths join there
-            if (candidate < lo).any() or (candidate > hi).any():
-                break
-            if norm(candidate - q) > 2 * step or dist - new_dist < self.min_progress * min(step, dist):
+            moved = candidate - q
+            if moved @ moved > 4 * step * step or dist - new_dist < min_progress * min(step, dist):
                 break   # a jump to another sheet, farther from the target, or stalled
+            # bounds: part of both checks (and of the caller's, with check="none")
             if check == "segment" and not self.edges_free([q, candidate]):
                 break
             if check == "state" and not self.scenario.is_valid(candidate[None])[0]:
@@ -143,3 +143,59 @@ def shortcut(path: np.ndarray, extender: ConstrainedExtender, rng: np.random.Gen
             path = np.concatenate([path[:i + 1], np.array(states[:-1]).reshape(-1, path.shape[1]), path[j:]])
             taken += 1
     return path, taken
+
+
+def meeting_point(x: np.ndarray, first: Projector, second: Projector, *, tol: float,
+                  max_iter: int = 50) -> tuple[np.ndarray, bool]:
+    """A point near ``x`` on both manifolds (where two stages of a sequenced manifold meet), by
+    alternating projections (von Neumann), which converge where the two meet transversally."""
+    c = np.asarray(x, dtype=np.float64)
+    for _ in range(max_iter):
+        c, ok = first(c)
+        if not ok:
+            return c, False
+        d, ok = second(c)
+        if not ok:
+            return c, False
+        if _norm(d - c) < tol:
+            return d, True
+        c = d
+    return c, False
+
+
+def shortcut_transition(before: np.ndarray, after: np.ndarray, first: ConstrainedExtender,
+                        second: ConstrainedExtender, rng: np.random.Generator, *, iterations: int,
+                        deadline: float, tol: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Shortcuts across the meeting point of two consecutive stage pieces: ``before`` (on
+    ``first``'s manifold) ends where ``after`` (on ``second``'s) starts. Each try picks a state
+    of each piece, moves the meeting point to where both manifolds meet near the middle of
+    those two states, and walks from the first state to it on the first manifold and from it to
+    the second state on the second; it is taken when that is shorter and its edges are proven.
+    The per-piece :func:`shortcut` cannot move the meeting point, which a first solution picks
+    at random. Returns the two new pieces (still meeting in one state) and how many were taken."""
+    taken, scenario = 0, first.scenario
+    for _ in range(iterations):
+        if len(before) < 2 or len(after) < 2 or time.perf_counter() > deadline:
+            break
+        i, j = int(rng.integers(len(before) - 1)), int(rng.integers(1, len(after)))
+        old = path_length(before[i:]) + path_length(after[: j + 1])
+        c, ok = meeting_point((before[i] + after[j]) / 2, first.project, second.project, tol=tol)
+        if not ok or _norm(c - before[i]) + _norm(after[j] - c) >= old or not scenario.is_valid(c[None])[0]:
+            continue
+        budget = int(np.ceil(old / min(first.step, second.step))) + 1
+        walk_a, reached_a = first.extend(before[i], c, deadline, max_steps=budget, check="none")
+        if not reached_a:
+            continue
+        walk_b, reached_b = second.extend(c, after[j], deadline, max_steps=budget, check="none")
+        if not reached_b:
+            continue
+        new_a, new_b = np.array([before[i], *walk_a]), np.array([c, *walk_b])
+        if path_length(new_a) + path_length(new_b) >= old - 1e-12:
+            continue
+        if not (scenario.is_valid(new_a[1:]).all() and scenario.is_valid(new_b[1:-1]).all()
+                and first.edges_free(new_a) and second.edges_free(new_b)):
+            continue
+        before = np.concatenate([before[:i], new_a])
+        after = np.concatenate([new_b[:-1], after[j:]])
+        taken += 1
+    return before, after, taken

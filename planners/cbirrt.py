@@ -40,7 +40,7 @@ import numpy as np
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
-from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut, shortcut_transition
 
 #: Seconds kept back from the budget for assembling the path.
 TIME_MARGIN_S = 0.02
@@ -171,6 +171,12 @@ class CBiRRTPlanner(Planner):
                 pieces[k], n_taken = shortcut(piece, extender, rng, deadline=deadline,
                                               iterations=int(np.ceil(self.shortcut_iterations * shares[k])))
                 taken += n_taken
+            for k in range(len(pieces) - 1):   # then move the meeting points of the stage pieces
+                pieces[k], pieces[k + 1], n_taken = shortcut_transition(
+                    pieces[k], pieces[k + 1], extenders[k], extenders[k + 1], rng, deadline=deadline,
+                    iterations=int(np.ceil(self.shortcut_iterations / 2)), tol=self._tol)
+                taken += n_taken
+            for extender in extenders:
                 self._count(extender, extras)
         extras["shortcut_s"], extras["shortcuts"] = time.perf_counter() - t1, taken
         waypoints = np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])

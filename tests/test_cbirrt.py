@@ -122,3 +122,14 @@ def test_other_sampling_planners_shortcut_along_the_manifold_on_request(planner_
         if p:
             assert res.extras["shortcuts"] > 0
     assert lengths[True] < lengths[False]
+
+
+def test_meeting_point_lies_on_both_stages_where_they_meet():
+    from planners._shortcut import meeting_point
+
+    sc = make_scenario("geometric-v1")
+    upper, cylinder = sc.stages[0], sc.stages[1]
+    c, ok = meeting_point(np.array([2.7, 0.4, 3.1]), projector(upper, 1e-9), projector(cylinder, 1e-9), tol=1e-10)
+    assert ok
+    assert upper.distance(c[None])[0] < 1e-8 and cylinder.distance(c[None])[0] < 1e-8
+    assert np.hypot(c[0], c[1]) == pytest.approx(2.0) and c[2] == pytest.approx(2.4)
