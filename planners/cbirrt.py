@@ -9,23 +9,34 @@ manifold and kept if the edge is valid), then extends the other tree from its ne
 towards the last state reached, the same way (the *connect*); the trees meet when that
 extension reaches the state; then the trees swap roles. The joined path is shortened by
 ``shortcut_iterations`` constrained shortcuts (:func:`planners._shortcut.shortcut`; shared
-among the stage pieces of a sequenced manifold by their lengths), inside the same budget. Every edge is checked with ``scenario.segment_free`` — the check the
-validator judges paths with — so the planner's paths pass it whenever the scenario's check is
-exact.
+among the stage pieces of a sequenced manifold by their lengths), inside the same budget;
+``shortcut_iterations=0`` returns the first solution.
+
+**Edges.** Every edge of a returned path has passed the scenario's segment check
+(``certify_segments`` where the scenario has it, else ``segment_free``) — the check the
+validator judges paths with. With ``lazy=True`` (the default) the trees grow with a check of
+each new *state* only, and the edges of a path found are proven when it is found, in one batch;
+a refuted edge cuts its subtree out of the tree and the search goes on. Proving an edge on the
+arm (pybullet distance bounds, bisected) costs about ten times a state check, and most tree
+edges never end up on a path: lazy checking (as in Bohlin & Kavraki's Lazy PRM) keeps the
+search's cost where the path is. ``lazy=False`` proves every edge as it is grown, as the
+original does.
 
 **Sequenced manifolds** (``geometric-v1``, whose manifold is a union of stages) are planned as
 the OMPL adapter does (see :mod:`planners.ompl_constrained`): one stage problem per stage from
 the start's stage to the goal's, the goal tree of each rooted at ``n_transitions`` valid
 points where the stage meets the next; the transition point reached starts the next stage.
-Each stage's piece is shortcut on its own stage.
+Each stage's piece is shortcut on its own stage; then shortcuts across each meeting point
+(:func:`planners._shortcut.shortcut_transition`, ``shortcut_iterations / 2`` tries each) move
+the point where two pieces meet, which the first solution picks among random transition points.
 
 **What differs from the OpenRAVE implementation** (Berenson's ``cbirrt2`` plugin): the
 projection is the scenario's own ``project`` (Newton with joint-limit clamping on the arm, a
 closed form elsewhere) instead of the Task Space Region Jacobian pseudo-inverse; constraints
 are the scenario's implicit rows instead of TSR chains; there is no TSR-based goal sampling
 (the goal is a configuration); nearest neighbours use the Euclidean joint distance with no
-joint weights; shortcutting draws two random path states (not random path parameters) and
-keeps a shortcut only when it is shorter.
+joint weights; edges are proven lazily by default (above); shortcutting draws two random path
+states (not random path parameters) and keeps a shortcut only when it is shorter.
 
 Extras: ``first_solution_s`` and ``first_solution_length`` (before shortcutting),
 ``shortcut_s``, ``shortcuts`` (taken), ``nodes`` and the extender's call counts.
