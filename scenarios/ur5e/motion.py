@@ -171,8 +171,8 @@ class MotionCertifier:
 
     def _compute(self, q: np.ndarray, keys: list[bytes]) -> None:
         sc = self.sc
-        d_m = sc.manifold_distance(q)
         origins, _, t_tcp = sc.kin.forward(q)
+        d_m = self._manifold_bound(q, t_tcp[:, :3, 3])
         tcp = t_tcp[:, :3, 3]
         values = np.zeros((len(q), 17))
         values[:, 2], values[:, 5:] = d_m, self._radii(origins, tcp)
@@ -194,6 +194,23 @@ class MotionCertifier:
             self._cache[key] = (reason, values[i])
         while len(self._cache) > CACHE_SIZE:
             self._cache.popitem(last=False)
+
+    def _manifold_bound(self, q: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+        """``d_M``, or an upper bound on it where that proves the tolerance. door: the handle
+        pose at the door angle ``θ(q)`` the TCP implies is one of the poses ``d_M`` minimises
+        over (if ``θ(q) ∈ [0, θ_max]``), and its distance is ``√(F₀² + F₁² + ℓ²‖F₂:₅‖²)`` in closed
+        form (the TCP and the handle lie at the same angle about the hinge; ``‖log‖`` is the
+        rotation angle); the exact minimisation runs only where that bound exceeds the tolerance."""
+        sc = self.sc
+        if self.door_body is None:
+            return sc.manifold_distance(q)
+        f = np.atleast_2d(sc.constraint(q))
+        bound = np.sqrt(f[:, 0] ** 2 + f[:, 1] ** 2 + (self.lever * np.linalg.norm(f[:, 2:], axis=1)) ** 2)
+        theta = sc.door_angle(tcp)
+        exact = ~((theta >= 0) & (theta <= sc.door.theta_max) & (bound <= sc.tolerance))
+        if exact.any():
+            bound[exact] = sc.manifold_distance(q[exact])
+        return bound
 
     def _radii(self, origins: np.ndarray, tcp: np.ndarray) -> np.ndarray:
         """``[N, 12]``: per joint ``i`` at each configuration, the farthest robot point and the
