@@ -24,7 +24,8 @@ from cmpbench.scenario import Scenario
 from cmpbench.types import Query
 
 
-#: Segments certified per call: a rejected path stops at its first failing chunk.
+#: Segments certified in the first call, then 4x more per call: a rejected path stops at its first
+#: failing chunk, a valid one costs a few calls.
 SEGMENT_CHUNK = 32
 
 
@@ -95,11 +96,13 @@ def validate(scenario: Scenario, query: Query, waypoints: np.ndarray | None, cla
     endpoints = _endpoint_gap(scenario, query, wp)
     if endpoints:
         return Validation("invalid_path", endpoints, **common)
-    for start in range(0, len(wp) - 1, SEGMENT_CHUNK):       # in path order: stop at the first failure
-        stop = min(start + SEGMENT_CHUNK, len(wp) - 1)
+    start, chunk = 0, SEGMENT_CHUNK
+    while start < len(wp) - 1:                  # in path order, growing chunks: stop at the first failure
+        stop = min(start + chunk, len(wp) - 1)
         for i, reason in enumerate(scenario.certify_segments(wp[start:stop], wp[start + 1:stop + 1]), start):
             if reason:
                 return Validation("invalid_path", f"segment {i} of {len(wp) - 1} {reason}", **common)
+        start, chunk = stop, 4 * chunk
     return Validation("success", "", **common)
 
 
