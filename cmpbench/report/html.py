@@ -157,7 +157,7 @@ def _drill_data(directory: Path, runs: pd.DataFrame) -> dict:
         info = {"kind": "projected" if dim == 3 else "joints", "paths": {}}
         project = None
         if dim == 3:
-            project, info["cloud"] = _projection(scenario_id, np.vstack([p for _, p in found]))
+            project, info["cloud"] = _projection(scenario_id)
         for r, p in found:
             drawn = _thin(p) if project is None else _thin(p) @ project
             info["paths"].setdefault(str(r["query_id"]), {})[r["config"]] = np.round(drawn, 4).tolist()
@@ -165,14 +165,11 @@ def _drill_data(directory: Path, runs: pd.DataFrame) -> dict:
     return {"queries": queries, "paths": paths}
 
 
-def _projection(scenario_id: str, points: np.ndarray) -> tuple[np.ndarray, list]:
+def _projection(scenario_id: str) -> tuple[np.ndarray, list]:
     """The manifold's two main directions (PCA of samples on it) and the projected samples."""
     from cmpbench.registry import make_scenario
 
-    try:
-        cloud = make_scenario(scenario_id).sample_on_manifold(CLOUD_POINTS, np.random.default_rng(0))
-    except Exception:  # a scenario that cannot sample its manifold: project the paths' own points
-        cloud = points[np.linspace(0, len(points) - 1, min(len(points), CLOUD_POINTS)).astype(int)]
+    cloud = make_scenario(scenario_id).sample_on_manifold(CLOUD_POINTS, np.random.default_rng(0))
     centred = cloud - cloud.mean(axis=0)
     axes = np.linalg.svd(centred, full_matrices=False)[2][:2].T       # [3, 2]
     axes *= np.sign(axes[np.abs(axes).argmax(axis=0), [0, 1]])        # a fixed sign: deterministic pictures
