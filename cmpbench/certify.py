@@ -44,6 +44,12 @@ def certify_by_bisection(a: np.ndarray, b: np.ndarray, evaluate: Evaluate, prove
     n_seg = len(a)
     norm = step_norm or (lambda d: np.linalg.norm(d, axis=1))
     n_pieces = np.maximum(1, np.ceil(norm(b - a) / initial_step).astype(np.int64))
+    if n_seg == 1 and n_pieces[0] == 1:         # a planner's short edge: often proven in one step
+        reasons, values = evaluate(np.concatenate([a, b]))
+        if reasons[0] or reasons[1]:
+            return [f"at t = {0 if reasons[0] else 1}: {reasons[0] or reasons[1]}"]
+        if proven(a, b, values[:1], values[1:])[0]:
+            return [""]
     seg = np.repeat(np.arange(n_seg), n_pieces + 1)
     t = np.concatenate([np.arange(k + 1) / k for k in n_pieces])
     reasons, values = evaluate(_at(a, b, seg, t))
