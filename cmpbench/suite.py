@@ -305,9 +305,11 @@ def parse_suite(raw: Any, name: str = "suite", *, budget_s: float | None = None,
                 _fail(f"{pre}scenarios[{si}]", str(err))
         for cfg in _planner_configs(group.get("planners"), f"{pre}planners", defaults, overrides):
             for sid in scen:
-                if (cfg.label, sid) in labels:
-                    _fail(f"{pre}planners", f"planner config {cfg.label!r} appears twice on {sid}; give it a `label`")
-                labels.add((cfg.label, sid))
+                # Rows are keyed by (config, scenario, split, …): one config may run on several splits.
+                if (cfg.label, sid, split) in labels:
+                    _fail(f"{pre}planners", f"planner config {cfg.label!r} appears twice on {sid} ({split} split); "
+                          "give it a `label`")
+                labels.add((cfg.label, sid, split))
                 for rep in range(cfg.repetitions):
                     shards.append(Shard(group.get("name", f"group{gi}"), cfg, sid, targets[sid], split, rep,
                                         base_seed, max_q, selection))
