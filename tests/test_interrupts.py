@@ -92,3 +92,25 @@ def test_ctrl_c_stops_at_once_without_a_crash_row_and_resume_fills_exactly_the_g
     keys = [(r["query_id"], r["repetition"]) for r in rows(out)]
     assert len(keys) == ROWS and len(set(keys)) == ROWS
     assert all(r["status"] in ("success", "invalid_path") for r in rows(out))
+
+
+def test_a_second_ctrl_c_exits_at_once():
+    """The first SIGINT asks the run to stop; a second one (the stop is taking too long) kills
+    the workers and exits with 130 without waiting."""
+    script = textwrap.dedent("""
+        import os, signal, threading, time
+        from cmpbench.execution.run import _Interrupts
+        stop = threading.Event()
+        with _Interrupts(stop):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
+            assert stop.is_set()
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(30)
+        raise SystemExit(0)
+    """)
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert done.returncode == 130, done.stderr
+    assert "stopping (Ctrl-C again to kill at once)" in done.stderr
+    assert time.monotonic() - t0 < 20
