@@ -56,6 +56,8 @@ from planners._shortcut import ConstrainedExtender, path_length, projector, shor
 #: Seconds kept back from the budget for assembling the path.
 TIME_MARGIN_S = 0.02
 _TRANSITION_ATTEMPTS = 20
+#: Lazily grown edges proven per batch when a path is found.
+PROOF_CHUNK = 32
 
 
 class _Tree:
@@ -223,19 +225,22 @@ class CBiRRTPlanner(Planner):
             if owner is None or not owner[0].proven[owner[1]]:
                 owners.append(owner)
                 open_edges.append(k)
-        if not open_edges:
-            return path
-        failed = extender.edge_failures_of(path, open_edges)
-        ok = True
-        for owner, bad in zip(owners, failed):
-            if owner is None:
-                ok &= not bad
-            elif bad:
-                owner[0].prune(owner[1])
-                ok = False
-            else:
-                owner[0].proven[owner[1]] = True
-        return path if ok else None
+        # in chunks along the path, stopping at the first refuted one: what was proven stays
+        # proven (per node), so a later path through the same edges does not prove them again
+        for c in range(0, len(open_edges), PROOF_CHUNK):
+            ok = True
+            chunk = slice(c, c + PROOF_CHUNK)
+            for owner, bad in zip(owners[chunk], extender.edge_failures_of(path, open_edges[chunk])):
+                if owner is None:
+                    ok &= not bad
+                elif bad:
+                    owner[0].prune(owner[1])
+                    ok = False
+                else:
+                    owner[0].proven[owner[1]] = True
+            if not ok:
+                return None
+        return path
 
     def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
         for _ in range(_TRANSITION_ATTEMPTS):
