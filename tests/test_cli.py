@@ -170,3 +170,11 @@ def test_every_readme_command_is_accepted_and_the_sphere_ones_run_as_written(tmp
         code, out, err = run_cli(capsys, *argv)
         assert code == 0, (argv, err)
     assert len(rows(tmp_path / "build" / "try")) == 3 * 2 * 5
+
+
+def test_resuming_a_finished_run_changes_nothing(finished, capsys):
+    before = {name: (finished / name).read_bytes() for name in ("runs.csv", "manifest.json")}
+    code, out, err = run_cli(capsys, "run", "--scenario", "sphere-v1", "--planner", "great-circle", "--queries",
+                             "test-0:3", "--out", finished, "--resume")
+    assert code == 0 and "nothing left to run" in out, err
+    assert {name: (finished / name).read_bytes() for name in before} == before

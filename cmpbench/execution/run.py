@@ -37,6 +37,8 @@ class RunResult:
     interrupted: bool = False
 
     def summary_line(self) -> str:
+        if not self.counts and not self.interrupted:
+            return f"nothing left to run: every row of this suite is in {self.out}/runs.csv"
         return (f"{sum(self.counts.values())} rows -> {self.out}/runs.csv ("
                 + ", ".join(f"{k} {v}" for k, v in sorted(self.counts.items())) + ")")
 
@@ -125,6 +127,9 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, executor: 
     store = ResultStore(out, retry=RETRIED_STATUSES)
     done = store.finished_keys()
     work = _work(planned, done)
+    if not work:   # nothing left to plan: leave the manifest as it is (no empty batch)
+        store.close()
+        return RunResult(out, {}, [])
     total = sum(len(w.tasks) for w in work)
     append_batch(out, batch_record(suite, argv or sys.argv, files) | {"rows_todo": total, "rows_done_before": len(done)})
     os.environ.setdefault("OMP_NUM_THREADS", str(suite.threads))
