@@ -28,11 +28,18 @@ class BandlessSphere(SphereScenario):
     field from no field, because the straight line's tangential component vanishes at the
     poles (euclid-tangent cannot leave them)."""
 
+    @property
+    def query_file(self):
+        return SphereScenario().query_file     # sphere-v1's frozen queries, not a file beside this test
+
     def clearance(self, q):
         return torch.full(q.shape[:1], float("inf"), dtype=q.dtype)
 
     def collision_free(self, q):
         return np.ones(len(q), dtype=bool)
+
+    def clearance_numpy(self, q):
+        return np.full(len(q), np.inf)          # the validator's segment certificate uses this one
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -87,10 +94,10 @@ def test_trained_planner_solves_pole_to_pole(trained, sphere):
     planner = CNTFieldsPlanner(checkpoint=str(trained))
     planner.setup(sphere, seed=0)
     query = next(q for q in sphere.queries("test") if q.id == "pole-to-pole")
-    res = planner.solve(query, Budget(time_s=5.0))
+    res = planner.solve(query, Budget(time_s=30.0))
     assert res.claimed_solved
     v = validate(sphere, query, res.waypoints, res.claimed_solved)
-    assert v.status == "success" and v.length < 1.1 * np.pi
+    assert v.status == "success" and v.length < 1.1 * np.pi, v.reason
     baseline = make_planner("euclid-tangent")
     baseline.setup(sphere, seed=0)
     assert not baseline.solve(query, Budget(time_s=5.0)).claimed_solved

@@ -100,8 +100,9 @@ def bidirectional_descent(scenario: Scenario, starts: np.ndarray, goals: np.ndar
             if broken[i]:
                 why = "the field produced a non-finite step"
             else:
-                why = f"{'time budget' if capped == 'time_budget' else f'iteration cap {max_iterations}'} reached " \
-                      f"({kind.replace('_', ' ')}); the ends are {gap:.3g} apart (r_g {goal_radius:.3g})"
+                cap = "time budget" if capped == "time_budget" else f"iteration cap {max_iterations}"
+                cause = "" if kind == capped else f" ({kind.replace('_', ' ')})"
+                why = f"{cap} reached{cause}; the ends are {gap:.3g} apart (r_g {goal_radius:.3g})"
             results.append(PlanResult.failure(why, **extras))
         else:
             path = np.concatenate([hist_a[:k + 1, i], hist_b[k::-1, i]])
