@@ -137,8 +137,8 @@ class MotionCertifier:
         d_door = np.inf
         if self.door_body is not None:
             door_box = np.array(p.getAABB(self.door_body, physicsClientId=cid))[None]
-            door_gaps = _gaps(boxes[self.moving], door_box)[:, 0]
-            d_door = self._bound(door_gaps, lambda k: self._closest(self.door_body, self.links[k]))
+            door_gaps = _gaps(boxes, door_box)[:, 0]         # the base too: the door moves towards it
+            d_door = self._bound(door_gaps, lambda k: self._closest(self.door_body, self.all_links[k]))
         return colliding, d_static, d_door
 
     @staticmethod
