@@ -1,6 +1,7 @@
 """report/index.html: self-contained, and working in a real browser (Debian's headless chromium,
 driven by selenium through Debian's chromedriver; skipped where they are not installed —
 CI installs them)."""
+import base64
 import json
 import os
 import re
@@ -32,7 +33,7 @@ def test_the_page_embeds_everything_and_fetches_nothing(page):
     text = (page / "report" / "index.html").read_text()
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)|url\(\s*["']?https?:|@import""", text)
     pngs = sorted((page / "report" / "figures").glob("*.png"))
-    assert pngs and text.count('src="data:image/png;base64,') == len(pngs)
+    assert pngs and all(base64.b64encode(p.read_bytes()).decode() in text for p in pngs)
     md_tables = sum(f.read_text().count("\n|---") for f in (page / "report").glob("*.md"))
     assert text.count('<table class="data"') == md_tables + 1  # + the table of all runs
     data = json.loads(re.search(r'<script type="application/json" id="cmpbench-data">(.*?)</script>', text, re.S)[1])

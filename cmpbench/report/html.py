@@ -31,10 +31,29 @@ CLOUD_POINTS = 500    # manifold samples under each projected path
 
 
 # ----------------------------------------------------------------------------- Markdown
-def _inline(text: str) -> str:
-    out = html.escape(text, quote=False)
-    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+def _image(match: re.Match, base: Path | None) -> str:
+    """``![alt](file)``: a PNG beside the Markdown, embedded; anything else stays its alt text."""
+    alt, target = match.group(1), match.group(2)
+    file = (base / target) if base is not None and "://" not in target else None
+    if file is not None and file.suffix == ".png" and file.exists():
+        return f'<img class="inline" alt="{html.escape(alt)}" src="{_png(file)}">'
+    return html.escape(alt)
+
+
+def _inline(text: str, base: Path | None = None) -> str:
+    """Inline Markdown: images (embedded), links (relative ones kept, others as text), code, bold."""
+    pieces = re.split(r"(!\[[^\]]*\]\([^)]*\))", text)
+    out = []
+    for k, piece in enumerate(pieces):
+        if k % 2:
+            out.append(_image(re.match(r"!\[([^\]]*)\]\(([^)]*)\)", piece), base))
+            continue
+        piece = html.escape(piece, quote=False)
+        piece = re.sub(r"\[([^\]]+)\]\(([^)\s:]+)\)", r'<a href="\2">\1</a>', piece)  # relative links only
+        piece = re.sub(r"\[([^\]]+)\]\(([^)]+)\)", r"\1 (\2)", piece)
+        piece = re.sub(r"`([^`]+)`", r"<code>\1</code>", piece)
+        out.append(re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", piece))
+    return "".join(out)
 
 
 def _cells(line: str) -> list[str]:
@@ -49,9 +68,10 @@ def _table(lines: list[str]) -> str:
     return f'<div class="tablewrap"><table class="data"><thead><tr>{ths}</tr></thead><tbody>{rows}</tbody></table></div>'
 
 
-def markdown_to_html(text: str) -> str:
+def markdown_to_html(text: str, base: Path | None = None) -> str:
     """The Markdown the report writes — headings, pipe tables, lists, paragraphs — as HTML;
-    headings move one level down (the page's title is its only ``h1``)."""
+    headings move one level down (the page's title is its only ``h1``); images relative to
+    ``base`` are embedded."""
     out, lines, i = [], text.splitlines(), 0
     while i < len(lines):
         line = lines[i]
@@ -78,7 +98,7 @@ def markdown_to_html(text: str) -> str:
             while i < len(lines) and lines[i].strip() and not re.match(r"(#{1,5}\s|\s*\||\s*[-*] )", lines[i]):
                 para.append(lines[i].strip())
                 i += 1
-            out.append(f"<p>{_inline(' '.join(para))}</p>")
+            out.append(f"<p>{_inline(' '.join(para), base)}</p>")
     return "\n".join(out)
 
 
@@ -194,7 +214,7 @@ def write_html(directory: Path) -> Path:
     report = directory / "report"
     sections = []
     for md in sorted(report.glob("*.md"), key=lambda f: (FIRST.index(f.name) if f.name in FIRST else len(FIRST), f.name)):
-        sections.append((md.stem, markdown_to_html(md.read_text())))
+        sections.append((md.stem, markdown_to_html(md.read_text(), base=report)))
     sections += [("figures", "<h2>Figures</h2>" + _figures(report / "figures")),
                  ("drilldown", '<h2>Per-query drill-down</h2><p>Pick a scenario and a query (or click a run below): '
                                'every planner\'s runs on it, and each valid path.</p><div class="filters">'
