@@ -44,7 +44,7 @@ def run(scenario_id: str, split: str, query_id: str | None, limit: int | None, s
                      "time_s": elapsed, "length": check.length,
                      "first_solution_s": res.extras.get("first_solution_s", np.nan),
                      "first_solution_length": res.extras.get("first_solution_length", np.nan),
-                     "shortcuts": res.extras.get("shortcuts", 0)})
+                     "shortcuts": res.extras.get("shortcuts", 0), "segment_s": res.extras.get("segment_s", np.nan)})
     return rows
 
 
@@ -56,7 +56,7 @@ def summary(rows: list[dict]) -> dict:
         return (float(v.mean()), float(v.std())) if len(v) else (np.nan, np.nan)
     return {"runs": len(rows), "success": len(ok), "success_rate": len(ok) / max(1, len(rows)),
             "time_s": stat("time_s"), "first_solution_s": stat("first_solution_s"), "length": stat("length"),
-            "first_solution_length": stat("first_solution_length"),
+            "first_solution_length": stat("first_solution_length"), "segment_s": stat("segment_s"),
             "failures": sorted({f"{r['query']}: {r['status']} {r['reason']}" for r in rows if r["status"] != "success"})}
 
 
@@ -78,7 +78,8 @@ def main() -> None:
     (ln, lns), (fl, fls) = out["length"], out["first_solution_length"]
     print(f"cbirrt {params} on {args.scenario} {split}{' ' + args.query if args.query else ''}: "
           f"{out['success']}/{out['runs']} ({100 * out['success_rate']:.0f} %), "
-          f"time {t:.3f} ± {ts:.3f} s (first solution {ft:.3f} ± {fts:.3f} s), "
+          f"time {t:.3f} ± {ts:.3f} s (first solution {ft:.3f} ± {fts:.3f} s; "
+          f"segment checks {out['segment_s'][0]:.3f} s), "
           f"length {ln:.2f} ± {lns:.2f} (first solution {fl:.2f} ± {fls:.2f})")
     for line in out["failures"]:
         print("  failed:", line)

@@ -54,7 +54,7 @@ class ConstrainedExtender:
 
     def __init__(self, scenario: Scenario, project: Projector, step: float, *, min_progress: float = 0.1) -> None:
         self.scenario, self.project, self.step, self.min_progress = scenario, project, step, min_progress
-        self.calls = {"project": 0, "segment": 0}
+        self.calls = {"project": 0, "segment": 0, "segment_s": 0.0}
 
     def extend(self, q: np.ndarray, target: np.ndarray, deadline: float, *,
                max_steps: int | None = None, check: str = "segment") -> tuple[list[np.ndarray], bool]:
@@ -105,10 +105,14 @@ class ConstrainedExtender:
         if not len(edges):
             return []
         self.calls["segment"] += len(edges)
+        t0 = time.perf_counter()
         certify = getattr(self.scenario, "certify_segments", None)
         if certify is not None:
-            return [bool(reason) for reason in certify(states[edges], states[edges + 1])]
-        return [not self.scenario.segment_free(states[k], states[k + 1]) for k in edges]
+            out = [bool(reason) for reason in certify(states[edges], states[edges + 1])]
+        else:
+            out = [not self.scenario.segment_free(states[k], states[k + 1]) for k in edges]
+        self.calls["segment_s"] += time.perf_counter() - t0
+        return out
 
 
 def path_length(path: np.ndarray) -> float:

@@ -39,7 +39,8 @@ joint weights; edges are proven lazily by default (above); shortcutting draws tw
 states (not random path parameters) and keeps a shortcut only when it is shorter.
 
 Extras: ``first_solution_s`` and ``first_solution_length`` (before shortcutting),
-``shortcut_s``, ``shortcuts`` (taken), ``nodes`` and the extender's call counts.
+``shortcut_s``, ``shortcuts`` (taken), ``nodes``, the extender's call counts (``project``,
+``segment``) and the seconds spent in segment checks (``segment_s``).
 """
 from __future__ import annotations
 
@@ -155,7 +156,7 @@ class CBiRRTPlanner(Planner):
             a, b = (int(i) for i in np.asarray(sc.stage_index(np.stack([query.start, query.goal]))).reshape(-1))
             order = list(range(a, b + 1)) if b >= a else list(range(a, b - 1, -1))
             sources = [sc.stages[i] for i in order]
-        extras: dict[str, Any] = {"nodes": 0, "project": 0, "segment": 0}
+        extras: dict[str, Any] = {"nodes": 0, "project": 0, "segment": 0, "segment_s": 0.0}
         pieces, extenders, current = [], [], np.asarray(query.start, float)
         for n, source in enumerate(sources):
             if n == len(sources) - 1:
@@ -198,8 +199,8 @@ class CBiRRTPlanner(Planner):
     @staticmethod
     def _count(extender: ConstrainedExtender, extras: dict) -> None:
         """Add the extender's calls since the last count to ``extras``."""
-        seen = getattr(extender, "_counted", {"project": 0, "segment": 0})
-        for key in ("project", "segment"):
+        seen = getattr(extender, "_counted", {"project": 0, "segment": 0, "segment_s": 0.0})
+        for key in ("project", "segment", "segment_s"):
             extras[key] += extender.calls[key] - seen[key]
         extender._counted = dict(extender.calls)
 
