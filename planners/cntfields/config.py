@@ -118,8 +118,10 @@ SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
                      alpha=0.005, goal_radius=0.01, max_iterations=500, epochs=2000, val_every=150),
     "geometric-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
                          alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
+    # The obstacles in the data (planners/cntfields/RESULTS.md: train-split search).
     "geometric-obstacles-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
-                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
+                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000,
+                                   obstacle_fraction=0.3, obstacle_step=2.0),
     # Arms: d_M in rad (cup tilt) or m + rad (door), clearance in m; sampling is IK (slow), so
     # fewer samples and pairs.
     "cup-v1": dict(epsilon=0.05, lam=1.0, delta_sample=0.1, d_min=0.005, d_max=0.1, n_samples=2000,
