@@ -101,7 +101,7 @@ def test_the_page_renders_without_errors_and_its_filters_and_drilldown_work(page
     browser.execute_script("arguments[0].click()", row)
     shown = browser.find_elements(By.CSS_SELECTOR, "#dd-table tbody tr")
     assert len(shown) == (runs["query_id"] == failed["query_id"]).sum()
-    assert failed["status"] in {r.find_elements(By.TAG_NAME, "td")[2].text for r in shown}
+    assert failed["status"] in {r.find_elements(By.TAG_NAME, "td")[3].text for r in shown}
     panels = browser.find_elements(By.CSS_SELECTOR, "#dd-picture .panel svg polyline")
     solved = runs[(runs["query_id"] == failed["query_id"]) & (runs["status"] == "success") & (runs["repetition"] == 0)]
     assert len(panels) == len(solved)

@@ -49,24 +49,37 @@ def results_tables(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]
     return written
 
 
+def figure_cells(runs: pd.DataFrame):
+    """``(name, rows)`` per group × scenario, for one figure each: the scenario's first group is
+    named by the scenario alone, a later group (another split, say) by ``<group>_<scenario>``,
+    so that runs of different groups never share a curve."""
+    first = runs.drop_duplicates("scenario").set_index("scenario")["group"]
+    for (group, scenario), rows in runs.groupby(["group", "scenario"], sort=False):
+        yield (scenario if first[scenario] == group else f"{group}_{scenario}"), rows
+
+
 def run_figures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
-    """Per scenario: planning time of every attempt, and the ECDF of solve time."""
+    """Per group × scenario: planning time of every attempt, and the ECDF of solve time."""
     written = []
-    for scenario in runs["scenario"].unique():
-        written += time_distributions(runs, scenario, out / "figures" / f"time_{scenario}")
-        written += success_vs_budget(runs, scenario, out / "figures" / f"success_vs_budget_{scenario}")
+    for name, rows in figure_cells(runs):
+        scenario = rows["scenario"].iloc[0]
+        written += time_distributions(rows, scenario, out / "figures" / f"time_{name}", name=name)
+        written += success_vs_budget(rows, scenario, out / "figures" / f"success_vs_budget_{name}", name=name)
     return written
 
 
 def path_pictures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
-    """Per scenario, every planner's path on one query — the one the most planners solved
-    (first such in query order) — one panel or row per planner, as PNG and PDF."""
+    """Per scenario (its first group), every planner's path on one query — the one the most
+    planners solved (first such in query order) — one panel or row per planner, PNG and PDF."""
     from cmpbench.registry import make_scenario
     from cmpbench.results import read_paths, row_key
 
     paths = read_paths(directory)
     written = []
-    for scenario_id, rows in runs.groupby("scenario", sort=False):
+    for name, rows in figure_cells(runs):
+        scenario_id = rows["scenario"].iloc[0]
+        if name != scenario_id:
+            continue
         ok = rows[(rows["status"] == "success") & (rows["repetition"] == 0)]
         ok = ok[[row_key(r) in paths for r in ok.to_dict("records")]]
         if ok.empty:

@@ -36,8 +36,9 @@ def legend_outside(ax, **kwargs) -> None:
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False, **kwargs)
 
 
-def time_distributions(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Path]:
-    """Planning time of every attempted run per planner, log scale; failures in grey."""
+def time_distributions(runs: pd.DataFrame, scenario: str, stem: Path, name: str | None = None) -> list[Path]:
+    """Planning time of every attempted run per planner, log scale; failures in grey. ``name``
+    (default: the scenario) heads the figure."""
     cell = runs[(runs["scenario"] == scenario) & ~runs["status"].isin(EXCLUDED) & runs["time_s"].notna()]
     configs = list(dict.fromkeys(cell["config"]))
     fig, ax = plt.subplots(figsize=(max(3.4, 0.9 * len(configs) + 1.2), 2.8))
@@ -54,7 +55,7 @@ def time_distributions(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Pa
     ax.set_yscale("log")
     ax.set_xticks(range(len(configs)), configs, rotation=25, ha="right", fontsize=7)
     ax.set_ylabel("planning time (s)")
-    ax.set_title(f"{scenario}: planning time of every attempt", fontsize=9)
+    ax.set_title(f"{name or scenario}: planning time of every attempt", fontsize=9)
     legend_outside(ax)
     ax.grid(True, which="both", axis="y", alpha=0.3)
     return save(fig, stem)
@@ -67,8 +68,9 @@ ECDF_CAPTION = ("Empirical CDF of solve time over all attempts: the share of att
                 "every t, so each curve ends at the planner's success rate.")
 
 
-def success_vs_budget(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Path]:
-    """ECDF of solve time over all attempted runs (failures never reach 1): see :data:`ECDF_CAPTION`."""
+def success_vs_budget(runs: pd.DataFrame, scenario: str, stem: Path, name: str | None = None) -> list[Path]:
+    """ECDF of solve time over all attempted runs (failures never reach 1): see :data:`ECDF_CAPTION`.
+    ``name`` (default: the scenario) heads the figure."""
     cell = runs[(runs["scenario"] == scenario) & ~runs["status"].isin(EXCLUDED)]
     fig, ax = plt.subplots(figsize=(3.4, 2.6))
     times = cell.loc[cell["status"] == "success", "time_s"]
@@ -86,7 +88,7 @@ def success_vs_budget(runs: pd.DataFrame, scenario: str, stem: Path) -> list[Pat
     ax.set_ylim(0, 102)
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("attempts solved within t (%)")
-    ax.set_title(f"{scenario}: ECDF of solve time\n(all attempts; failures unsolved at the budget)", fontsize=8)
+    ax.set_title(f"{name or scenario}: ECDF of solve time\n(all attempts; failures unsolved at the budget)", fontsize=8)
     legend_outside(ax)
     ax.grid(True, which="both", alpha=0.3)
     return save(fig, stem)

@@ -130,7 +130,7 @@ def _downloads(directory: Path, report: Path) -> str:
 
 def _num(v) -> float | None:
     """A number for the page's data, to 4 significant figures (``None`` for a missing one)."""
-    return None if v is None or (isinstance(v, float) and math.isnan(v)) else float(f"{float(v):.4g}")
+    return None if v is None or not math.isfinite(float(v)) else float(f"{float(v):.4g}")
 
 
 RUN_COLUMNS = ["group", "scenario", "config", "query_id", "repetition", "status", "time_s", "length", "margin", "reason"]
@@ -164,7 +164,7 @@ def _drill_data(directory: Path, runs: pd.DataFrame) -> dict:
     queries: dict = {}
     for r in runs.to_dict("records"):
         queries.setdefault(r["scenario"], {}).setdefault(str(r["query_id"]), []).append(
-            [r["config"], int(r["repetition"]), r["status"], _num(r["time_s"]), _num(r["length"]), _num(r["margin"]),
+            [r["group"], r["config"], int(r["repetition"]), r["status"], _num(r["time_s"]), _num(r["length"]), _num(r["margin"]),
              "" if not isinstance(r["reason"], str) else r["reason"][:300]])
     stored = read_paths(directory)
     paths: dict = {}

@@ -148,19 +148,19 @@
   function showQuery() {
     const scenario = pickScenario.value, query = pickQuery.value;
     const runs = (DATA.queries[scenario] || {})[query] || [];
-    const columns = ["planner", "repetition", "status", "time (s)", "length", "margin", "reason"];
+    const columns = ["group", "planner", "repetition", "status", "time (s)", "length", "margin", "reason"];
     const table = document.createElement("table");
     table.className = "data";
     table.id = "dd-table";
     const head = table.createTHead().insertRow();
     columns.forEach((c) => { const th = document.createElement("th"); th.textContent = c; head.append(th); });
     const body = table.createTBody();
-    runs.forEach(([config, rep, status, time, length, margin, reason]) => {
+    runs.forEach(([group, config, rep, status, time, length, margin, reason]) => {
       const tr = body.insertRow();
-      [config, rep, status, fmt(time), fmt(length), fmt(margin), reason || ""].forEach((v, i) => {
+      [group, config, rep, status, fmt(time), fmt(length), fmt(margin), reason || ""].forEach((v, i) => {
         const td = tr.insertCell();
         td.textContent = v;
-        if (i === 2) td.className = "status-" + status;
+        if (i === 3) td.className = "status-" + status;
       });
     });
     const wrap = document.createElement("div");
