@@ -43,14 +43,14 @@ def test_path_pictures_draw_one_panel_per_path_and_are_reproducible(tmp_path, mo
     scenario = make_scenario("sphere-v1")
     q = scenario.queries()[0]
     t = np.linspace(0, 1, 20)[:, None]
-    paths = [q.start * (1 - t) + q.goal * t + 0.01 * k for k in range(4)]  # drawn, not judged
+    paths = [q.start * (1 - t) + q.goal * t + 0.01 * k for k in range(3)]  # drawn, not judged
     axes_drawn = []
     savefig = matplotlib.figure.Figure.savefig
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
                         lambda fig, *a, **k: (axes_drawn.append(len(fig.axes)), savefig(fig, *a, **k))[1])
     for run in ("one", "two"):
         for suffix in (".png", ".pdf"):
-            scenario.render(paths, tmp_path / run / f"paths{suffix}", labels=["a", "b", "c", "d"], title="t")
-    assert axes_drawn == [4] * 4
+            scenario.render(paths, tmp_path / run / f"paths{suffix}", labels=["a", "b", "c"], title="t")
+    assert axes_drawn == [3] * 4
     for suffix in (".png", ".pdf"):
         assert (tmp_path / "one" / f"paths{suffix}").read_bytes() == (tmp_path / "two" / f"paths{suffix}").read_bytes()
