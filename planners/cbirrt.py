@@ -29,6 +29,10 @@ points where the stage meets the next; the transition point reached starts the n
 Each stage's piece is shortcut on its own stage; then shortcuts across each meeting point
 (:func:`planners._shortcut.shortcut_transition`, ``shortcut_iterations / 2`` tries each) move
 the point where two pieces meet, which the first solution picks among random transition points.
+``sequence="union"`` plans on the union at once instead, through the scenario's own projection
+(the exact closest point on the union), as Englert et al.'s CBiRRT does with its
+nearest-manifold projection; on the train queries of both geometric scenarios it gave no
+shorter paths than the stage problems (7.77 vs 7.73, 10.20 vs 9.76), so it is not the default.
 
 **What differs from the OpenRAVE implementation** (Berenson's ``cbirrt2`` plugin): the
 projection is the scenario's own ``project`` (Newton with joint-limit clamping on the arm, a
@@ -57,6 +61,7 @@ from planners._shortcut import ConstrainedExtender, path_length, projector, shor
 #: Seconds kept back from the budget for assembling the path.
 TIME_MARGIN_S = 0.02
 _TRANSITION_ATTEMPTS = 20
+SEQUENCE_MODES = ("stages", "union")
 #: Lazily grown edges proven per batch when a path is found.
 PROOF_CHUNK = 32
 
@@ -116,13 +121,15 @@ class CBiRRTPlanner(Planner):
 
     def __init__(self, *, step: float | None = None, goal_bias: float = 0.05, min_progress: float = 0.1,
                  tolerance: float | None = None, max_iterations: int = 50, shortcut_iterations: int = 100,
-                 n_transitions: int = 8, lazy: bool = True) -> None:
+                 n_transitions: int = 8, lazy: bool = True, sequence: str = "stages") -> None:
         if step is not None and step <= 0:
             raise CmpbenchError(f"cbirrt: step must be > 0, got {step}")
         if not 0.0 <= goal_bias < 1.0:
             raise CmpbenchError(f"cbirrt: goal_bias must be in [0, 1), got {goal_bias}")
         if shortcut_iterations < 0:
             raise CmpbenchError(f"cbirrt: shortcut_iterations must be ≥ 0 (0: no shortcutting), got {shortcut_iterations}")
+        if sequence not in SEQUENCE_MODES:
+            raise CmpbenchError(f"cbirrt: sequence must be one of {', '.join(SEQUENCE_MODES)}, got {sequence!r}")
         self.step = step                        # extension step; None: the scenario's resolution
         self.goal_bias = goal_bias              # chance that a tree extends towards the other's root
         self.min_progress = min_progress        # least progress per step, as a fraction of step
@@ -131,12 +138,14 @@ class CBiRRTPlanner(Planner):
         self.shortcut_iterations = shortcut_iterations  # constrained shortcuts after the first solution; 0: none
         self.n_transitions = n_transitions      # sequenced manifolds: transition roots per stage problem
         self.lazy = lazy                        # prove edges when a path is found (True) or when grown
+        self.sequence = sequence                # sequenced manifolds: "stages" problems or the "union" at once
 
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
         super().setup(scenario, seed=seed, device=device)
         self._step = self.step if self.step is not None else scenario.resolution
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
-        self._staged = all(hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
+        self._staged = self.sequence == "stages" and all(
+            hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
         if hasattr(scenario, "certify_segments"):   # builds the scenario's certifier (the arm's: convex hulls) now
             mid = scenario.bounds.mean(axis=1)[None]
             scenario.certify_segments(mid, mid)

@@ -95,7 +95,17 @@ def test_a_spent_budget_is_a_failure_not_an_overrun(sphere):
     assert not res.claimed_solved or validate(sphere, q, res.waypoints).status == "success"
 
 
-@pytest.mark.parametrize("bad", [{"step": 0.0}, {"goal_bias": 1.0}, {"shortcut_iterations": -1}])
+def test_sequenced_manifolds_can_be_planned_on_the_union_at_once():
+    sc = make_scenario("geometric-v1")
+    planner = make_planner("cbirrt", sequence="union", shortcut_iterations=10)
+    planner.setup(sc, seed=0)
+    q = sc.queries("test")[0]
+    res = planner.solve(q.with_seed(0), Budget(10.0))
+    assert validate(sc, q, res.waypoints, res.claimed_solved).status == "success"
+
+
+@pytest.mark.parametrize("bad", [{"step": 0.0}, {"goal_bias": 1.0}, {"shortcut_iterations": -1},
+                                 {"sequence": "chain"}])
 def test_bad_parameters_are_named(bad):
     with pytest.raises(CmpbenchError, match=next(iter(bad))):
         make_planner("cbirrt", **bad)
