@@ -215,7 +215,7 @@ def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str 
     cols = list(table.columns)
     wide = len(cols) > WIDE
     env = "table*" if wide else "table"
-    lines = [rf"\begin{{{env}}}[t]", r"\centering", r"\small"]
+    lines = [r"% cmpbench table: needs \usepackage{booktabs,graphicx}", rf"\begin{{{env}}}[t]", r"\centering", r"\small"]
     if wide:
         lines.append(r"\resizebox{\textwidth}{!}{%")
     lines += [r"\begin{tabular}{" + "l" * min(2, len(cols)) + "r" * max(0, len(cols) - 2) + "}",
