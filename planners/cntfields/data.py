@@ -45,7 +45,13 @@ def speed_pntfields(d_manifold: torch.Tensor, clearance: torch.Tensor, d_min: fl
 
 def speed_labels(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig, chunk: int = 4096) -> np.ndarray:
     """``S*`` for configurations ``[N, m]`` under the configured speed model."""
-    out = []
+    return _labels_and_clearance(scenario, q, config, chunk)[0]
+
+
+def _labels_and_clearance(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig,
+                          chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """``S*`` and ``d_c`` in one pass (an arm's clearance costs about a millisecond per state)."""
+    out, clear = [], []
     with torch.no_grad():
         for i in range(0, len(q), chunk):
             qt = torch.as_tensor(q[i:i + chunk], dtype=torch.float64)
@@ -56,7 +62,8 @@ def speed_labels(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig, chu
             else:
                 s = speed_pntfields(dm, dc, config.d_min, config.d_max)
             out.append(s.numpy())
-    return np.concatenate(out)
+            clear.append(dc.numpy())
+    return np.concatenate(out), np.concatenate(clear)
 
 
 @dataclasses.dataclass
@@ -192,9 +199,7 @@ def generate(scenario: Scenario, config: CNTFieldsConfig, rng: np.random.Generat
     for ends in (starts, goals):
         off = rng.random(n) < config.off_fraction
         ends[off] = _perturb(scenario, ends[off], config, rng)
-    speeds = speed_labels(scenario, np.concatenate([starts, goals]), config)
-    ends = np.concatenate([starts, goals])
-    clearance = _clearance(scenario, ends)
+    speeds, clearance = _labels_and_clearance(scenario, np.concatenate([starts, goals]), config)
     stats = {"n_manifold_valid": len(on), "n_near_obstacles": len(near), "n_local_pairs": n_local,
              "n_crossing_pairs": n_cross, "share_endpoints_in_collision": float(np.mean(clearance <= 0)),
              "pair_length_quartiles": [float(x) for x in np.quantile(np.linalg.norm(starts - goals, axis=1), [0.25, 0.5, 0.75])],
