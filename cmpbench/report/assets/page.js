@@ -3,7 +3,7 @@
 (function () {
   "use strict";
   const DATA = JSON.parse(document.getElementById("cmpbench-data").textContent);
-  const FILTER_COLUMNS = ["group", "scenario", "planner", "config", "ours config", "status"];
+  const FILTER_COLUMNS = ["group", "scenario", "planner", "config", "ours config", "status", "A", "B"];
   const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
                   "#bcbd22", "#17becf"];
   const SVG = "http://www.w3.org/2000/svg";
