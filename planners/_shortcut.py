@@ -57,17 +57,18 @@ class ConstrainedExtender:
         self.calls = {"project": 0, "segment": 0, "segment_s": 0.0}
 
     def extend(self, q: np.ndarray, target: np.ndarray, deadline: float, *,
-               max_steps: int | None = None, check: str = "segment") -> tuple[list[np.ndarray], bool]:
+               max_length: float = math.inf, check: str = "segment") -> tuple[list[np.ndarray], bool]:
         """The kept states after ``q`` (not ``q`` itself) and whether the last one is
         ``target`` (which is then returned exactly, so trees and paths can be joined there).
         ``check``: ``"segment"`` proves every edge with the scenario's segment check;
         ``"state"`` only checks each new state (``is_valid``) and ``"none"`` nothing, leaving
-        the edges to the caller (:meth:`edges_free`, one batch)."""
+        the edges to the caller (:meth:`edges_free`, one batch). The walk gives up once its
+        length plus the straight distance left reaches ``max_length`` (it cannot end shorter)."""
         states: list[np.ndarray] = []
         step, reach, min_progress = self.step, 1e-9 * max(1.0, self.step), self.min_progress
         diff = target - q
-        dist = math.sqrt(diff @ diff)
-        while dist > reach and (max_steps is None or len(states) < max_steps):
+        dist, walked = math.sqrt(diff @ diff), 0.0
+        while dist > reach:
             if time.perf_counter() > deadline:
                 return states, False
             self.calls["project"] += 1
@@ -79,8 +80,12 @@ class ConstrainedExtender:
             if new_dist <= reach:
                 candidate, new_dist = target, 0.0   # an on-manifold target is kept exactly, so trees and paths join there
             moved = candidate - q
-            if moved @ moved > 4 * step * step or dist - new_dist < min_progress * min(step, dist):
+            moved_sq = moved @ moved
+            if moved_sq > 4 * step * step or dist - new_dist < min_progress * min(step, dist):
                 break   # a jump to another sheet, farther from the target, or stalled
+            walked += math.sqrt(moved_sq)
+            if walked + new_dist >= max_length:
+                break
             # bounds: part of both checks (and of the caller's, with check="none")
             if check == "segment" and not self.edges_free([q, candidate]):
                 break
@@ -137,8 +142,7 @@ def shortcut(path: np.ndarray, extender: ConstrainedExtender, rng: np.random.Gen
             continue
         # project the whole walk first and check its edges only if it is a shortcut: most
         # candidate walks are not, and the edge checks are the expensive part
-        states, reached = extender.extend(path[i], path[j], deadline, max_steps=int(np.ceil(old / extender.step)) + 1,
-                                          check="none")
+        states, reached = extender.extend(path[i], path[j], deadline, max_length=old - 1e-12, check="none")
         if not reached:
             continue
         walk = np.array([path[i], *states])
@@ -186,11 +190,11 @@ def shortcut_transition(before: np.ndarray, after: np.ndarray, first: Constraine
         c, ok = meeting_point((before[i] + after[j]) / 2, first.project, second.project, tol=tol)
         if not ok or _norm(c - before[i]) + _norm(after[j] - c) >= old or not scenario.is_valid(c[None])[0]:
             continue
-        budget = int(np.ceil(old / min(first.step, second.step))) + 1
-        walk_a, reached_a = first.extend(before[i], c, deadline, max_steps=budget, check="none")
+        walk_a, reached_a = first.extend(before[i], c, deadline, max_length=old - _norm(after[j] - c), check="none")
         if not reached_a:
             continue
-        walk_b, reached_b = second.extend(c, after[j], deadline, max_steps=budget, check="none")
+        walk_b, reached_b = second.extend(c, after[j], deadline, max_length=old - path_length(np.array([before[i], *walk_a])),
+                                          check="none")
         if not reached_b:
             continue
         new_a, new_b = np.array([before[i], *walk_a]), np.array([c, *walk_b])
