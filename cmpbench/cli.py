@@ -132,6 +132,12 @@ def _export(args) -> None:
     print(export_ompl_database(Path(args.results), Path(args.db) if args.db else None))
 
 
+def _compare(args) -> None:
+    from cmpbench.report.paired import compare_text
+
+    print(compare_text(Path(args.results), args.a, args.b), end="")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cmpbench", description="Constrained motion planning benchmark")
     sub = p.add_subparsers(dest="command", required=True)
@@ -179,6 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("results")
     e.add_argument("--db")
     e.set_defaults(fn=_export)
+    c = sub.add_parser("compare", help="paired comparison of two planners on the queries both attempted")
+    c.add_argument("results")
+    c.add_argument("a", help="planner configuration, as in runs.csv's config column")
+    c.add_argument("b")
+    c.set_defaults(fn=_compare)
     return p
 
 

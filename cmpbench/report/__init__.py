@@ -12,7 +12,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from cmpbench.report.breakeven import write_breakeven
 from cmpbench.report.failures import failure_tables
+from cmpbench.report.optimality import write_length_ratios
+from cmpbench.report.paired import write_paired
 from cmpbench.report.figures import ECDF_CAPTION, success_vs_budget, time_distributions
 from cmpbench.report.tables import display_table, flag_note, summarize, to_latex, to_markdown
 from cmpbench.report.verdicts import write_verdicts
@@ -110,7 +113,8 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True,
     runs = read_runs(directory)
     out = directory / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    sections = [results_tables, failure_tables, run_figures, write_verdicts]
+    sections = [results_tables, failure_tables, run_figures, write_length_ratios, write_paired, write_breakeven,
+                write_verdicts]
     if pictures:
         sections.append(path_pictures)
     if paper:
