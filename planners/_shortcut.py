@@ -30,6 +30,11 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(v @ v)
 
 
+#: Least length a shortcut must save, as a fraction of the step: walks along the same curve (a
+#: 1-D manifold, a stretch already tight) differ only by chord rounding, and proving their edges
+#: would buy nothing.
+MIN_GAIN = 0.01
+
 Projector = Callable[[np.ndarray], tuple[np.ndarray, bool]]
 
 
@@ -142,11 +147,12 @@ def shortcut(path: np.ndarray, extender: ConstrainedExtender, rng: np.random.Gen
             continue
         # project the whole walk first and check its edges only if it is a shortcut: most
         # candidate walks are not, and the edge checks are the expensive part
-        states, reached = extender.extend(path[i], path[j], deadline, max_length=old - 1e-12, check="none")
+        gain = MIN_GAIN * extender.step
+        states, reached = extender.extend(path[i], path[j], deadline, max_length=old - gain, check="none")
         if not reached:
             continue
         walk = np.array([path[i], *states])
-        if path_length(walk) < old - 1e-12 and extender.scenario.is_valid(walk[1:-1]).all() and \
+        if path_length(walk) < old - gain and extender.scenario.is_valid(walk[1:-1]).all() and \
                 extender.edges_free(walk):
             path = np.concatenate([path[:i + 1], np.array(states[:-1]).reshape(-1, path.shape[1]), path[j:]])
             taken += 1
@@ -198,7 +204,7 @@ def shortcut_transition(before: np.ndarray, after: np.ndarray, first: Constraine
         if not reached_b:
             continue
         new_a, new_b = np.array([before[i], *walk_a]), np.array([c, *walk_b])
-        if path_length(new_a) + path_length(new_b) >= old - 1e-12:
+        if path_length(new_a) + path_length(new_b) >= old - MIN_GAIN * min(first.step, second.step):
             continue
         if not (scenario.is_valid(new_a[1:]).all() and scenario.is_valid(new_b[1:-1]).all()
                 and first.edges_free(new_a) and second.edges_free(new_b)):
