@@ -54,7 +54,6 @@ class SampleGraph:
         self.scenario, self.nodes, self.sag, self.speed = scenario, nodes, sag, speed
         self.tree = cKDTree(nodes)
         self.node_speed = speed(nodes)
-        self.node_d_m = scenario.manifold_distance(nodes)
         dist, nbr = self.tree.query(nodes, neighbours + 1)
         i = np.repeat(np.arange(len(nodes)), neighbours)
         j = nbr[:, 1:].ravel()
@@ -62,7 +61,7 @@ class SampleGraph:
         i, j = i[keep], j[keep]
         pair = np.unique(np.stack([i, j], 1), axis=0)
         ok, slowness = self.chords(nodes[pair[:, 0]], nodes[pair[:, 1]], self.node_speed[pair[:, 0]],
-                                   self.node_speed[pair[:, 1]], self.node_d_m[pair[:, 0]], self.node_d_m[pair[:, 1]])
+                                   self.node_speed[pair[:, 1]])
         pair, slowness = pair[ok], slowness[ok]
         length = np.linalg.norm(nodes[pair[:, 0]] - nodes[pair[:, 1]], axis=1)
         i, j, w = pair[:, 0], pair[:, 1], length * slowness
@@ -73,8 +72,7 @@ class SampleGraph:
                                  shape=(len(nodes), len(nodes)))
         self.n_components = int(connected_components(self.matrix, directed=False)[0])
 
-    def chords(self, a: np.ndarray, b: np.ndarray, speed_a: np.ndarray, speed_b: np.ndarray,
-               d_m_a: np.ndarray, d_m_b: np.ndarray):
+    def chords(self, a: np.ndarray, b: np.ndarray, speed_a: np.ndarray, speed_b: np.ndarray):
         """Which chords ``a[i] → b[i]`` are usable (checked points valid; midpoint no farther from
         the manifold than the ends' mean ``d_M`` plus ``sag`` × length) and their mean slowness
         ``1/S*`` by the trapezoid rule on the ends (chords are about a graph spacing long, short
@@ -85,8 +83,8 @@ class SampleGraph:
         valid = self.scenario.is_valid(points).reshape(len(CHORD_CHECKS), len(a)).all(0)
         mid = a + 0.5 * (b - a)
         length = np.linalg.norm(b - a, axis=1)
-        bulge = self.scenario.manifold_distance(mid) - (d_m_a + d_m_b) / 2     # beyond the ends' own d_M
-        on = bulge <= self.sag * length
+        d_m = self.scenario.manifold_distance(np.concatenate([mid, a, b])).reshape(3, len(a))
+        on = d_m[0] <= (d_m[1] + d_m[2]) / 2 + self.sag * length      # bulge beyond the ends' own d_M
         return valid & on, (1 / speed_a + 1 / speed_b) / 2
 
     def attach(self, q: np.ndarray, speed_q: float, k: int):
@@ -94,9 +92,8 @@ class SampleGraph:
         _, idx = self.tree.query(q, k)
         idx = np.atleast_1d(idx)
         ends = self.nodes[idx]
-        d_m_q = float(self.scenario.manifold_distance(q[None])[0])
         ok, slowness = self.chords(np.repeat(q[None], len(idx), 0), ends, np.full(len(idx), speed_q),
-                                   self.node_speed[idx], np.full(len(idx), d_m_q), self.node_d_m[idx])
+                                   self.node_speed[idx])
         return idx[ok], np.linalg.norm(ends[ok] - q, axis=1) * slowness[ok]
 
     def distances_from(self, q: np.ndarray, k: int) -> np.ndarray:
@@ -196,8 +193,7 @@ class OracleFieldPlanner(Planner):
             s0, s_t = graph.speed(np.stack([a, b]))
             gap = np.linalg.norm(a - b)
             if gap < local:
-                d_m = graph.scenario.manifold_distance(np.stack([a, b]))
-                ok, slowness = graph.chords(a[None], b[None], np.array([s0]), np.array([s_t]), d_m[:1], d_m[1:])
+                ok, slowness = graph.chords(a[None], b[None], np.array([s0]), np.array([s_t]))
                 if ok[0]:
                     unit = (a - b) / max(gap, 1e-12)
                     return np.array([s0]), np.array([s_t]), unit[None] * slowness[0], -unit[None] * slowness[0]
