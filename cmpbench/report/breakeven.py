@@ -181,9 +181,13 @@ CAPTION = ("Break-even number of queries: (data generation + training time) / (c
 def write_breakeven(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
     """``breakeven.csv``, ``.md``, ``.tex`` and ``figures/breakeven.{png,pdf}``."""
     records = ours(runs)
-    table = side_by_side(records, paper())
     files = [out / "breakeven.csv", out / "breakeven.md", out / "breakeven.tex"]
     pd.DataFrame(records).to_csv(files[0], index=False)
+    if not records:
+        files[1].write_text("# What learning costs before it pays\n\nNo learned planner in these results.\n")
+        files[2].write_text("")
+        return files
+    table = side_by_side(records, paper())
     files[1].write_text("\n".join(["# What learning costs before it pays", "", CAPTION, "", to_markdown(table), "",
                                    "![cumulative time](figures/breakeven.png)", ""]))
     files[2].write_text(to_latex(table.drop(columns=["note"]), caption="What learning costs before it pays",
