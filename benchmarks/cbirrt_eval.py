@@ -57,7 +57,8 @@ def summary(rows: list[dict]) -> dict:
     return {"runs": len(rows), "success": len(ok), "success_rate": len(ok) / max(1, len(rows)),
             "time_s": stat("time_s"), "first_solution_s": stat("first_solution_s"), "length": stat("length"),
             "first_solution_length": stat("first_solution_length"), "segment_s": stat("segment_s"),
-            "failures": sorted({f"{r['query']}: {r['status']} {r['reason']}" for r in rows if r["status"] != "success"})}
+            "failures": sorted({f"{r['query']}: {r['status']} {r['reason']}"
+                                for r in rows if r["status"] != "success"})}
 
 
 def main() -> None:

@@ -35,7 +35,8 @@ def per_call_us(fn, states, repeat: int) -> float:
 def use_numpy(sc) -> None:
     """Route the scenario's constraint methods to the numpy reference (instance attributes
     shadow the class's compiled methods, so the OMPL adapter picks them up)."""
-    sc.constraint, sc.constraint_jacobian, sc.project = sc.constraint_numpy, sc.constraint_jacobian_numpy, sc.project_numpy
+    sc.constraint, sc.constraint_jacobian = sc.constraint_numpy, sc.constraint_jacobian_numpy
+    sc.project = sc.project_numpy
 
 
 def kernel_speed(sid: str, n: int, repeat: int) -> None:

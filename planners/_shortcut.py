@@ -83,7 +83,8 @@ class ConstrainedExtender:
             diff = target - candidate
             new_dist = math.sqrt(diff @ diff)
             if new_dist <= reach:
-                candidate, new_dist = target, 0.0   # an on-manifold target is kept exactly, so trees and paths join there
+                # an on-manifold target is kept exactly, so that trees and paths join there
+                candidate, new_dist = target, 0.0
             moved = candidate - q
             moved_sq = moved @ moved
             if moved_sq > 4 * step * step or dist - new_dist < min_progress * min(step, dist):
@@ -199,8 +200,8 @@ def shortcut_transition(before: np.ndarray, after: np.ndarray, first: Constraine
         walk_a, reached_a = first.extend(before[i], c, deadline, max_length=old - _norm(after[j] - c), check="none")
         if not reached_a:
             continue
-        walk_b, reached_b = second.extend(c, after[j], deadline, max_length=old - path_length(np.array([before[i], *walk_a])),
-                                          check="none")
+        walked_a = path_length(np.array([before[i], *walk_a]))
+        walk_b, reached_b = second.extend(c, after[j], deadline, max_length=old - walked_a, check="none")
         if not reached_b:
             continue
         new_a, new_b = np.array([before[i], *walk_a]), np.array([c, *walk_b])

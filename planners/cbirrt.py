@@ -17,7 +17,7 @@ among the stage pieces of a sequenced manifold by their lengths), inside the sam
 validator judges paths with. With ``lazy=True`` (the default) the trees grow with a check of
 each new *state* only, and the edges of a path found are proven when it is found, in one batch;
 a refuted edge cuts its subtree out of the tree and the search goes on. Proving an edge on the
-arm (pybullet distance bounds, bisected) costs about ten times a state check, and most tree
+arm (pybullet distance bounds, bisected) costs many state checks, and most tree
 edges never end up on a path: lazy checking (as in Bohlin & Kavraki's Lazy PRM) keeps the
 search's cost where the path is. ``lazy=False`` proves every edge as it is grown, as the
 original does.
@@ -127,7 +127,8 @@ class CBiRRTPlanner(Planner):
         if not 0.0 <= goal_bias < 1.0:
             raise CmpbenchError(f"cbirrt: goal_bias must be in [0, 1), got {goal_bias}")
         if shortcut_iterations < 0:
-            raise CmpbenchError(f"cbirrt: shortcut_iterations must be ≥ 0 (0: no shortcutting), got {shortcut_iterations}")
+            raise CmpbenchError(f"cbirrt: shortcut_iterations must be ≥ 0 (0: no shortcutting), "
+                                f"got {shortcut_iterations}")
         if sequence not in SEQUENCE_MODES:
             raise CmpbenchError(f"cbirrt: sequence must be one of {', '.join(SEQUENCE_MODES)}, got {sequence!r}")
         self.step = step                        # extension step; None: the scenario's resolution
@@ -231,7 +232,9 @@ class CBiRRTPlanner(Planner):
         owners, open_edges = [], []
         for k in range(len(seq) - 1):
             (ta, ia), (tb, ib) = seq[k], seq[k + 1]
-            owner = (ta, ia) if ta is tb and ta.parent[ia] == ib else (tb, ib) if ta is tb and tb.parent[ib] == ia else None
+            owner = None
+            if ta is tb:
+                owner = (ta, ia) if ta.parent[ia] == ib else (tb, ib) if tb.parent[ib] == ia else None
             if owner is None or not owner[0].proven[owner[1]]:
                 owners.append(owner)
                 open_edges.append(k)
