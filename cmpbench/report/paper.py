@@ -65,9 +65,11 @@ def _ratio(ours: float, theirs: float) -> str:
 
 
 def comparison(runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per paper row (and per query subset), ours beside the paper's."""
+    """One row per paper row (and per query subset), ours beside the paper's: on the test split
+    only (the paper's queries; a ``hard`` split is reported in its own tables)."""
     import json
 
+    runs = runs[runs["split"] == "test"]
     params = runs["params"].fillna("{}").map(json.loads)
     out = []
     for p in paper_tables().to_dict("records"):
