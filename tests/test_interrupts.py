@@ -42,7 +42,8 @@ def _live_workers(pgid: int) -> list[int]:
         except (OSError, ValueError):
             continue
         fields = stat.rsplit(")", 1)[1].split()
-        if int(fields[2]) == pgid and fields[0] != "Z" and not any(h in cmdline for h in (b"forkserver", b"resource_tracker")):
+        exiting = fields[0] in "ZX" or not cmdline   # an exiting process has released its command line
+        if int(fields[2]) == pgid and not exiting and not any(h in cmdline for h in (b"forkserver", b"resource_tracker")):
             left.append(int(entry.name))
     return left
 
