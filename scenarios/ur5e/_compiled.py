@@ -38,9 +38,10 @@ def door_params(door) -> np.ndarray:
 def forward(fixed, tip, q, origins, axes, t):
     """Joint origins ``[6, 3]``, joint axes ``[6, 3]`` (world) and ``T_tcp [4, 4]`` into the
     output arrays (each joint is ``T_fixed · Rz(q_i)``)."""
-    acc = np.eye(4)
+    acc, tmp = np.eye(4), np.empty((4, 4))
     for i in range(6):
-        acc = acc @ fixed[i]
+        _matmul4(acc, fixed[i], tmp)
+        acc, tmp = tmp, acc
         for k in range(3):
             origins[i, k] = acc[k, 3]
             axes[i, k] = acc[k, 2]
@@ -49,7 +50,15 @@ def forward(fixed, tip, q, origins, axes, t):
             x, y = acc[k, 0], acc[k, 1]
             acc[k, 0] = c * x + s * y
             acc[k, 1] = c * y - s * x
-    t[:, :] = acc @ tip
+    _matmul4(acc, tip, t)
+
+
+@numba.njit(cache=True)
+def _matmul4(a, b, out):
+    """``out = a b`` for 4 × 4 matrices, without allocating."""
+    for r in range(4):
+        for c in range(4):
+            out[r, c] = a[r, 0] * b[0, c] + a[r, 1] * b[1, c] + a[r, 2] * b[2, c] + a[r, 3] * b[3, c]
 
 
 @numba.njit(cache=True)
@@ -142,6 +151,14 @@ def rows(kind, params, fixed, tip, q, f, jac, with_jacobian):
 
 
 @numba.njit(cache=True)
+def rows_one(kind, params, fixed, tip, q, k, with_jacobian):
+    """``F [k]`` and ``∂F/∂q [k, 6]`` (zeros unless ``with_jacobian``) for one state ``q [6]``."""
+    f, jac = np.empty(k), np.zeros((k, 6))
+    rows(kind, params, fixed, tip, q, f, jac, with_jacobian)
+    return f, jac
+
+
+@numba.njit(cache=True)
 def rows_batch(kind, params, fixed, tip, qs, k, with_jacobian):
     """``F [N, k]`` and ``∂F/∂q [N, k, 6]`` (zeros unless ``with_jacobian``) for ``qs [N, 6]``."""
     n = qs.shape[0]
@@ -156,15 +173,48 @@ def project(kind, params, fixed, tip, q0, lo, hi, k, tol, max_iter):
     """``ArmScenario.project`` compiled: Gauss-Newton on ``F`` with the iterate clamped to the
     joint limits ``[lo, hi]``; succeeds when ``‖F‖ < tol`` at a true root."""
     q = np.minimum(np.maximum(q0.copy(), lo), hi)
-    f, jac = np.empty(k), np.empty((k, 6))
-    damping = 1e-12 * np.eye(k)
+    f, jac, gram, y = np.empty(k), np.empty((k, 6)), np.empty((k, k)), np.empty(k)
     for _ in range(max_iter):
         true_root = rows(kind, params, fixed, tip, q, f, jac, True)
         if f @ f < tol * tol:
             return q, true_root
-        q = np.minimum(np.maximum(q - jac.T @ np.linalg.solve(jac @ jac.T + damping, f), lo), hi)
+        for r in range(k):   # J Jᵀ + 1e-12 I, solved in place (Cholesky: it is symmetric positive definite)
+            for c in range(r + 1):
+                gram[r, c] = jac[r] @ jac[c] + (1e-12 if r == c else 0.0)
+        _cholesky_solve(gram, f, y, k)
+        for i in range(6):
+            step = 0.0
+            for r in range(k):
+                step += jac[r, i] * y[r]
+            q[i] = min(max(q[i] - step, lo[i]), hi[i])
     true_root = rows(kind, params, fixed, tip, q, f, jac, False)
     return q, (f @ f < tol * tol) and true_root
+
+
+@numba.njit(cache=True)
+def _cholesky_solve(a, b, x, k):
+    """``x = a⁻¹ b`` for a symmetric positive definite ``a [k, k]`` (lower triangle used,
+    overwritten by its Cholesky factor); no allocation, for the tiny systems of a Newton step."""
+    for j in range(k):
+        d = a[j, j]
+        for m in range(j):
+            d -= a[j, m] * a[j, m]
+        a[j, j] = math.sqrt(d)
+        for r in range(j + 1, k):
+            v = a[r, j]
+            for m in range(j):
+                v -= a[r, m] * a[j, m]
+            a[r, j] = v / a[j, j]
+    for r in range(k):           # L z = b
+        v = b[r]
+        for m in range(r):
+            v -= a[r, m] * x[m]
+        x[r] = v / a[r, r]
+    for r in range(k - 1, -1, -1):   # Lᵀ x = z
+        v = x[r]
+        for m in range(r + 1, k):
+            v -= a[m, r] * x[m]
+        x[r] = v / a[r, r]
 
 
 def chain_arrays(kin) -> tuple[np.ndarray, np.ndarray]:
@@ -187,16 +237,24 @@ class CompiledRows:
         """Load (or, on the first run, compile) every kernel now, outside any timed solve."""
         q = (self.lo + self.hi) / 2
         self.batch(np.stack([q, q]), True)
+        self.one(q, True)
         self.project(q, 1e-9, 2)
 
     def batch(self, qs: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         return rows_batch(self.kind, self.params, self.fixed, self.tip, np.ascontiguousarray(qs, dtype=np.float64),
                           self.k, with_jacobian)
 
+    def one(self, q: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
+        return rows_one(self.kind, self.params, self.fixed, self.tip, q, self.k, with_jacobian)
+
     def project(self, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, bool]:
         out, ok = project(self.kind, self.params, self.fixed, self.tip, np.asarray(q, dtype=np.float64),
                           self.lo, self.hi, self.k, float(tol), int(max_iter))
         return out, bool(ok)
+
+
+def _one_state(q) -> bool:
+    return isinstance(q, np.ndarray) and q.shape == (6,) and q.dtype == np.float64 and q.flags.c_contiguous
 
 
 class CompiledConstraint:
@@ -208,11 +266,15 @@ class CompiledConstraint:
     compiled: CompiledRows
 
     def constraint(self, q: np.ndarray) -> np.ndarray:
+        if _one_state(q):   # a sampler's per-state call: no batch bookkeeping
+            return self.compiled.one(q, False)[0]
         qb, single = self._check_batch(q)
         f = self.compiled.batch(qb, False)[0]
         return f[0] if single else f
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        if _one_state(q):
+            return self.compiled.one(q, True)[1]
         qb, single = self._check_batch(q)
         jac = self.compiled.batch(qb, True)[1]
         return jac[0] if single else jac
