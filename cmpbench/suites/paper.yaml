@@ -16,7 +16,8 @@
 # `euclid-tangent` (the planning loop with no learned field) runs everywhere as the null
 # baseline: it shows how much of a learned planner's success the field itself earns;
 # `cntfields-oracle` runs the same loop on graph-geodesic travel times: the ceiling of the
-# planning rule with a perfect field. `pntfields[steps=plain]` is P-NTFields with its own plain
+# planning rule with a perfect field (point scenarios only: on the arm a graph dense enough for it
+# does not fit the budget). `pntfields[steps=plain]` is P-NTFields with its own plain
 # gradient steps (the paper evaluates its speed model with the tangential loop).
 # Budgets are per query, the same for every planner in a group. The costly arm groups come
 # first so that, with --jobs 2, their long shards overlap the rest.
@@ -34,7 +35,6 @@ groups:
       - {id: ompl-rrtconnect, params: {space: atlas}, budget_s: 20}
       - {id: compnetx, budget_s: 20}
       - {id: cntfields, budget_s: 20}
-      - {id: cntfields-oracle, budget_s: 20}
       - {id: euclid-tangent, budget_s: 20}
   - name: hard-manipulator
     split: hard
@@ -45,7 +45,6 @@ groups:
       - {id: ompl-rrtconnect, params: {space: atlas}, budget_s: 20}
       - {id: compnetx, budget_s: 20}
       - {id: cntfields, budget_s: 20}
-      - {id: cntfields-oracle, budget_s: 20}
       - {id: euclid-tangent, budget_s: 20}
   - name: door-range
     scenarios: [door-v1]
