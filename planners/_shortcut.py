@@ -35,6 +35,10 @@ def _norm(v: np.ndarray) -> float:
 #: would buy nothing.
 MIN_GAIN = 0.01
 
+#: Edges proven per call of the scenario's segment check: batches amortise its per-call cost,
+#: and a refuted edge early in a long walk spares proving the rest.
+EDGE_BATCH = 16
+
 Projector = Callable[[np.ndarray], tuple[np.ndarray, bool]]
 
 
@@ -102,12 +106,11 @@ class ConstrainedExtender:
         return states, dist <= reach
 
     def edges_free(self, states: list[np.ndarray] | np.ndarray) -> bool:
-        """Whether every edge between consecutive ``states`` passes the segment check."""
-        return not any(self.edge_failures(states))
-
-    def edge_failures(self, states: list[np.ndarray] | np.ndarray) -> list[bool]:
-        """For each edge between consecutive ``states``: whether the segment check refutes it."""
-        return self.edge_failures_of(states, range(len(states) - 1))
+        """Whether every edge between consecutive ``states`` passes the segment check (in
+        batches of :data:`EDGE_BATCH` along the walk, stopping at the first refuted one)."""
+        edges = range(len(states) - 1)
+        return not any(any(self.edge_failures_of(states, edges[c:c + EDGE_BATCH]))
+                       for c in range(0, len(edges), EDGE_BATCH))
 
     def edge_failures_of(self, states: list[np.ndarray] | np.ndarray, edges) -> list[bool]:
         """Whether the segment check refutes the edges ``states[k] → states[k + 1]`` for ``k`` in

@@ -15,8 +15,8 @@ among the stage pieces of a sequenced manifold by their lengths), inside the sam
 **Edges.** Every edge of a returned path has passed the scenario's segment check
 (``certify_segments`` where the scenario has it, else ``segment_free``) — the check the
 validator judges paths with. With ``lazy=True`` (the default) the trees grow with a check of
-each new *state* only, and the edges of a path found are proven when it is found, in one batch;
-a refuted edge cuts its subtree out of the tree and the search goes on. Proving an edge on the
+each new *state* only, and the edges of a path found are proven when it is found (in batches;
+a refuted edge cuts its subtree out of the tree and the search goes on). Proving an edge on the
 arm (pybullet distance bounds, bisected) costs many state checks, and most tree
 edges never end up on a path: lazy checking (as in Bohlin & Kavraki's Lazy PRM) keeps the
 search's cost where the path is. ``lazy=False`` proves every edge as it is grown, as the
@@ -63,7 +63,7 @@ TIME_MARGIN_S = 0.02
 _TRANSITION_ATTEMPTS = 20
 SEQUENCE_MODES = ("stages", "union")
 #: Lazily grown edges proven per batch when a path is found.
-PROOF_CHUNK = 32
+PROOF_CHUNK = 16
 
 
 class _Tree:
