@@ -105,12 +105,15 @@ class ConstrainedExtender:
             q, dist = candidate, new_dist
         return states, dist <= reach
 
-    def edges_free(self, states: list[np.ndarray] | np.ndarray) -> bool:
+    def edges_free(self, states: list[np.ndarray] | np.ndarray, deadline: float = math.inf) -> bool:
         """Whether every edge between consecutive ``states`` passes the segment check (in
-        batches of :data:`EDGE_BATCH` along the walk, stopping at the first refuted one)."""
+        batches of :data:`EDGE_BATCH` along the walk, stopping at the first refuted one; False
+        once ``deadline`` has passed)."""
         edges = range(len(states) - 1)
-        return not any(any(self.edge_failures_of(states, edges[c:c + EDGE_BATCH]))
-                       for c in range(0, len(edges), EDGE_BATCH))
+        for c in range(0, len(edges), EDGE_BATCH):
+            if time.perf_counter() > deadline or any(self.edge_failures_of(states, edges[c:c + EDGE_BATCH])):
+                return False
+        return True
 
     def edge_failures_of(self, states: list[np.ndarray] | np.ndarray, edges) -> list[bool]:
         """Whether the segment check refutes the edges ``states[k] → states[k + 1]`` for ``k`` in
@@ -157,7 +160,7 @@ def shortcut(path: np.ndarray, extender: ConstrainedExtender, rng: np.random.Gen
             continue
         walk = np.array([path[i], *states])
         if path_length(walk) < old - gain and extender.scenario.is_valid(walk[1:-1]).all() and \
-                extender.edges_free(walk):
+                extender.edges_free(walk, deadline):
             path = np.concatenate([path[:i + 1], np.array(states[:-1]).reshape(-1, path.shape[1]), path[j:]])
             taken += 1
     return path, taken
@@ -211,7 +214,7 @@ def shortcut_transition(before: np.ndarray, after: np.ndarray, first: Constraine
         if path_length(new_a) + path_length(new_b) >= old - MIN_GAIN * min(first.step, second.step):
             continue
         if not (scenario.is_valid(new_a[1:]).all() and scenario.is_valid(new_b[1:-1]).all()
-                and first.edges_free(new_a) and second.edges_free(new_b)):
+                and first.edges_free(new_a, deadline) and second.edges_free(new_b, deadline)):
             continue
         before = np.concatenate([before[:i], new_a])
         after = np.concatenate([new_b[:-1], after[j:]])

@@ -215,7 +215,7 @@ class CBiRRTPlanner(Planner):
         extender._counted = dict(extender.calls)
 
     def _joined_path(self, extender: ConstrainedExtender, trees: list[_Tree], a: int, near: int, other_end: int,
-                     join_edge: bool) -> np.ndarray | None:
+                     join_edge: bool, deadline: float) -> np.ndarray | None:
         """The path start → goal through ``trees[a]``'s node ``near`` and the other tree's node
         ``other_end`` (joined by an edge of the last extension when ``join_edge``; else they
         are the same state). Lazily checked edges on it are proven now, in one batch; a refuted
@@ -241,6 +241,8 @@ class CBiRRTPlanner(Planner):
         # in chunks along the path, stopping at the first refuted one: what was proven stays
         # proven (per node), so a later path through the same edges does not prove them again
         for c in range(0, len(open_edges), PROOF_CHUNK):
+            if time.perf_counter() > deadline:
+                return None
             ok = True
             chunk = slice(c, c + PROOF_CHUNK)
             for owner, bad in zip(owners[chunk], extender.edge_failures_of(path, open_edges[chunk])):
@@ -287,7 +289,7 @@ class CBiRRTPlanner(Planner):
             if joined:   # the last state is tree's node `near` itself: keep it once, in `tree`
                 other_end = other.add_chain(states[:-1], other_near, not self.lazy)
                 path = self._joined_path(extender, trees, a, near, other_end if states else other_near,
-                                         bool(states))
+                                         bool(states), deadline)
                 if path is not None:
                     extras["nodes"] += trees[0].n + trees[1].n
                     return path
