@@ -37,7 +37,12 @@ def run(scenario_id: str, split: str, query_id: str | None, limit: int | None, s
     for r, i, q in tqdm(runs, desc=f"cbirrt on {scenario_id}", leave=False):
         query = q.with_seed(1000 * r + i)
         t0 = time.perf_counter()
-        res = planner.solve(query, Budget(time_s=budget_s))
+        try:   # as the runner does: an exception is a crash of this run, not of the benchmark
+            res = planner.solve(query, Budget(time_s=budget_s))
+        except Exception as err:  # noqa: BLE001
+            reason = f"{type(err).__name__}: {err}"[:160]
+            rows.append({"query": q.id, "seed": query.seed, "status": "crash", "reason": reason})
+            continue
         elapsed = time.perf_counter() - t0
         check = validate(sc, query, res.waypoints, res.claimed_solved)
         rows.append({"query": q.id, "seed": query.seed, "status": check.status, "reason": check.reason,
