@@ -9,10 +9,11 @@ quantities in compiled scalar code (a few microseconds). The numpy implementatio
 
 Kernels take the kinematic chain as arrays (``fixed [6, 4, 4]``: the transform before each
 revolute joint, ``tip [4, 4]``: last joint → TCP, from :class:`scenarios.ur5e.robot.Kinematics`)
-and a constraint ``kind`` (:data:`CUP_UPRIGHT` or :data:`DOOR_HANDLE`) with its parameters packed into one
-float array (:func:`door_params`). ``cache=True`` keeps the machine code in ``__pycache__`` so a
-new process loads it instead of compiling; :func:`warm_up` (called by the scenarios'
-constructors) triggers that load or compile outside any timed ``solve``.
+and a constraint ``kind`` (:data:`CUP_UPRIGHT` or :data:`DOOR_HANDLE`) with its parameters
+packed into one float array (:func:`door_params`). ``cache=True`` keeps the machine code in
+``__pycache__`` so a new process loads it instead of compiling (the first compile takes tens of
+seconds); :meth:`CompiledRows.warm_up` (run by the scenarios' constructors) does that load or
+compile outside any timed ``solve``.
 """
 from __future__ import annotations
 
@@ -237,8 +238,14 @@ class CompiledRows:
         """Load (or, on the first run, compile) every kernel now, outside any timed solve."""
         q = (self.lo + self.hi) / 2
         self.batch(np.stack([q, q]), True)
-        self.one(q, True)
-        self.project(q, 1e-9, 2)
+        # numba specialises on the read-only flag too, and OMPL hands its states over as
+        # read-only views: warm both variants, or the first OMPL query compiles inside solve.
+        frozen = q.copy()
+        frozen.flags.writeable = False
+        for state in (q, frozen):
+            self.one(state, True)
+            self.one(state, False)
+            self.project(state, 1e-9, 2)
 
     def batch(self, qs: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         return rows_batch(self.kind, self.params, self.fixed, self.tip, np.ascontiguousarray(qs, dtype=np.float64),
@@ -280,7 +287,7 @@ class CompiledConstraint:
         return jac[0] if single else jac
 
     def project(self, q, *, tol=None, max_iter=50):
-        """The compiled ``ArmScenario.project`` (same iteration, same result)."""
+        """The compiled ``ArmScenario.project``: the same iteration, the same root up to rounding."""
         return self.compiled.project(q, 1e-9 if tol is None else tol, max_iter)
 
     def constraint_numpy(self, q: np.ndarray) -> np.ndarray:
