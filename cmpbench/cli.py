@@ -102,8 +102,14 @@ def _train(args) -> None:
     ids = args.scenario or cls.default_training_scenarios
     if not ids:
         raise CmpbenchError("name the scenario to train on with --scenario ID")
+    extra = {}
+    if args.preset:
+        # A preset names a set of training settings (the field planners': cpu, paper, tiny).
+        if args.planner not in ("cntfields", "pntfields"):
+            raise CmpbenchError(f"--preset applies to cntfields and pntfields, not {args.planner!r}")
+        extra["preset"] = args.preset
     for sid in ids:
-        print(cls.train(sid, device=args.device, out=Path(args.out) if args.out else None, progress=True))
+        print(cls.train(sid, device=args.device, out=Path(args.out) if args.out else None, progress=True, **extra))
 
 
 def _queries(args) -> None:
@@ -175,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("planner")
     t.add_argument("--scenario", action="append", help="scenario id (repeatable)")
     t.add_argument("--device", default="cpu")
+    t.add_argument("--preset", help="training preset of the field planners: cpu (default), paper (the "
+                   "P-NTFields scale, for a GPU: --device cuda) or tiny (a seconds-long smoke run)")
     t.add_argument("--out", help="checkpoint path (default: the committed location)")
     t.set_defaults(fn=_train)
     q = sub.add_parser("queries", help="check (or --write) a scenario's frozen query file")

@@ -98,3 +98,17 @@ def test_checkpoint_configs_written_before_the_obstacle_fields_still_load():
         CNTFieldsConfig.from_dict({**old, "bogus": 1})
     with pytest.raises(CmpbenchError, match="missing \\['width'\\]"):
         CNTFieldsConfig.from_dict({k: v for k, v in old.items() if k != "width"})
+
+
+def test_train_command_takes_a_preset_for_the_field_planners_only(capsys):
+    """`cmpbench train cntfields --scenario ID --preset paper --device cuda` is the GPU run's
+    command; a preset on a planner that has none is a one-line error, before any work."""
+    from cmpbench.cli import build_parser, main
+
+    args = build_parser().parse_args(["train", "cntfields", "--scenario", "cup-v1", "--preset", "paper",
+                                      "--device", "cuda"])
+    assert (args.preset, args.device, args.scenario) == ("paper", "cuda", ["cup-v1"])
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "compnetx", "--scenario", "cup-v1", "--preset", "paper"])
+    assert exit_info.value.code == 2
+    assert "--preset applies to cntfields and pntfields" in capsys.readouterr().err
