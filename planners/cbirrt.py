@@ -145,8 +145,7 @@ class CBiRRTPlanner(Planner):
         super().setup(scenario, seed=seed, device=device)
         self._step = self.step if self.step is not None else scenario.resolution
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
-        self._staged = self.sequence == "stages" and all(
-            hasattr(scenario, a) for a in ("stages", "stage_index", "sample_transition"))
+        self._staged = self.sequence == "stages" and "staged" in scenario.capabilities
         if hasattr(scenario, "certify_segments"):   # builds the scenario's certifier (the arm's: convex hulls) now
             mid = scenario.bounds.mean(axis=1)[None]
             scenario.certify_segments(mid, mid)
