@@ -175,3 +175,31 @@ def test_arm_certified_never_accepts_what_a_dense_check_rejects(sid, max_length,
     dense[certified] = dense_free(scenario, a[certified], b[certified])   # only accepts can be false
     assert not np.any(certified & ~dense)
     assert 0.5 * len(a) <= certified.sum() <= len(a) - min_rejected
+
+
+#: Two cup configurations 0.18 mm from a board all along their segment: Bullet's persistent
+#: contact manifolds used to carry a stale "penetration" into later checks of this segment.
+_NEAR_A = [-0.19392311794064637, -1.600282139264355, 1.204704825058953, 0.39556993171512966,
+           1.3885884249375562, 1.570796132709213]
+_NEAR_B = [-0.18896880528671356, -1.6073229990000257, 1.2055207354826818, 0.4017948344040728,
+           1.3936876859970704, 1.5707961687156045]
+
+
+def test_arm_verdicts_do_not_depend_on_the_states_checked_before(cup):
+    q = np.linspace(_NEAR_A, _NEAR_B, 9)
+    in_sequence = cup.is_valid(q)
+    one_by_one = [bool(make_scenario("cup-v1").is_valid(x[None])[0]) for x in q]
+    assert in_sequence.tolist() == one_by_one
+    a, b = np.array(_NEAR_A), np.array(_NEAR_B)
+    assert cup.certify_segments(a[None], b[None]) == make_scenario("cup-v1").certify_segments(a[None], b[None])
+
+
+def test_arm_state_cache_survives_evicting_this_calls_own_hits(cup, monkeypatch):
+    import scenarios.ur5e.motion as motion
+
+    monkeypatch.setattr(motion, "CACHE_SIZE", 8)
+    certifier = motion.MotionCertifier(cup)
+    q = np.linspace(_NEAR_A, _NEAR_B, 20)
+    certifier.evaluate(q[:8])
+    reasons, values = certifier.evaluate(np.concatenate([q[:3], q[10:20]]))   # 3 hits, 10 misses
+    assert len(reasons) == 13 and np.isfinite(values[:, 0]).all()

@@ -127,7 +127,7 @@ class MotionCertifier:
         # the judge's own test (BulletScene.contacts), with the joints set in one call (15x faster)
         p.resetJointStatesMultiDof(robot, self.joints, [[float(v)] for v in q], physicsClientId=cid)
         p.performCollisionDetection(physicsClientId=cid)
-        colliding = any(c[8] <= 0.0 for c in p.getContactPoints(bodyA=robot, physicsClientId=cid))
+        colliding = bool(rb.penetrating(cid, robot))
         boxes = np.array([p.getAABB(robot, link, physicsClientId=cid) for link in self.all_links])   # [L, 2, 3]
         gaps = _gaps(boxes[self.moving], self.static_boxes)                       # [moving, static]
         self_gaps = _gaps(boxes[self.pair_a], boxes[self.pair_b], paired=True)
@@ -158,18 +158,22 @@ class MotionCertifier:
         ρ, θ, robot radii (6), TCP radii (6)]``; states seen recently come from a cache (a
         path's consecutive segments, and a planner's consecutive edges, share their ends)."""
         keys = [x.tobytes() for x in q]
-        todo = list(dict.fromkeys(k for k in keys if k not in self._cache))
+        # Read the hits before computing the misses: computing evicts the oldest entries, which
+        # may be hits of this very call.
+        found = {}
+        for k in keys:
+            if k in self._cache:
+                self._cache.move_to_end(k)
+                found[k] = self._cache[k]
+        todo = list(dict.fromkeys(k for k in keys if k not in found))
         if todo:
-            self._compute(np.array([np.frombuffer(k) for k in todo]), todo)
-        reasons, values = [], np.empty((len(q), 17))
+            found.update(self._compute(np.array([np.frombuffer(k) for k in todo]), todo))
+        values = np.empty((len(q), 17))
         for i, k in enumerate(keys):
-            reason, row = self._cache[k]
-            self._cache.move_to_end(k)
-            reasons.append(reason)
-            values[i] = row
-        return reasons, values
+            values[i] = found[k][1]
+        return [found[k][0] for k in keys], values
 
-    def _compute(self, q: np.ndarray, keys: list[bytes]) -> None:
+    def _compute(self, q: np.ndarray, keys: list[bytes]) -> dict[bytes, tuple[str, np.ndarray]]:
         sc = self.sc
         origins, _, t_tcp = sc.kin.forward(q)
         d_m = self._manifold_bound(q, t_tcp[:, :3, 3])
@@ -181,6 +185,7 @@ class MotionCertifier:
             values[:, 4] = sc.door_angle(tcp)
             panel = np.clip(values[:, 4], 0.0, sc.door.theta_max)
         in_bounds = sc.in_bounds(q)
+        computed = {}
         for i, (x, key) in enumerate(zip(q, keys)):
             if not in_bounds[i]:
                 reason, values[i, :2] = "out of bounds", -np.inf
@@ -191,9 +196,10 @@ class MotionCertifier:
                 reason = "in collision" if colliding else ""
             if not reason and d_m[i] > sc.tolerance:
                 reason = f"leaves the manifold: d_M {d_m[i]:.3g} > tolerance {sc.tolerance:.3g}"
-            self._cache[key] = (reason, values[i])
+            computed[key] = self._cache[key] = (reason, values[i])
         while len(self._cache) > CACHE_SIZE:
             self._cache.popitem(last=False)
+        return computed
 
     def _manifold_bound(self, q: np.ndarray, tcp: np.ndarray) -> np.ndarray:
         """``d_M``, or an upper bound on it where that proves the tolerance. door: the handle

@@ -336,7 +336,7 @@ class BulletScene:
         """pybullet contact points (distance ≤ 0) of the arm at ``q``: self and obstacles."""
         self.set_joints(q)
         p.performCollisionDetection(physicsClientId=self.client)
-        return [c for c in p.getContactPoints(bodyA=self.robot, physicsClientId=self.client) if c[8] <= 0.0]
+        return penetrating(self.client, self.robot)
 
     def colliding(self, q) -> bool:
         return bool(self.contacts(q))
@@ -393,3 +393,22 @@ def solve_ik(kin: Kinematics, target: np.ndarray, seed: np.ndarray, bounds: np.n
         dq = j.T @ np.linalg.solve(j @ j.T + 1e-6 * np.eye(6), err)
         q = np.clip(q + dq, bounds[:, 0], bounds[:, 1])
     return q, False
+
+
+def penetrating(client: int, robot: int) -> list[tuple]:
+    """The arm's contact points with distance ≤ 0 after ``performCollisionDetection``, each
+    confirmed by a fresh ``getClosestPoints`` of its link pair. Bullet keeps contact points in
+    persistent manifolds across calls and only refreshes their distances, so a point cached at an
+    earlier configuration can report a penetration that the current one does not have (seen:
+    −µm stale points where the pair is 0.18 mm apart), which would make the verdict depend on
+    which states were checked before. The narrowphase adds every real penetration afresh, so
+    confirming the reported points removes only the stale ones."""
+    found = []
+    for c in p.getContactPoints(bodyA=robot, physicsClientId=client):
+        if c[8] > 0.0:
+            continue
+        fresh = p.getClosestPoints(robot, c[2], 0.0, c[3], c[4], physicsClientId=client)
+        if any(f[8] <= 0.0 for f in fresh):
+            found.append(c)
+    return found
+
