@@ -30,7 +30,7 @@ def main() -> None:
     core = min(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {core})
     torch.set_num_threads(1)
-    from scenarios.bunny import BunnyScenario
+    from cmpbench.scenarios.bunny import BunnyScenario
 
     t0 = time.perf_counter()
     sc = BunnyScenario()

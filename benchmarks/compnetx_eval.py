@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from cmpbench import Budget, make_planner, make_scenario, validate
-from planners.compnetx.training import default_checkpoint_path
+from cmpbench.planners.compnetx.training import default_checkpoint_path
 
 GROUPS = {"geometric-v1": "geometric", "geometric-obstacles-v1": "geometric", "cup-v1": "manipulator",
           "door-v1": "manipulator", "bunny-v1": "bunny"}

@@ -17,7 +17,7 @@ import time
 import numpy as np
 import torch
 
-import planners.ompl_constrained as oc
+import cmpbench.planners.ompl_constrained as oc
 from cmpbench.registry import make_planner, make_scenario
 from cmpbench.types import Budget
 from cmpbench.validator import validate

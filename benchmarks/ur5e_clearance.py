@@ -17,7 +17,7 @@ import numpy as np
 import pybullet as p
 import torch
 
-from scenarios.ur5e import CupScenario, DoorScenario
+from cmpbench.scenarios.ur5e import CupScenario, DoorScenario
 
 
 def bullet_distance(sc, q: np.ndarray) -> float:

@@ -13,7 +13,7 @@ from collections import Counter
 import numpy as np
 
 from cmpbench.validator import validate
-from scenarios.ur5e import CupScenario, DoorScenario
+from cmpbench.scenarios.ur5e import CupScenario, DoorScenario
 
 
 def main() -> None:

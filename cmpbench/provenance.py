@@ -15,6 +15,7 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+import cmpbench.planners
 from cmpbench.scenario import file_sha256
 
 PACKAGES = ("cmpbench", "torch", "numpy", "scipy", "pandas", "ompl", "pybullet", "potpourri3d", "open3d-cpu",
@@ -84,7 +85,7 @@ def entry_point_origins(suite) -> dict:
             ep = plugins.get(id)
             if ep is not None and ep.value == target and ep.dist is not None:
                 origin = (ep.dist.name, ep.dist.version)
-            elif target.split(".")[0] in ("cmpbench", "planners", "scenarios"):
+            elif target.split(".")[0] == "cmpbench":
                 origin = ("cmpbench", package_versions().get("cmpbench"))
             else:
                 origin = _distribution_of(target.partition(":")[0])
@@ -112,7 +113,9 @@ def batch_record(suite, argv: list[str], query_files: list[Path]) -> dict:
     }
 
 
-CHECKPOINT_ROOT = REPO / "planners" / "checkpoints"
+#: The committed checkpoints: package data of cmpbench.planners, found where that package is
+#: installed (the repository's planners/ folder in an editable install).
+CHECKPOINT_ROOT = Path(cmpbench.planners.__file__).resolve().parent / "checkpoints"
 
 
 def checkpoint_digests() -> dict:

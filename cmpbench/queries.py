@@ -3,6 +3,9 @@
 A query file is JSON ``{"scenario", "seed", "generator", "splits": {split: [{"id", "start",
 "goal", "meta"?}]}}``. Its sha256 is pinned in the scenario class (``query_sha256``), so a
 changed file is an error at load, and regenerating from the seed must reproduce it byte for byte.
+The built-in scenarios' ``"generator"`` keeps the module name they had when their files were
+frozen (``scenarios.sphere:…``, before the packages were installed as ``cmpbench.scenarios``):
+it is part of the pinned bytes, so the scenarios emit that recorded name, not their current one.
 """
 from __future__ import annotations
 

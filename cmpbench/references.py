@@ -17,6 +17,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+import cmpbench.scenarios
+
 
 #: A surface point this close to a mesh vertex (relative to the longest edge) is that vertex.
 SNAP = 1e-9
@@ -221,7 +223,7 @@ def shorten_path(scenario, path: np.ndarray, project, spacings: tuple[float, ...
 
 
 # ---------------------------------------------------------------------- per scenario
-REFERENCE_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "references"
+REFERENCE_DIR = Path(cmpbench.scenarios.__file__).resolve().parent / "references"   # package data
 #: The splits that get references: the ones the report shows.
 REFERENCE_SPLITS = ("test", "hard")
 #: Refinement spacings (C-space units) of the revolution-surface references, coarse to fine.
@@ -239,7 +241,7 @@ def _unit(q: np.ndarray) -> np.ndarray:
 
 
 def _geometric_graph(scenario) -> RevolutionGraph:
-    from scenarios.geometric import A, C, R, Z_EDGE
+    from cmpbench.scenarios.geometric import A, C, R, Z_EDGE
 
     rho = np.linspace(np.sqrt((scenario.bounds[2, 1] - C) / A), R, 2001)
     lower = np.column_stack([rho, -(A * rho**2 + C)])
@@ -282,7 +284,7 @@ def reference_lengths(scenario, splits=REFERENCE_SPLITS) -> dict:
 
         def solve(a, b):
             if sid == "sphere-v1":
-                from scenarios.hard_splits import band_blocks_great_circle
+                from cmpbench.scenarios.hard_splits import band_blocks_great_circle
 
                 if not band_blocks_great_circle(scenario, a, b):
                     return great_circle_length(a, b)

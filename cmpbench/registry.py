@@ -17,26 +17,26 @@ from typing import Any
 from cmpbench.types import CmpbenchError
 
 _BUILTIN_SCENARIOS = {
-    "sphere-v1": "scenarios.sphere:SphereScenario",
-    "bunny-v1": "scenarios.bunny:BunnyScenario",
-    "geometric-v1": "scenarios.geometric:GeometricScenario",
-    "geometric-obstacles-v1": "scenarios.geometric:GeometricObstaclesScenario",
-    "cup-v1": "scenarios.ur5e:CupScenario",
-    "door-v1": "scenarios.ur5e:DoorScenario",
+    "sphere-v1": "cmpbench.scenarios.sphere:SphereScenario",
+    "bunny-v1": "cmpbench.scenarios.bunny:BunnyScenario",
+    "geometric-v1": "cmpbench.scenarios.geometric:GeometricScenario",
+    "geometric-obstacles-v1": "cmpbench.scenarios.geometric:GeometricObstaclesScenario",
+    "cup-v1": "cmpbench.scenarios.ur5e:CupScenario",
+    "door-v1": "cmpbench.scenarios.ur5e:DoorScenario",
 }
 _BUILTIN_PLANNERS = {
-    "great-circle": "planners.great_circle:GreatCirclePlanner",
-    "straight-projection": "planners.straight_projection:StraightProjectionPlanner",
-    "euclid-tangent": "planners.euclid_tangent:EuclidTangentPlanner",
-    "ompl-rrtconnect": "planners.ompl_constrained:OMPLRRTConnect",
-    "ompl-prm": "planners.ompl_constrained:OMPLPRM",
-    "heat-method": "planners.heat_method:HeatMethodPlanner",
-    "cntfields": "planners.cntfields:CNTFieldsPlanner",
-    "cntfields-proj": "planners.cntfields:CNTFieldsProjPlanner",
-    "pntfields": "planners.cntfields:PNTFieldsPlanner",
-    "cntfields-oracle": "planners.cntfields.oracle:OracleFieldPlanner",
-    "compnetx": "planners.compnetx:CoMPNetXPlanner",
-    "cbirrt": "planners.cbirrt:CBiRRTPlanner",
+    "great-circle": "cmpbench.planners.great_circle:GreatCirclePlanner",
+    "straight-projection": "cmpbench.planners.straight_projection:StraightProjectionPlanner",
+    "euclid-tangent": "cmpbench.planners.euclid_tangent:EuclidTangentPlanner",
+    "ompl-rrtconnect": "cmpbench.planners.ompl_constrained:OMPLRRTConnect",
+    "ompl-prm": "cmpbench.planners.ompl_constrained:OMPLPRM",
+    "heat-method": "cmpbench.planners.heat_method:HeatMethodPlanner",
+    "cntfields": "cmpbench.planners.cntfields:CNTFieldsPlanner",
+    "cntfields-proj": "cmpbench.planners.cntfields:CNTFieldsProjPlanner",
+    "pntfields": "cmpbench.planners.cntfields:PNTFieldsPlanner",
+    "cntfields-oracle": "cmpbench.planners.cntfields.oracle:OracleFieldPlanner",
+    "compnetx": "cmpbench.planners.compnetx:CoMPNetXPlanner",
+    "cbirrt": "cmpbench.planners.cbirrt:CBiRRTPlanner",
 }
 
 

@@ -4,11 +4,11 @@
 Two trees grow from the start and the goal. Each iteration draws an *unconstrained* uniform
 sample in the box ``Q`` (with probability ``goal_bias``: a root of the other tree), extends
 the active tree's nearest node towards it with *ConstrainedExtend*
-(:class:`planners._shortcut.ConstrainedExtender`: steps of ``step``, each projected onto the
+(:class:`cmpbench.planners._shortcut.ConstrainedExtender`: steps of ``step``, each projected onto the
 manifold and kept if the edge is valid), then extends the other tree from its nearest node
 towards the last state reached, the same way (the *connect*); the trees meet when that
 extension reaches the state; then the trees swap roles. The joined path is shortened by
-``shortcut_iterations`` constrained shortcuts (:func:`planners._shortcut.shortcut`; shared
+``shortcut_iterations`` constrained shortcuts (:func:`cmpbench.planners._shortcut.shortcut`; shared
 among the stage pieces of a sequenced manifold by their lengths), inside the same budget;
 ``shortcut_iterations=0`` returns the first solution.
 
@@ -23,11 +23,11 @@ search's cost where the path is. ``lazy=False`` proves every edge as it is grown
 original does.
 
 **Sequenced manifolds** (``geometric-v1``, whose manifold is a union of stages) are planned as
-the OMPL adapter does (see :mod:`planners.ompl_constrained`): one stage problem per stage from
+the OMPL adapter does (see :mod:`cmpbench.planners.ompl_constrained`): one stage problem per stage from
 the start's stage to the goal's, the goal tree of each rooted at ``n_transitions`` valid
 points where the stage meets the next; the transition point reached starts the next stage.
 Each stage's piece is shortcut on its own stage; then shortcuts across each meeting point
-(:func:`planners._shortcut.shortcut_transition`, ``shortcut_iterations / 2`` tries each) move
+(:func:`cmpbench.planners._shortcut.shortcut_transition`, ``shortcut_iterations / 2`` tries each) move
 the point where two pieces meet, which the first solution picks among random transition points.
 ``sequence="union"`` plans on the union at once instead, through the scenario's own projection
 (the exact closest point on the union), as Englert et al.'s CBiRRT does with its
@@ -56,7 +56,7 @@ import numpy as np
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
-from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut, shortcut_transition
+from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut, shortcut_transition
 
 #: Seconds kept back from the budget for assembling the path.
 TIME_MARGIN_S = 0.02

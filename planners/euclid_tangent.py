@@ -17,8 +17,8 @@ import numpy as np
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, PlanResult, Query
-from planners.cntfields.config import config_for
-from planners.cntfields.loop import bidirectional_descent, euclidean_field
+from cmpbench.planners.cntfields.config import config_for
+from cmpbench.planners.cntfields.loop import bidirectional_descent, euclidean_field
 
 
 class EuclidTangentPlanner(Planner):

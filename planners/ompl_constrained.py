@@ -4,7 +4,7 @@ One generic adapter: the scenario's implicit rows ``F(q) = 0`` and their Jacobia
 ``ompl.base.Constraint``; the planner runs in one of OMPL's three constrained state spaces
 
 * ``projected`` — Newton projection of every sample and every interpolation step (the
-  C-NTFields paper's *CBiRRT* rows come from :mod:`planners.cbirrt`, which implements Berenson
+  C-NTFields paper's *CBiRRT* rows come from :mod:`cmpbench.planners.cbirrt`, which implements Berenson
   et al.'s planner; this space behaves differently, see that module);
 * ``atlas`` — a lazily grown atlas of tangent-space charts (Jaillet & Porta);
 * ``tangent-bundle`` — the same charts, with the projection deferred (Kim et al.).
@@ -55,7 +55,7 @@ validator's resolution where that is finer. The chords then also stay within ``�
 of the manifold (curvature κ).
 
 **Shortcutting.** ``shortcut=N`` shortens each stage problem's path by ``N`` constrained
-shortcuts (:func:`planners._shortcut.shortcut`: the extension of Berenson et al.'s CBiRRT, steps
+shortcuts (:func:`cmpbench.planners._shortcut.shortcut`: the extension of Berenson et al.'s CBiRRT, steps
 of ``delta``, edges proven by the scenario's segment check) within the same deadline; the
 default 0 keeps the first solution, which is what the OMPL rows report. ``simplify`` is OMPL's
 own simplifier instead.
@@ -222,7 +222,7 @@ class _OMPLConstrainedPlanner(Planner):
         self.simplify = simplify            # shortcut the path with OMPL's simplifier (within budget)
         self.n_transitions = n_transitions  # sequenced manifolds: transition goals per stage
         self.projection = projection        # "scenario": its own project where it has one; "ompl": Newton
-        self.shortcut = shortcut            # constrained shortcuts of the found path (planners._shortcut); 0: none
+        self.shortcut = shortcut            # constrained shortcuts of the found path (cmpbench.planners._shortcut); 0: none
 
     # ------------------------------------------------------------------------ setup
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
@@ -277,7 +277,7 @@ class _OMPLConstrainedPlanner(Planner):
                   extras: dict) -> np.ndarray:
         """``shortcut`` constrained shortcuts of one stage problem's path (steps of ``delta``,
         edges proven by the scenario's segment check), within the query's deadline."""
-        from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+        from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
 
         t0 = time.perf_counter()
         extender = ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._delta)

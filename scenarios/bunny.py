@@ -10,7 +10,7 @@ BVH) finds the closest triangle; the closest point on that triangle is then reco
 float64 by the region cases of Ericson (*Real-Time Collision Detection*, §5.1.5), so distances
 are exact to float64 rounding except where two triangles tie within float32 resolution (the
 error is then of the order 1e-7 of the mesh size). The torch path reuses that closest point and
-differentiates through the envelope theorem (:mod:`scenarios._closest`).
+differentiates through the envelope theorem (:mod:`cmpbench.scenarios._closest`).
 
 The constraint is the *signed* distance (one row, positive outside): smooth across the surface,
 so its Jacobian — the unit vector ``(q − p)/‖q − p‖`` oriented outward — is continuous where
@@ -31,8 +31,8 @@ import torch
 from cmpbench.queries import random_pairs
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
-from scenarios._closest import ON_SET, closest_point_distance
-from scenarios.hard_splits import hard_queries
+from cmpbench.scenarios._closest import ON_SET, closest_point_distance
+from cmpbench.scenarios.hard_splits import hard_queries
 
 MESH_FILE = Path(__file__).resolve().parent / "assets" / "bunny" / "bunny.npz"
 QUERY_SEED = 20261215

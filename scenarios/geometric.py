@@ -36,8 +36,8 @@ from cmpbench.certify import certify_point_segments, segments_hit_boxes
 from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
-from scenarios._closest import ON_SET, closest_point_distance
-from scenarios.hard_splits import hard_queries
+from cmpbench.scenarios._closest import ON_SET, closest_point_distance
+from cmpbench.scenarios.hard_splits import hard_queries
 
 A, C, R = 0.1, 2.0, 2.0          # paraboloids z = ±(A ρ² + C), cylinder ρ = R
 Z_EDGE = A * R**2 + C            # 2.4: height of the two transition circles

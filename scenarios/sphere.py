@@ -15,7 +15,7 @@ import torch
 
 from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario
-from scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.hard_splits import hard_queries
 
 BAND_HALF_HEIGHT = 0.15
 GAP_HALF_ANGLE = 0.35

@@ -6,7 +6,7 @@ import numpy as np
 
 from cmpbench.planner import Planner
 from cmpbench.types import PlanResult
-from planners.great_circle import slerp
+from cmpbench.planners.great_circle import slerp
 
 
 def _arc(query):

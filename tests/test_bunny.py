@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from cmpbench.validator import check_query
-from scenarios.bunny import MIN_SEPARATION, BunnyScenario, TriangleMeshDistance
+from cmpbench.scenarios.bunny import MIN_SEPARATION, BunnyScenario, TriangleMeshDistance
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ from cmpbench.registry import scenarios
 from cmpbench.testing import check_planner
 from cmpbench.types import Budget, CmpbenchError, Query
 from cmpbench.validator import validate
-from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
-from planners.cbirrt import _Tree
+from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+from cmpbench.planners.cbirrt import _Tree
 
 
 def test_extension_walks_on_the_manifold_and_lands_exactly_on_an_on_manifold_target(sphere):
@@ -135,7 +135,7 @@ def test_other_sampling_planners_shortcut_along_the_manifold_on_request(planner_
 
 
 def test_meeting_point_lies_on_both_stages_where_they_meet():
-    from planners._shortcut import meeting_point
+    from cmpbench.planners._shortcut import meeting_point
 
     sc = make_scenario("geometric-v1")
     upper, cylinder = sc.stages[0], sc.stages[1]

@@ -6,7 +6,7 @@ import pytest
 from cmpbench import Query, make_scenario, validate
 from cmpbench.certify import segments_hit_boxes
 from cmpbench.validator import sampled_verdict
-from scenarios.geometric import A, C
+from cmpbench.scenarios.geometric import A, C
 
 DEPTH = 0.0095           # how far the chord cuts into the box corner
 CORNER = np.array([0.5, 3.0])   # a vertical edge of the first box (|x| ≤ 0.5, |y| ≤ 3, z ∈ [0.5, 3.5])
@@ -195,7 +195,7 @@ def test_arm_verdicts_do_not_depend_on_the_states_checked_before(cup):
 
 
 def test_arm_state_cache_survives_evicting_this_calls_own_hits(cup, monkeypatch):
-    import scenarios.ur5e.motion as motion
+    import cmpbench.scenarios.ur5e.motion as motion
 
     monkeypatch.setattr(motion, "CACHE_SIZE", 8)
     certifier = motion.MotionCertifier(cup)

@@ -137,7 +137,7 @@ def test_train_refuses_a_planner_that_is_not_learned(capsys):
 def test_manifest_names_the_distribution_behind_every_id_used(finished):
     batch = json.loads((finished / "manifest.json").read_text())["batches"][0]
     assert batch["entry_points"]["planners"]["great-circle"]["distribution"] == "cmpbench"
-    assert batch["entry_points"]["scenarios"]["sphere-v1"]["target"] == "scenarios.sphere:SphereScenario"
+    assert batch["entry_points"]["scenarios"]["sphere-v1"]["target"] == "cmpbench.scenarios.sphere:SphereScenario"
 
 
 def _readme_commands() -> list[list[str]]:

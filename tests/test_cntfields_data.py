@@ -5,10 +5,10 @@ import torch
 
 from cmpbench import make_planner, make_scenario
 from cmpbench.types import CmpbenchError
-from planners.cntfields.config import PRESETS, config_for
-from planners.cntfields.data import _crossing_pairs, _near_obstacles, generate, speed_histogram
-from planners.cntfields.planner import CNTFieldsPlanner
-from planners.cntfields.training import load_checkpoint
+from cmpbench.planners.cntfields.config import PRESETS, config_for
+from cmpbench.planners.cntfields.data import _crossing_pairs, _near_obstacles, generate, speed_histogram
+from cmpbench.planners.cntfields.planner import CNTFieldsPlanner
+from cmpbench.planners.cntfields.training import load_checkpoint
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -90,7 +90,7 @@ def test_tiny_preset_trains_end_to_end_and_plans(tmp_path):
 
 
 def test_checkpoint_configs_written_before_the_obstacle_fields_still_load():
-    from planners.cntfields.config import ADDED_FIELDS, CNTFieldsConfig
+    from cmpbench.planners.cntfields.config import ADDED_FIELDS, CNTFieldsConfig
 
     old = {k: v for k, v in CNTFieldsConfig().as_dict().items() if k not in ADDED_FIELDS}
     assert CNTFieldsConfig.from_dict(old) == CNTFieldsConfig()

@@ -8,10 +8,10 @@ import torch
 
 from cmpbench import make_scenario
 from cmpbench.types import CmpbenchError
-from planners.cntfields.config import CNTFieldsConfig, config_for
-from planners.cntfields.data import generate, speed_cntfields, speed_pntfields
-from planners.cntfields.model import TimeField
-from planners.cntfields.training import beta_schedule, isotropic_loss
+from cmpbench.planners.cntfields.config import CNTFieldsConfig, config_for
+from cmpbench.planners.cntfields.data import generate, speed_cntfields, speed_pntfields
+from cmpbench.planners.cntfields.model import TimeField
+from cmpbench.planners.cntfields.training import beta_schedule, isotropic_loss
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

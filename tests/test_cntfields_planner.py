@@ -9,12 +9,12 @@ import torch
 from cmpbench import Budget, Query, make_planner, make_scenario, validate
 from cmpbench.testing import check_planner
 from cmpbench.types import CmpbenchError
-from planners.cntfields import CNTFieldsPlanner, PNTFieldsPlanner
-from planners.cntfields.config import config_for
-from planners.cntfields.loop import bidirectional_descent, euclidean_field
-from planners.cntfields.data import generate
-from planners.cntfields.training import build_model, isotropic_loss, load_checkpoint, save_checkpoint, train_model
-from scenarios.sphere import SphereScenario
+from cmpbench.planners.cntfields import CNTFieldsPlanner, PNTFieldsPlanner
+from cmpbench.planners.cntfields.config import config_for
+from cmpbench.planners.cntfields.loop import bidirectional_descent, euclidean_field
+from cmpbench.planners.cntfields.data import generate
+from cmpbench.planners.cntfields.training import build_model, isotropic_loss, load_checkpoint, save_checkpoint, train_model
+from cmpbench.scenarios.sphere import SphereScenario
 
 SHORT = dict(epochs=80, batch_size=300, n_samples=2000, n_pairs=5000, val_every=80, n_val_queries=4,
              max_iterations=500, beta_start=1.0, beta_end=1.0)
@@ -80,8 +80,8 @@ def test_short_training_lowers_the_loss(trained, sphere):
 
 
 def _initial_state(content):
-    from planners.cntfields.config import CNTFieldsConfig
-    from planners.cntfields.model import TimeField
+    from cmpbench.planners.cntfields.config import CNTFieldsConfig
+    from cmpbench.planners.cntfields.model import TimeField
 
     cfg = CNTFieldsConfig.from_dict(content["config"])
     state = content["state_dict"]

@@ -14,9 +14,9 @@ import torch
 
 from cmpbench import Budget, CmpbenchError, Query, make_scenario, validate
 from cmpbench.testing import check_planner
-from planners.compnetx import CoMPNetXPlanner
-from planners.compnetx import training
-from planners.compnetx.data import ExpertData, generate_expert_paths, resample, training_queries
+from cmpbench.planners.compnetx import CoMPNetXPlanner
+from cmpbench.planners.compnetx import training
+from cmpbench.planners.compnetx.data import ExpertData, generate_expert_paths, resample, training_queries
 
 
 @pytest.fixture(scope="module")

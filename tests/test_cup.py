@@ -4,8 +4,8 @@ import pytest
 import torch
 
 from cmpbench.testing import finite_difference_jacobian
-from scenarios.ur5e import CupScenario
-from scenarios.ur5e.cup import SLOTS
+from cmpbench.scenarios.ur5e import CupScenario
+from cmpbench.scenarios.ur5e.cup import SLOTS
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cmpbench.testing import finite_difference_jacobian
-from scenarios.ur5e import DoorScenario
-from scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e import DoorScenario
+from cmpbench.scenarios.ur5e import robot as rb
 from test_cup import _conservative
 
 

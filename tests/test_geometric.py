@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from cmpbench.validator import check_query
-from scenarios.geometric import BOXES, GOAL, START, GeometricObstaclesScenario, GeometricScenario
+from cmpbench.scenarios.geometric import BOXES, GOAL, START, GeometricObstaclesScenario, GeometricScenario
 
 
 @pytest.fixture(scope="module")

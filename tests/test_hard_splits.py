@@ -7,7 +7,7 @@ import pytest
 
 from cmpbench.registry import make_scenario
 from cmpbench.validator import check_query
-from scenarios import hard_splits as hs
+from cmpbench.scenarios import hard_splits as hs
 
 CHEAP_RULES = {"sphere-v1": hs.band_blocks_great_circle, "geometric-v1": hs.projected_chord_fails_or_long,
                "geometric-obstacles-v1": hs.projected_chord_fails}

@@ -11,8 +11,8 @@ from cmpbench.registry import make_planner, make_scenario
 from cmpbench.testing import check_planner
 from cmpbench.types import Budget, CmpbenchError
 from cmpbench.validator import validate
-from planners.ompl_constrained import SPACES, OMPLPRM, OMPLRRTConnect
-from scenarios.sphere import BAND_HALF_HEIGHT, SphereScenario
+from cmpbench.planners.ompl_constrained import SPACES, OMPLPRM, OMPLRRTConnect
+from cmpbench.scenarios.sphere import BAND_HALF_HEIGHT, SphereScenario
 
 torch.set_num_threads(1)
 

@@ -7,9 +7,9 @@ import pybullet as p
 import pytest
 import torch
 
-from scenarios.ur5e import robot as rb
-from scenarios.ur5e.cup import BOUNDS as CUP_BOUNDS, CupScenario
-from scenarios.ur5e.door import BOUNDS as DOOR_BOUNDS, DoorScenario
+from cmpbench.scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e.cup import BOUNDS as CUP_BOUNDS, CupScenario
+from cmpbench.scenarios.ur5e.door import BOUNDS as DOOR_BOUNDS, DoorScenario
 
 
 @pytest.fixture(scope="module")

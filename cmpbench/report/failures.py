@@ -6,7 +6,7 @@ A failed attempt is counted once, under the judge's word where there is one:
   ``collision``, ``off_manifold``, ``out_of_bounds``, ``endpoint`` (a path end too far from the
   query's), ``uncertified`` (a segment the scenario could not prove valid), ``non_finite``;
 * ``no_solution``: the planner's own ``failure_kind`` extra, read from its trajectory
-  (:func:`planners.cntfields.loop.failure_kind`: ``collision``, ``off_manifold``, ``stall``,
+  (:func:`cmpbench.planners.cntfields.loop.failure_kind`: ``collision``, ``off_manifold``, ``stall``,
   ``iteration_cap``, ``time_budget``, ``non_finite``); ``unspecified`` if it gave none;
 * ``timeout`` and ``crash`` as themselves.
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
+import cmpbench.planners
 from cmpbench.report.tables import QUERY_FLAG, QUERY_FLAG_NOTE, pm, sig, summarize, to_latex, to_markdown
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -168,7 +169,8 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
     return files
 
 
-CHECKPOINTS = Path(__file__).resolve().parent.parent.parent / "planners" / "checkpoints"
+#: The committed checkpoints (package data of cmpbench.planners; as provenance.CHECKPOINT_ROOT).
+CHECKPOINTS = Path(cmpbench.planners.__file__).resolve().parent / "checkpoints"
 PAPER_NAME = {"cntfields": "C-NTFields", "pntfields": "P-NTFields", "compnetx": "CoMPNetX"}
 SCENARIO_GROUP = {"bunny-v1": "bunny", "geometric-v1": "geometric", "geometric-obstacles-v1": "geometric",
                   "cup-v1": "manipulator", "door-v1": "manipulator"}

@@ -6,6 +6,6 @@ forward-mode gradient and Laplacian), ``data`` (samples, pairs, speed labels), `
 ``planner`` (the registered planners), ``oracle`` (``cntfields-oracle``: the same loop on
 graph-geodesic travel times, the ceiling of the planning rule).
 """
-from planners.cntfields.planner import CNTFieldsPlanner, CNTFieldsProjPlanner, PNTFieldsPlanner
+from cmpbench.planners.cntfields.planner import CNTFieldsPlanner, CNTFieldsProjPlanner, PNTFieldsPlanner
 
 __all__ = ["CNTFieldsPlanner", "CNTFieldsProjPlanner", "PNTFieldsPlanner"]

@@ -24,7 +24,7 @@ import torch
 
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
-from planners.cntfields.config import CNTFieldsConfig
+from cmpbench.planners.cntfields.config import CNTFieldsConfig
 
 
 def speed_cntfields(d_manifold: torch.Tensor, clearance: torch.Tensor, epsilon: float, lam: float,

@@ -21,7 +21,7 @@ import math
 import torch
 from torch import nn
 
-from planners.cntfields.config import CNTFieldsConfig
+from cmpbench.planners.cntfields.config import CNTFieldsConfig
 
 
 def _linear(x: torch.Tensor, layer: nn.Linear) -> torch.Tensor:

@@ -39,9 +39,9 @@ from scipy.spatial import cKDTree
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
-from planners.cntfields.config import config_for
-from planners.cntfields.data import speed_labels
-from planners.cntfields.loop import bidirectional_descent
+from cmpbench.planners.cntfields.config import config_for
+from cmpbench.planners.cntfields.data import speed_labels
+from cmpbench.planners.cntfields.loop import bidirectional_descent
 
 #: Points checked along each chord (fractions of its length), besides its two ends.
 CHORD_CHECKS = (0.25, 0.5, 0.75)

@@ -19,9 +19,9 @@ from cmpbench.planner import Planner
 from cmpbench.registry import make_scenario
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
-from planners.cntfields.config import CNTFieldsConfig, config_for
-from planners.cntfields.loop import bidirectional_descent
-from planners.cntfields.training import (build_model, load_checkpoint, model_field, normalisation,
+from cmpbench.planners.cntfields.config import CNTFieldsConfig, config_for
+from cmpbench.planners.cntfields.loop import bidirectional_descent
+from cmpbench.planners.cntfields.training import (build_model, load_checkpoint, model_field, normalisation,
                                          save_checkpoint, train_model)
 
 CHECKPOINT_DIR = Path(__file__).resolve().parent.parent / "checkpoints"

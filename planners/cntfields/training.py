@@ -24,10 +24,10 @@ from cmpbench.planner import read_checkpoint
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
 from cmpbench.validator import validate
-from planners.cntfields.config import CNTFieldsConfig
-from planners.cntfields.data import generate
-from planners.cntfields.loop import bidirectional_descent
-from planners.cntfields.model import TimeField
+from cmpbench.planners.cntfields.config import CNTFieldsConfig
+from cmpbench.planners.cntfields.data import generate
+from cmpbench.planners.cntfields.loop import bidirectional_descent
+from cmpbench.planners.cntfields.model import TimeField
 
 CHECKPOINT_FORMAT = 1
 log = logging.getLogger(__name__)

@@ -83,7 +83,7 @@ def generate_expert_paths(scenario_id: str, queries: list[Query], *, planner_id:
     """
     if any(q.split == "test" for q in queries):
         raise CmpbenchError("expert data must not use test queries; pass training queries "
-                            "(planners.compnetx.data.training_queries)")
+                            "(cmpbench.planners.compnetx.data.training_queries)")
     from tqdm import tqdm
 
     tasks = [(q.with_seed(seed + i), float(time_s)) for i, q in enumerate(queries)]

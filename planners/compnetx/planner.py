@@ -17,7 +17,7 @@ chord from the previous state is valid (``is_valid`` and ``d_M ≤ tolerance`` a
 scenario's resolution). The returned path is the joined tree branches, densified so that no two
 states are more than ``resolution`` apart, every inserted state projected onto the manifold.
 With ``shortcut_iterations`` > 0 that path is then shortened by constrained shortcuts
-(:func:`planners._shortcut.shortcut`, as CBiRRT does) within the same budget; the default 0
+(:func:`cmpbench.planners._shortcut.shortcut`, as CBiRRT does) within the same budget; the default 0
 keeps the configuration the paper's rows use.
 """
 from __future__ import annotations
@@ -32,7 +32,7 @@ import torch
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, PlanResult, Query
-from planners.compnetx import training
+from cmpbench.planners.compnetx import training
 
 
 #: Extension steps projected before their chords are checked in one batch.
@@ -87,7 +87,7 @@ class CoMPNetXPlanner(Planner):
         self.extend_step = extend_step                  # None: the value stored with the model
         self.max_extend_steps = max_extend_steps        # per extension (a connect may repeat them)
         self.shortcut = shortcut                        # lazy-states contraction of the found path
-        self.shortcut_iterations = shortcut_iterations  # then constrained shortcuts (planners._shortcut); 0: none
+        self.shortcut_iterations = shortcut_iterations  # then constrained shortcuts (cmpbench.planners._shortcut); 0: none
 
     # ------------------------------------------------------------------------- training
     @classmethod
@@ -98,7 +98,7 @@ class CoMPNetXPlanner(Planner):
         ``out``: a file, or a directory to put ``<scenario>.pt`` in). Training runs on CPU;
         ``device`` is accepted for the CLI's uniform signature."""
         from cmpbench.registry import make_scenario
-        from planners.compnetx.data import generate_expert_paths, training_queries
+        from cmpbench.planners.compnetx.data import generate_expert_paths, training_queries
 
         torch.set_num_threads(1)
         scenario = make_scenario(scenario_id)
@@ -236,7 +236,7 @@ class CoMPNetXPlanner(Planner):
                             extras: dict) -> np.ndarray:
         """``shortcut_iterations`` constrained shortcuts of the densified path (steps of the
         scenario's resolution, edges proven by its segment check), as CBiRRT shortcuts."""
-        from planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+        from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
 
         sc, t0 = self.scenario, time.perf_counter()
         extender = ConstrainedExtender(sc, projector(sc, min(1e-4, sc.tolerance / 100)), sc.resolution)

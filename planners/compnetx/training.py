@@ -26,8 +26,8 @@ import torch
 from cmpbench.planner import read_checkpoint
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
-from planners.compnetx.data import ExpertData, training_pairs
-from planners.compnetx.model import SampleGenerator
+from cmpbench.planners.compnetx.data import ExpertData, training_pairs
+from cmpbench.planners.compnetx.model import SampleGenerator
 
 FORMAT = "compnetx-v1"
 CHECKPOINT_DIR = Path(__file__).resolve().parent.parent / "checkpoints" / "compnetx"

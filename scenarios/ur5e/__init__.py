@@ -1,5 +1,5 @@
 """The UR5e manipulator scenarios ``cup-v1`` and ``door-v1`` (SPEC §4.3); see README.md."""
-from scenarios.ur5e.cup import CupScenario
-from scenarios.ur5e.door import DoorScenario
+from cmpbench.scenarios.ur5e.cup import CupScenario
+from cmpbench.scenarios.ur5e.door import DoorScenario
 
 __all__ = ["CupScenario", "DoorScenario"]

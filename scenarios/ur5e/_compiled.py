@@ -8,7 +8,7 @@ quantities in compiled scalar code (a few microseconds). The numpy implementatio
 ``tests/test_ur5e_compiled.py`` checks that both agree.
 
 Kernels take the kinematic chain as arrays (``fixed [6, 4, 4]``: the transform before each
-revolute joint, ``tip [4, 4]``: last joint → TCP, from :class:`scenarios.ur5e.robot.Kinematics`)
+revolute joint, ``tip [4, 4]``: last joint → TCP, from :class:`cmpbench.scenarios.ur5e.robot.Kinematics`)
 and a constraint ``kind`` (:data:`CUP_UPRIGHT` or :data:`DOOR_HANDLE`) with its parameters
 packed into one float array (:func:`door_params`). ``cache=True`` keeps the machine code in
 ``__pycache__`` so a new process loads it instead of compiling (the first compile takes tens of
@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-from scenarios.ur5e.base import ArmScenario
+from cmpbench.scenarios.ur5e.base import ArmScenario
 
 CUP_UPRIGHT, DOOR_HANDLE = 0, 1
 _TWO_PI = 2.0 * math.pi
@@ -30,7 +30,7 @@ _TWO_PI = 2.0 * math.pi
 
 def door_params(door) -> np.ndarray:
     """``[hinge_x, hinge_y, φ₀, r_handle, z_handle, θ_max, R0 (9, row-major)]`` of a
-    :class:`scenarios.ur5e.cabinet.Door`."""
+    :class:`cmpbench.scenarios.ur5e.cabinet.Door`."""
     return np.concatenate([np.asarray(door.hinge, float), [door.phi0, door.radius, door.handle_z, door.theta_max],
                            np.asarray(door.R0, float).reshape(9)])
 
@@ -219,7 +219,7 @@ def _cholesky_solve(a, b, x, k):
 
 
 def chain_arrays(kin) -> tuple[np.ndarray, np.ndarray]:
-    """``(fixed [6, 4, 4], tip [4, 4])`` of a :class:`scenarios.ur5e.robot.Kinematics`."""
+    """``(fixed [6, 4, 4], tip [4, 4])`` of a :class:`cmpbench.scenarios.ur5e.robot.Kinematics`."""
     return np.ascontiguousarray(np.stack(kin.fixed), dtype=np.float64), np.ascontiguousarray(kin.tip, dtype=np.float64)
 
 
@@ -265,7 +265,7 @@ def _one_state(q) -> bool:
 
 
 class CompiledConstraint:
-    """Mixin for an :class:`scenarios.ur5e.base.ArmScenario` whose ``F``, ``∂F/∂q`` and
+    """Mixin for an :class:`cmpbench.scenarios.ur5e.base.ArmScenario` whose ``F``, ``∂F/∂q`` and
     ``project`` run on the compiled kernels; the class sets ``constraint_kind`` and the
     instance ``self.compiled`` (a :class:`CompiledRows`). The numpy reference stays reachable
     as ``constraint_numpy``, ``constraint_jacobian_numpy`` and ``project_numpy``."""

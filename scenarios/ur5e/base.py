@@ -8,9 +8,9 @@ import torch
 
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
-from scenarios.ur5e import robot as rb
-from scenarios.ur5e.cabinet import Cabinet, table_box
-from scenarios.ur5e.clearance import MARGIN, ArmGeometry, chunked
+from cmpbench.scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e.cabinet import Cabinet, table_box
+from cmpbench.scenarios.ur5e.clearance import MARGIN, ArmGeometry, chunked
 
 def portable(q: np.ndarray) -> np.ndarray:
     """Query coordinates rounded to 1e-10 rad: IK results differ across platforms and code
@@ -40,9 +40,9 @@ class ArmScenario(Scenario):
         self._geometry: ArmGeometry | None = None
 
     def certify_segments(self, a: np.ndarray, b: np.ndarray) -> list[str]:
-        """The certified motion check of :mod:`scenarios.ur5e.motion` (collisions, self-collisions,
+        """The certified motion check of :mod:`cmpbench.scenarios.ur5e.motion` (collisions, self-collisions,
         the moving door and the manifold, bounded between samples)."""
-        from scenarios.ur5e.motion import MotionCertifier
+        from cmpbench.scenarios.ur5e.motion import MotionCertifier
 
         if getattr(self, "_motion", None) is None:
             self._motion = MotionCertifier(self)
@@ -82,7 +82,7 @@ class ArmScenario(Scenario):
 
     def clearance(self, q: torch.Tensor) -> torch.Tensor:
         """Conservative signed clearance (m) of arm, tool and held object against the cabinet,
-        the table, the door and the arm itself (see :mod:`scenarios.ur5e.clearance`).
+        the table, the door and the arm itself (see :mod:`cmpbench.scenarios.ur5e.clearance`).
         Not differentiable (pytorch-kinematics poses are, the min/max structure is piecewise)."""
         geo = self.geometry
 
@@ -139,7 +139,7 @@ class ArmScenario(Scenario):
 
     # ------------------------------------------------------------------------ render
     def render(self, paths, file, *, title=None, labels=None, frames: int = 3) -> None:
-        from scenarios.ur5e.render import render_strip
+        from cmpbench.scenarios.ur5e.render import render_strip
 
         render_strip(self, [np.asarray(p, dtype=np.float64) for p in paths], file, frames=frames, title=title,
                      labels=labels)

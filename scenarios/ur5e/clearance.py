@@ -26,7 +26,7 @@ import trimesh
 from scipy.cluster.vq import kmeans2
 from scipy.spatial import ConvexHull, HalfspaceIntersection, cKDTree
 
-from scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e import robot as rb
 SPHERES_PER_LINK = {"base_link_inertia": 4, "shoulder_link": 8, "upper_arm_link": 16, "forearm_link": 16,
                     "wrist_1_link": 8, "wrist_2_link": 8, "wrist_3_link": 6}
 PART_SPHERES = {"box": 8, "cylinder": 6}

@@ -13,11 +13,11 @@ import numpy as np
 import torch
 
 from cmpbench.queries import query_record
-from scenarios.ur5e import robot as rb
-from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
-from scenarios.ur5e._compiled import CUP_UPRIGHT, CompiledConstraint, CompiledRows
-from scenarios.hard_splits import hard_queries
-from scenarios.ur5e.cabinet import Cabinet
+from cmpbench.scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e.base import GRIPPER, ArmScenario, portable
+from cmpbench.scenarios.ur5e._compiled import CUP_UPRIGHT, CompiledConstraint, CompiledRows
+from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.ur5e.cabinet import Cabinet
 
 CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0), (0.8, 0.1, 0.1, 1.0))
 QUERY_SEED = 20261214

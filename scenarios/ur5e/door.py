@@ -2,7 +2,7 @@
 
 The gripper holds the handle bar, so the tool centre point frame (13 cm along tool0's z, on
 the bar axis between the fingers) must equal the handle frame ``H(θ)`` at some door angle
-``θ ∈ [0, θ_max]`` (see :class:`scenarios.ur5e.cabinet.Door`). With ``d = p_xy − hinge``,
+``θ ∈ [0, θ_max]`` (see :class:`cmpbench.scenarios.ur5e.cabinet.Door`). With ``d = p_xy − hinge``,
 ``θ(q) = atan2(d) − φ₀`` and the five rows are
 
     F(q) = ( ‖d‖ − r_handle,  p_z − z_handle,  log(H(θ(q))ᵀ R_tcp(q)) )     (m, m, rad)
@@ -24,11 +24,11 @@ import torch
 
 from cmpbench.queries import query_record
 from cmpbench.scenario import as_batch
-from scenarios.ur5e import robot as rb
-from scenarios.ur5e.base import GRIPPER, ArmScenario, portable
-from scenarios.ur5e._compiled import DOOR_HANDLE, CompiledConstraint, CompiledRows, door_params
-from scenarios.hard_splits import hard_queries
-from scenarios.ur5e.cabinet import Cabinet, Door
+from cmpbench.scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e.base import GRIPPER, ArmScenario, portable
+from cmpbench.scenarios.ur5e._compiled import DOOR_HANDLE, CompiledConstraint, CompiledRows, door_params
+from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.ur5e.cabinet import Cabinet, Door
 
 QUERY_SEED = 20261215
 LEVER = 0.1                      # ℓ (m) weighting the orientation error in d_M

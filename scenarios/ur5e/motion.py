@@ -37,7 +37,7 @@ import numpy as np
 import pybullet as p
 
 from cmpbench.certify import certify_by_bisection
-from scenarios.ur5e import robot as rb
+from cmpbench.scenarios.ur5e import robot as rb
 
 #: Distances up to this are computed by pybullet; beyond it, the lower bound is this (or the
 #: boxes' gap). Pieces with both ends this clear are proven when they move at most 2·PROBE.
@@ -65,10 +65,10 @@ def _gaps(a: np.ndarray, b: np.ndarray, paired: bool = False) -> np.ndarray:
 
 
 class MotionCertifier:
-    """Certified segments for an :class:`scenarios.ur5e.base.ArmScenario` (cup or door)."""
+    """Certified segments for an :class:`cmpbench.scenarios.ur5e.base.ArmScenario` (cup or door)."""
 
     def __init__(self, scenario) -> None:
-        from scenarios.ur5e.clearance import _link_hulls
+        from cmpbench.scenarios.ur5e.clearance import _link_hulls
 
         self.sc = scenario
         scene = scenario.scene
@@ -103,7 +103,7 @@ class MotionCertifier:
         self.static = [b for b in scene.obstacles if b != door_body]
         self.static_boxes = np.array([p.getAABB(b, physicsClientId=self.client) for b in self.static])
         if door_body is not None:
-            from scenarios.ur5e.door import LEVER
+            from cmpbench.scenarios.ur5e.door import LEVER
 
             _, _, half = scenario.door.panel(0.0)      # the panel spans [0, 2h₀] × [0, 2h₁] from the hinge
             self.panel_radius = float(np.hypot(2 * half[0], 2 * half[1]))
