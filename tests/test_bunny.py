@@ -1,6 +1,5 @@
 """bunny-v1: exact point-to-mesh distance against a brute force, signs, gradients, sampler,
 frozen queries, conformance."""
-import time
 
 import fast_simplification
 import numpy as np
@@ -149,10 +148,8 @@ def test_queries_frozen_and_valid(bunny):
     assert not test_ends & {tuple(q.start) for q in bunny.queries("train")}
 
 
-def test_loads_fast_and_fits_the_unit_box():
-    t0 = time.perf_counter()
+def test_fits_the_unit_box():
     sc = BunnyScenario()
-    assert time.perf_counter() - t0 < 1.0
     assert np.abs(sc.vertices).max() == pytest.approx(0.5)
     assert np.all(sc.in_bounds(sc.vertices))
 

@@ -1,7 +1,9 @@
 """OMPL constrained planners: judged by the validator on sphere-v1 and geometric-v1."""
 from __future__ import annotations
 
+import importlib.util
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +14,8 @@ from cmpbench.testing import check_planner
 from cmpbench.types import Budget, CmpbenchError
 from cmpbench.validator import validate
 from cmpbench.planners.ompl_constrained import SPACES, OMPLPRM, OMPLRRTConnect
+
+REPO = Path(__file__).resolve().parent.parent
 from cmpbench.scenarios.sphere import BAND_HALF_HEIGHT, SphereScenario
 
 torch.set_num_threads(1)
@@ -113,9 +117,11 @@ def test_conformance(planner):
 def test_long_loops_do_not_leak():
     """Lighter version of benchmarks/ompl_memory.py: RSS after 60 queries is within 2 MiB of
     RSS after 20 (a space, planner and tree leaked per query would add far more)."""
-    from benchmarks.ompl_memory import rss_trace
+    spec = importlib.util.spec_from_file_location("ompl_memory", REPO / "benchmarks" / "ompl_memory.py")
+    ompl_memory = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ompl_memory)   # a script, not a package: load it from its file
 
-    trace = rss_trace("sphere-v1", "ompl-rrtconnect", {"space": "projected"}, 60, 5.0, every=20)
+    trace = ompl_memory.rss_trace("sphere-v1", "ompl-rrtconnect", {"space": "projected"}, 60, 5.0, every=20)
     assert trace[-1][1] - trace[0][1] < 2.0, trace
 
 
