@@ -15,6 +15,7 @@ from cmpbench.registry import planners
 from cmpbench.scenario import file_sha256
 from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
+from test_cli import run_cli
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -112,17 +113,6 @@ def test_sigkill_in_the_middle_then_resume_gives_exactly_one_row_per_key(tmp_pat
                       "version": "0.0"}
 
 
-def run_cli(capsys, *argv):
-    """``cmpbench ARGV`` in this process: (exit code, stdout, stderr)."""
-    from cmpbench.cli import main
-
-    try:
-        main(list(map(str, argv)))
-        code = 0
-    except SystemExit as exit:
-        code = exit.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize("content, field", [
