@@ -113,8 +113,6 @@ def test_sigkill_in_the_middle_then_resume_gives_exactly_one_row_per_key(tmp_pat
                       "version": "0.0"}
 
 
-
-
 @pytest.mark.parametrize("content, field", [
     ("name: x\nscenarios: [sphere-v1]\nplanners: [{id: great-circle, grid: {step: 0.1}}]\n", "planners[0].grid"),
     ("name: x\nscenarios: [sphere-v1]\nplanners: [great-circel]\n", "planners[0].id"),
