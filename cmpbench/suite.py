@@ -366,30 +366,29 @@ def inline_suite(scenarios: list[str], planner_specs: list[str], *, split: str =
     return parse_suite(raw, **overrides)
 
 
+def _keep(shards: tuple, wanted: list[str] | None, key, message) -> tuple:
+    """The shards whose ``key`` is in ``wanted`` (all when nothing is wanted); a wanted value the
+    shards do not have is an error naming it and the values they do have."""
+    if not wanted:
+        return shards
+    known = sorted({key(s) for s in shards})
+    unknown = [w for w in wanted if w not in known]
+    if unknown:
+        raise CmpbenchError(message(unknown[0], ", ".join(known)))
+    return tuple(s for s in shards if key(s) in wanted)
+
+
 def select(suite: Suite, groups: list[str] | None = None, max_queries: int | None = None,
            planners: list[str] | None = None, scenarios: list[str] | None = None) -> Suite:
     """A subset of a suite: only the named groups, planner ids and scenario ids, and at most
     ``max_queries`` queries per shard. Rows keep their keys, so a subset run can later be
     resumed into the full suite."""
-    shards = suite.shards
-    if scenarios:
-        known = sorted({s.scenario_id for s in shards})
-        unknown = [s for s in scenarios if s not in known]
-        if unknown:
-            raise CmpbenchError(f"scenario {unknown[0]!r} in --scenario is not in the suite; it has: {', '.join(known)}")
-        shards = tuple(s for s in shards if s.scenario_id in scenarios)
-    if planners:
-        known = sorted({s.config.planner_id for s in shards})
-        unknown = [p for p in planners if p not in known]
-        if unknown:
-            raise CmpbenchError(f"planner {unknown[0]!r} in --planner is not in the suite; it has: {', '.join(known)}")
-        shards = tuple(s for s in shards if s.config.planner_id in planners)
-    if groups:
-        known = sorted({s.group for s in shards})
-        unknown = [g for g in groups if g not in known]
-        if unknown:
-            raise CmpbenchError(f"unknown group {unknown[0]!r} in --group; the suite has: {', '.join(known)}")
-        shards = tuple(s for s in shards if s.group in groups)
+    shards = _keep(suite.shards, scenarios, lambda s: s.scenario_id,
+                   lambda bad, known: f"scenario {bad!r} in --scenario is not in the suite; it has: {known}")
+    shards = _keep(shards, planners, lambda s: s.config.planner_id,
+                   lambda bad, known: f"planner {bad!r} in --planner is not in the suite; it has: {known}")
+    shards = _keep(shards, groups, lambda s: s.group,
+                   lambda bad, known: f"unknown group {bad!r} in --group; the suite has: {known}")
     if max_queries is not None:
         if max_queries < 1:
             raise CmpbenchError("--max-queries must be at least 1")
