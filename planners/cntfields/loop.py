@@ -72,8 +72,9 @@ def bidirectional_descent(scenario: Scenario, starts: np.ndarray, goals: np.ndar
         s0, s_t, g0, g_t = field(a[idx], b[idx])
         s0, s_t = np.minimum(s0, MAX_SPEED), np.minimum(s_t, MAX_SPEED)
         last_speed[idx] = np.minimum(s0, s_t)
-        if tangential:
-            g0, g_t = scenario.tangent_projection(a[idx], g0), scenario.tangent_projection(b[idx], g_t)
+        if tangential:   # both ends in one call: the per-call overhead dominates at these sizes
+            g = scenario.tangent_projection(np.concatenate([a[idx], b[idx]]), np.concatenate([g0, g_t]))
+            g0, g_t = g[:len(idx)], g[len(idx):]
         a[idx] -= alpha * (s0 ** 2)[:, None] * g0
         b[idx] -= alpha * (s_t ** 2)[:, None] * g_t
         if project:

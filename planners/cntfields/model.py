@@ -143,7 +143,8 @@ class TimeField(nn.Module):
         ``(qT → q0)`` (by the symmetry of ``τ`` the second gives the ``q0`` derivatives)."""
         n = len(q0)
         x0, xT = self.normalise(q0), self.normalise(qT)
-        e0, eT = self._encode(x0), self._encode(xT)
+        e = self._encode(torch.cat([x0, xT]))       # one pass: small batches cost per op, not per row
+        e0, eT = e[:n], e[n:]
         tau, g, lap = self._head(torch.cat([eT[:, :1], e0[:, :1]]), torch.cat([e0, eT]))
         speed, grad_t = self._speed(tau, g, lap, torch.cat([x0 - xT, xT - x0]))
         return speed[:n], speed[n:], grad_t[:n], grad_t[n:], tau[:n]
