@@ -143,6 +143,13 @@ class Scenario(abc.ABC):
         with torch.no_grad():
             return self.clearance(torch.as_tensor(as_batch(q, self.dim), dtype=torch.float64)).numpy()
 
+    def obstacle_distance(self, q: np.ndarray, cap: float) -> np.ndarray:
+        """Signed distance to the obstacles ``[N]`` (> 0 free, < 0 inside), capped at ``cap``:
+        the ``d_c`` of the field planners' speed labels, which only need it up to their margin.
+        Here :meth:`clearance` (exact on the point scenarios); scenarios whose clearance is a
+        conservative bound override it with an exact distance."""
+        return np.minimum(self.clearance_numpy(q), cap)
+
     def certify_segment(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, str]:
         """One segment ``a → b`` (``[m]`` each): ``(proven, why not)``."""
         reason = self.certify_segments(np.asarray(a, dtype=np.float64)[None], np.asarray(b, dtype=np.float64)[None])[0]

@@ -10,8 +10,8 @@ keeps only collision-free configurations, so on geometric-obstacles 0.6 % of its
 lay inside a box and the learned T ignored the walls. A share ``obstacle_fraction`` of the
 manifold samples is therefore drawn on the manifold *without* the collision check, in a band
 around and inside the obstacles (P-NTFields' ``offset < d_c < margin`` rule, here
-``-margin < d_c < margin`` with ``margin = obstacle_margin · ε``; for the arms ``d_c`` is the
-conservative clearance bound), and a share ``crossing_fraction`` of the pairs joins endpoints
+``-margin < d_c < margin`` with ``margin = obstacle_margin · ε``; ``d_c`` is
+:meth:`Scenario.obstacle_distance`, on the arms pybullet's distance), and a share ``crossing_fraction`` of the pairs joins endpoints
 whose straight segment passes through an obstacle (the long-range pairs that teach a detour).
 """
 from __future__ import annotations
@@ -50,13 +50,17 @@ def speed_labels(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig, chu
 
 def _labels_and_clearance(scenario: Scenario, q: np.ndarray, config: CNTFieldsConfig,
                           chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
-    """``S*`` and ``d_c`` in one pass (an arm's clearance costs about a millisecond per state)."""
+    """``S*`` and ``d_c`` in one pass. ``d_c`` is :meth:`Scenario.obstacle_distance`, capped
+    where it no longer changes the label (``max(ε, d_max)``): on the arms pybullet's distance,
+    about 0.6 ms per state, because the conservative torch bound labelled 21–28 % of valid
+    manifold samples as colliding."""
     out, clear = [], []
+    cap = max(config.epsilon, config.d_max)
     with torch.no_grad():
         for i in range(0, len(q), chunk):
             qt = torch.as_tensor(q[i:i + chunk], dtype=torch.float64)
             dm = torch.as_tensor(scenario.manifold_distance_torch(qt), dtype=torch.float64).reshape(-1)
-            dc = torch.as_tensor(scenario.clearance(qt), dtype=torch.float64).reshape(-1)
+            dc = torch.as_tensor(scenario.obstacle_distance(q[i:i + chunk], cap), dtype=torch.float64).reshape(-1)
             if config.speed_model == "cntfields":
                 s = speed_cntfields(dm, dc, config.epsilon, config.lam, config.speed_floor)
             else:
@@ -118,7 +122,7 @@ def _near_obstacles(scenario: Scenario, on: np.ndarray, n: int, config: CNTField
     back onto the manifold (``scenario.project``, which ignores obstacles). Empty where the
     scenario has no obstacles (``d_c = +inf``)."""
     margin = config.obstacle_margin * config.epsilon
-    if n <= 0 or not np.isfinite(_clearance(scenario, on[:64])).any():
+    if n <= 0 or not np.isfinite(scenario.clearance_numpy(on[:8])).any():
         return np.empty((0, scenario.dim))
     lo, hi = scenario.bounds[:, 0], scenario.bounds[:, 1]
     found: list[np.ndarray] = []
@@ -132,18 +136,12 @@ def _near_obstacles(scenario: Scenario, on: np.ndarray, n: int, config: CNTField
         cand = np.array([q for q, ok in projected if ok]).reshape(-1, scenario.dim)
         cand = cand[scenario.in_bounds(cand)]
         if len(cand):
-            cand = cand[np.abs(_clearance(scenario, cand)) < margin]
+            cand = cand[np.abs(scenario.obstacle_distance(cand, margin)) < margin]
         found.append(cand)
         count += len(cand)
         if count >= n:
             break
     return np.concatenate(found)[:n]
-
-
-def _clearance(scenario: Scenario, q: np.ndarray, chunk: int = 4096) -> np.ndarray:
-    with torch.no_grad():
-        return np.concatenate([np.asarray(scenario.clearance(torch.as_tensor(q[i:i + chunk], dtype=torch.float64)),
-                                          dtype=np.float64).reshape(-1) for i in range(0, len(q), chunk)])
 
 
 def _crossing_pairs(scenario: Scenario, points: np.ndarray, n: int, rng: np.random.Generator,
@@ -157,7 +155,7 @@ def _crossing_pairs(scenario: Scenario, points: np.ndarray, n: int, rng: np.rand
             break
         ia, ib = rng.integers(len(points), size=(2, 4 * n))
         seg = points[ia, None] + t[None, :, None] * (points[ib] - points[ia])[:, None]
-        inside = (_clearance(scenario, seg.reshape(-1, scenario.dim)).reshape(len(ia), checks) < 0).any(1)
+        inside = (scenario.obstacle_distance(seg.reshape(-1, scenario.dim), 1.0).reshape(len(ia), checks) < 0).any(1)
         got_a.append(ia[inside])
         got_b.append(ib[inside])
         count += int(inside.sum())

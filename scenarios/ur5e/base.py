@@ -39,14 +39,26 @@ class ArmScenario(Scenario):
             self.scene.add_box(name, half, centre, rgba=(0.6, 0.6, 0.62, 1) if name == "table" else (0.78, 0.62, 0.45, 1))
         self._geometry: ArmGeometry | None = None
 
-    def certify_segments(self, a: np.ndarray, b: np.ndarray) -> list[str]:
-        """The certified motion check of :mod:`cmpbench.scenarios.ur5e.motion` (collisions, self-collisions,
-        the moving door and the manifold, bounded between samples)."""
+    @property
+    def motion_certifier(self):
+        """:class:`cmpbench.scenarios.ur5e.motion.MotionCertifier` of this scene (built on first use)."""
         from cmpbench.scenarios.ur5e.motion import MotionCertifier
 
         if getattr(self, "_motion", None) is None:
             self._motion = MotionCertifier(self)
-        return self._motion.certify(as_batch(a, self.dim), as_batch(b, self.dim))
+        return self._motion
+
+    def certify_segments(self, a: np.ndarray, b: np.ndarray) -> list[str]:
+        """The certified motion check of :mod:`cmpbench.scenarios.ur5e.motion` (collisions, self-collisions,
+        the moving door and the manifold, bounded between samples)."""
+        return self.motion_certifier.certify(as_batch(a, self.dim), as_batch(b, self.dim))
+
+    def obstacle_distance(self, q: np.ndarray, cap: float) -> np.ndarray:
+        """pybullet's signed distance (m, capped at ``cap``) to the cabinet, table, door and the
+        arm itself — the judge's geometry — rather than :meth:`clearance`, whose conservative
+        bound is a median ~1 cm (90 %: ~4.5 cm) short and calls many free shelf poses
+        colliding (on cup-v1 a valid reference path reaches a bound of −22 mm)."""
+        return self.motion_certifier.signed_distances(as_batch(q, self.dim), cap)
 
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:

@@ -120,9 +120,10 @@ class MotionCertifier:
         """``δ``: the most any robot point moves along ``Δq [P, 6]`` (m)."""
         return np.abs(dq) @ self.radius
 
-    def _distances(self, q: np.ndarray) -> tuple[bool, float, float]:
+    def _distances(self, q: np.ndarray, probe: float = PROBE) -> tuple[bool, float, float]:
         """At one configuration (obstacles posed): (colliding, lower bound on the distance to
-        the static obstacles and between link pairs, lower bound on the distance to the door)."""
+        the static obstacles and between link pairs, lower bound on the distance to the door);
+        distances up to ``probe`` are pybullet's (negative: penetration depth)."""
         cid, robot = self.client, self.robot
         # the judge's own test (BulletScene.contacts), with the joints set in one call (15x faster)
         p.resetJointStatesMultiDof(robot, self.joints, [[float(v)] for v in q], physicsClientId=cid)
@@ -132,26 +133,40 @@ class MotionCertifier:
         gaps = _gaps(boxes[self.moving], self.static_boxes)                       # [moving, static]
         self_gaps = _gaps(boxes[self.pair_a], boxes[self.pair_b], paired=True)
         d_static = min(self._bound(gaps.ravel(), lambda k: self._closest(self.static[k % len(self.static)],
-                                                                         self.links[k // len(self.static)])),
-                       self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k])))
+                                                                         self.links[k // len(self.static)], probe=probe), probe),
+                       self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe))
         d_door = np.inf
         if self.door_body is not None:
             door_box = np.array(p.getAABB(self.door_body, physicsClientId=cid))[None]
             door_gaps = _gaps(boxes, door_box)[:, 0]         # the base too: the door moves towards it
-            d_door = self._bound(door_gaps, lambda k: self._closest(self.door_body, self.all_links[k]))
+            d_door = self._bound(door_gaps, lambda k: self._closest(self.door_body, self.all_links[k], probe=probe), probe)
         return colliding, d_static, d_door
 
     @staticmethod
-    def _bound(gaps: np.ndarray, closest) -> float:
-        """Lower bound over pairs: a pair's box gap where it is ≥ PROBE, else pybullet's distance."""
-        near = gaps < PROBE
+    def _bound(gaps: np.ndarray, closest, probe: float = PROBE) -> float:
+        """Lower bound over pairs: a pair's box gap where it is ≥ ``probe``, else pybullet's distance."""
+        near = gaps < probe
         far = gaps[~near].min() if (~near).any() else np.inf
         return min([far] + [closest(k) for k in np.flatnonzero(near)])
 
-    def _closest(self, body: int, link_a: int, link_b: int = -1) -> float:
-        """pybullet's distance (≤ PROBE) between ``link_a`` of the robot and ``link_b`` of ``body``."""
-        pts = p.getClosestPoints(self.robot, body, PROBE, link_a, link_b, physicsClientId=self.client)
-        return min((c[8] for c in pts), default=PROBE) - GJK_SLACK
+    def _closest(self, body: int, link_a: int, link_b: int = -1, probe: float = PROBE) -> float:
+        """pybullet's distance (≤ ``probe``) between ``link_a`` of the robot and ``link_b`` of ``body``."""
+        pts = p.getClosestPoints(self.robot, body, probe, link_a, link_b, physicsClientId=self.client)
+        return min((c[8] for c in pts), default=probe) - GJK_SLACK
+
+    def signed_distances(self, q: np.ndarray, cap: float) -> np.ndarray:
+        """Signed distance ``[N]`` (m) between the robot and the obstacles and between its
+        checked link pairs, on pybullet's geometry (the judge's), capped at ``cap``; negative:
+        the deepest penetration. Not cached: training labels are each computed once."""
+        sc = self.sc
+        panel = sc.panel_angle(q) if self.door_body is not None else None
+        out = np.empty(len(q))
+        for i, x in enumerate(q):
+            if panel is not None:
+                sc._place_door(float(panel[i]))
+            _, d_static, d_door = self._distances(x, probe=cap)
+            out[i] = min(d_static, d_door, cap)
+        return out
 
     def evaluate(self, q: np.ndarray) -> tuple[list[str], np.ndarray]:
         """Per state: why it is invalid ('' if valid) and its values ``[d_static, d_door, d_M,
