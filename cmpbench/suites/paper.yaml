@@ -16,8 +16,9 @@
 # `euclid-tangent` (the planning loop with no learned field) runs everywhere as the null
 # baseline: it shows how much of a learned planner's success the field itself earns;
 # `cntfields-oracle` runs the same loop on graph-geodesic travel times: the ceiling of the
-# planning rule with a perfect field (point scenarios only: on the arm a graph dense enough for it
-# does not fit the budget). `pntfields[steps=plain]` is P-NTFields with its own plain
+# planning rule with a perfect field (point scenarios and the door; on cup-v1 a 3000-node graph of
+# the 4-D manifold is too sparse: its interpolated field stalls on every train query, and a denser
+# one does not fit the budget — planners/cntfields/RESULTS.md). `pntfields[steps=plain]` is P-NTFields with its own plain
 # gradient steps (the paper evaluates its speed model with the tangential loop).
 # Budgets are per query, the same for every planner in a group. The costly arm groups come
 # first so that, with --jobs 2, their long shards overlap the rest.
@@ -46,6 +47,15 @@ groups:
       - {id: compnetx, budget_s: 20}
       - {id: cntfields, budget_s: 20}
       - {id: euclid-tangent, budget_s: 20}
+  - name: door-oracle
+    scenarios: [door-v1]
+    planners:
+      - {id: cntfields-oracle, budget_s: 20}
+  - name: hard-door-oracle
+    split: hard
+    scenarios: [door-v1]
+    planners:
+      - {id: cntfields-oracle, budget_s: 20}
   - name: door-range
     scenarios: [door-v1]
     planners:
