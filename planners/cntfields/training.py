@@ -24,6 +24,7 @@ from cmpbench.planner import read_checkpoint
 from cmpbench.scenario import Scenario
 from cmpbench.types import CmpbenchError
 from cmpbench.validator import validate
+from cmpbench.planners.cntfields._compiled_field import compiled_field
 from cmpbench.planners.cntfields.config import CNTFieldsConfig
 from cmpbench.planners.cntfields.data import generate
 from cmpbench.planners.cntfields.loop import bidirectional_descent
@@ -54,7 +55,18 @@ def normalisation(scenario: Scenario) -> tuple[np.ndarray, float]:
 
 
 def model_field(model: TimeField, device: str):
-    """The planning loop's ``field`` callable from a trained network (float32, no autograd)."""
+    """The planning loop's ``field`` callable from a trained network, on its current weights.
+
+    On the CPU the compiled kernels of :mod:`._compiled_field` (float64; a single-query call
+    took 0.1 ms against torch's 1.2 ms, almost all per-op overhead), elsewhere :func:`_torch_field`."""
+    if device == "cpu":
+        return compiled_field(model)
+    return _torch_field(model, device)
+
+
+def _torch_field(model: TimeField, device: str):
+    """The ``field`` callable by the model's own forward pass (float32, no autograd); the
+    reference of the compiled one."""
     def field(q0: np.ndarray, qT: np.ndarray):
         with torch.inference_mode():
             t0 = torch.as_tensor(q0, dtype=torch.float32, device=device)
