@@ -66,7 +66,7 @@ def test_obstacle_data_lowers_the_speed_of_many_more_endpoints():
 
 def test_presets():
     paper = config_for("cup-v1", "cntfields", preset="paper")
-    assert (paper.width, paper.head_width, paper.batch_size, paper.batches_per_epoch) == (128, 256, 10000, 6)
+    assert (paper.width, paper.encoder_blocks, paper.head_width, paper.batch_size, paper.batches_per_epoch) == (128, 2, 256, 10000, 6)
     assert paper.epsilon == config_for("cup-v1", "cntfields").epsilon      # the scenario's values stay
     assert set(PRESETS) >= {"cpu", "paper", "tiny"}
     with pytest.raises(CmpbenchError, match="preset 'huge' is unknown"):

@@ -113,31 +113,36 @@ ADDED_FIELDS = frozenset({"obstacle_fraction", "obstacle_margin", "obstacle_step
 #: scale and tolerance, and checked on train queries only — never on test queries.
 SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
     "sphere-v1": dict(epsilon=0.1, lam=0.25, delta_sample=0.1, d_min=0.005, d_max=0.1,
-                      alpha=0.015, goal_radius=0.03, max_iterations=400, epochs=1000),
+                      alpha=0.015, goal_radius=0.03, max_iterations=400, epochs=1000,
+                      obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
     "bunny-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04,
                      alpha=0.005, goal_radius=0.01, max_iterations=500, epochs=2000, val_every=150),
     "geometric-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
                          alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
     # The obstacles in the data (planners/cntfields/RESULTS.md: train-split search).
     "geometric-obstacles-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
-                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000,
-                                   obstacle_fraction=0.3, obstacle_step=2.0),
+                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=6000, val_every=200,
+                                   obstacle_fraction=0.3, obstacle_step=2.0, speed_floor=0.05,
+                                   loss_normalise=True, lr_final=1e-4),
     # Arms: d_M in rad (cup tilt) or m + rad (door), clearance in m; sampling is IK (slow), so
     # fewer samples and pairs.
     "cup-v1": dict(epsilon=0.05, lam=1.0, delta_sample=0.1, d_min=0.005, d_max=0.1, n_samples=2000,
                    n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=600, epochs=1200, val_every=150),
     "door-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04, n_samples=3000,
-                    n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=500, epochs=1500, val_every=150),
+                    n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=1500, epochs=1500, val_every=150,
+                    obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
 }
 
 
 #: Named training scales. ``cpu`` is the per-scenario recipe above (what the committed
-#: checkpoints use); ``paper`` is the P-NTFields scale (width 128 encoder, width-256 time head
-#: with 3 blocks, 6 random batches of 10k pairs per epoch), sized to train in ≤ 10 min on one
-#: GPU; ``tiny`` is a seconds-long smoke run of the whole pipeline (tests).
+#: checkpoints use); ``paper`` is the P-NTFields scale (as in its arm code: a width-128 encoder
+#: with 2 residual blocks, a width-256 time head with 3 blocks, up to 6 random batches of 10k
+#: pairs per epoch), sized to train in ≤ 10 min on one GPU — P-NTFields itself runs 10 000 such
+#: epochs (6·10⁸ pair passes, ~400× the cpu recipe's cup-v1 training); ``tiny`` is a
+#: seconds-long smoke run of the whole pipeline (tests).
 PRESETS: dict[str, dict[str, Any]] = {
     "cpu": {},
-    "paper": dict(width=128, head_width=256, head_blocks=3, batch_size=10000, batches_per_epoch=6,
+    "paper": dict(width=128, encoder_blocks=2, head_width=256, head_blocks=3, batch_size=10000, batches_per_epoch=6,
                   n_pairs=300000, epochs=3000, val_every=250, n_val_queries=100),
     "tiny": dict(width=16, head_width=16, head_blocks=1, fourier_features=16, n_samples=300, n_pairs=2000,
                  batch_size=200, batches_per_epoch=2, epochs=6, val_every=3, n_val_queries=2, max_iterations=20,
