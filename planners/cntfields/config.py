@@ -127,7 +127,8 @@ SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
     # Arms: d_M in rad (cup tilt) or m + rad (door), clearance in m; sampling is IK (slow), so
     # fewer samples and pairs.
     "cup-v1": dict(epsilon=0.05, lam=1.0, delta_sample=0.1, d_min=0.005, d_max=0.1, n_samples=2000,
-                   n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=600, epochs=1200, val_every=150),
+                   n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=600, epochs=1500, val_every=250,
+                   obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
     "door-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04, n_samples=3000,
                     n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=1500, epochs=1500, val_every=150,
                     obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
