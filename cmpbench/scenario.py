@@ -1,4 +1,4 @@
-"""The scenario interface (SPEC §3.1).
+"""The scenario interface.
 
 A scenario is a box-bounded configuration space ``Q ⊂ R^m``, a constraint manifold ``M`` given
 both as a distance ``d_M(q)`` and as implicit rows ``F(q) = 0`` with their Jacobian, obstacles,

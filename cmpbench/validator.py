@@ -1,4 +1,4 @@
-"""The one validator (SPEC §3.3): the only code that decides success and computes metrics.
+"""The one validator: the only code that decides success and computes metrics.
 
 A returned path is ``success`` only if its values are finite, its endpoints lie within
 ``goal_radius`` of the query, and every straight segment between consecutive waypoints is

@@ -1,4 +1,4 @@
-"""``euclid-tangent``: the null baseline (SPEC §5.6) — the C-NTFields planning loop with no
+"""``euclid-tangent``: the null baseline — the C-NTFields planning loop with no
 learned field, ``T = ‖q0 − qT‖`` and ``S ≡ 1``.
 
 Both ends step along the tangential component of the straight line to each other. It costs

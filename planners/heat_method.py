@@ -1,4 +1,4 @@
-"""``heat-method``: discrete geodesic paths on a triangle mesh (SPEC §5.3, the paper's *HM*).
+"""``heat-method``: discrete geodesic paths on a triangle mesh (Crane, Weischedel & Wardetzky 2013; the paper's *HM*).
 
 Crane et al.'s heat method (2013) through potpourri3d (geometry-central). ``setup`` builds and
 factorises the mesh's heat and Poisson systems (``MeshHeatMethodDistanceSolver``) and the

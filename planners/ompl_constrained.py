@@ -1,4 +1,4 @@
-"""``ompl-rrtconnect`` and ``ompl-prm``: OMPL's constrained planners on any scenario (SPEC §5.4).
+"""``ompl-rrtconnect`` and ``ompl-prm``: OMPL's constrained planners on any scenario.
 
 One generic adapter: the scenario's implicit rows ``F(q) = 0`` and their Jacobian become an
 ``ompl.base.Constraint``; the planner runs in one of OMPL's three constrained state spaces

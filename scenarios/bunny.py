@@ -1,4 +1,4 @@
-"""``bunny-v1``: the surface of the Stanford bunny as a 2-D constraint manifold in R³ (SPEC §4.1).
+"""``bunny-v1``: the surface of the Stanford bunny as a 2-D constraint manifold in R³.
 
 The paper's Bunny ablation: a point robot must stay on a closed, non-convex triangle mesh (no
 obstacles). The mesh is CGAL's CC0 ``bunny00.off`` decimated to 25 000 faces and scaled

@@ -1,6 +1,6 @@
 """``geometric-v1`` and ``geometric-obstacles-v1``: the sequenced manifolds of Englert et al. 2020
 ("Sampling-based motion planning on sequenced manifolds"), as used by the C-NTFields paper
-(SPEC §4.2; units, tolerance and queries in ``scenarios/docs/geometric.md``).
+(units, tolerance and queries in ``scenarios/docs/geometric.md``).
 
 A point robot in ``Q = [-6, 6]³`` must stay on the union of three surfaces of revolution about
 the z-axis, visited in order from start to goal:

@@ -1,6 +1,6 @@
 """``sphere-v1``: the unit sphere in R³ with an equatorial band obstacle that has one gap.
 
-The exact-answer scenario (SPEC §4.4): geodesics are great-circle arcs, so a pole-to-pole path
+The exact-answer scenario: geodesics are great-circle arcs, so a pole-to-pole path
 through the gap has length π and margin 0. The band blocks most great circles between the
 hemispheres, so a planner that ignores obstacles fails on most cross-hemisphere queries while a
 planner that routes through the gap succeeds: tables on this scenario show both outcomes.

@@ -1,4 +1,4 @@
-"""Every registered scenario and planner passes the conformance kit (SPEC §3)."""
+"""Every registered scenario and planner passes the conformance kit."""
 import pytest
 
 from cmpbench.queries import regenerated_bytes

@@ -37,7 +37,7 @@ ALSO_COMPARED = {
 SINGLE_QUERY = {"geometric-v1", "geometric-obstacles-v1"}
 #: What the reader must know to compare a table's numbers with the paper's.
 TABLE_NOTES = {
-    "bunny": "Our bunny is scaled into [-0.5, 0.5]³ (SPEC §4.1); the paper's is larger (its mean path length is "
+    "bunny": "Our bunny is scaled into [-0.5, 0.5]³ (scenarios/docs/bunny-v1.md); the paper's is larger (its mean path length is "
              "3.68), so absolute lengths and margins are not comparable with the paper's — compare planners "
              "within each column instead.",
     "geometric": "The paper ran one start/goal pair (our `paper-0`); the rows over all test queries add 24 more pairs, "

@@ -1,4 +1,4 @@
-"""``compnetx``: a CoMPNetX-style learned sampler (SPEC §5.5; Qureshi et al., T-RO 2021).
+"""``compnetx``: a CoMPNetX-style learned sampler (Qureshi et al., T-RO 2021).
 
 * :mod:`~cmpbench.planners.compnetx.data` — expert paths from OMPL's projected RRT-Connect (through the
   Planner interface, simplified, kept only if the validator accepts them) on the scenario's

@@ -1,4 +1,4 @@
-"""The UR5e manipulator scenarios ``cup-v1`` and ``door-v1`` (SPEC §4.3); see README.md."""
+"""The UR5e manipulator scenarios ``cup-v1`` and ``door-v1``; see README.md."""
 from cmpbench.scenarios.ur5e.cup import CupScenario
 from cmpbench.scenarios.ur5e.door import DoorScenario
 
