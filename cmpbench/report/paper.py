@@ -45,6 +45,10 @@ TABLE_NOTES = {
     "manipulator": "Our UR5e cabinet, cup and door are our own construction (scenarios/ur5e/README.md), not the "
                    "paper's scene: lengths (rad) and margins compare in kind, not in value.",
 }
+#: Where a learned planner's shortfall against the paper is explained (below every table).
+SHORTFALL_NOTE = ("Where C-NTFields or P-NTFields fall short of the paper, planners/cntfields/RESULTS.md gives the "
+                  "reasons found (training scale against the paper's GPU training, what the oracle field reaches "
+                  "with the same planning rule) and failures.md counts each failure's kind.")
 
 
 def paper_tables() -> pd.DataFrame:
@@ -149,7 +153,7 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
     table.to_csv(files[0], index=False)
     md = ["# Ours beside the paper", "",
           "Paper: C-NTFields (Ni & Qureshi), measured on an RTX 3090 GPU. Ours: the machine in `manifest.json`. "
-          "Ratios are ours / paper; time and length over successful runs.", ""]
+          "Ratios are ours / paper; time and length over successful runs.", "", SHORTFALL_NOTE, ""]
     tex = []
     for name, g in table.groupby("table", sort=False):
         md += [f"## {name}", ""] + ([TABLE_NOTES[name], ""] if name in TABLE_NOTES else [])
