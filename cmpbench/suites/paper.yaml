@@ -16,9 +16,9 @@
 # `euclid-tangent` (the planning loop with no learned field) runs everywhere as the null
 # baseline: it shows how much of a learned planner's success the field itself earns;
 # `cntfields-oracle` runs the same loop on graph-geodesic travel times: the ceiling of the
-# planning rule with a perfect field (point scenarios and the door; on cup-v1 a 3000-node graph of
-# the 4-D manifold is too sparse: its interpolated field stalls on every train query, and a denser
-# one does not fit the budget — planners/cntfields/RESULTS.md). `pntfields[steps=plain]` is P-NTFields with its own plain
+# planning rule with a perfect field (point scenarios and the door; not on cup-v1, where it
+# stalls on every train query with 3000 and with 20 000 graph nodes, so its rows would say
+# nothing about the field — planners/cntfields/RESULTS.md). `pntfields[steps=plain]` is P-NTFields with its own plain
 # gradient steps (the paper evaluates its speed model with the tangential loop).
 # Budgets are per query, the same for every planner in a group. The costly arm groups come
 # first so that, with --jobs 2, their long shards overlap the rest.
