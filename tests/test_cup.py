@@ -79,18 +79,22 @@ def test_torch_clearance_is_conservative(cup):
     assert (c > 0).sum() > 0.3 * free.sum()                     # and not vacuous
 
 
-def test_obstacle_distance_has_the_judges_sign_and_beats_the_bound(cup):
+def check_obstacle_distance(sc, seed):
     """The training labels' d_c: pybullet's signed distance is > 0 exactly where the judge finds
     no collision, is capped, and is never below the conservative torch bound (beyond slack)."""
-    q, bound, free = _conservative(cup, 400, np.random.default_rng(11))
+    q, bound, free = _conservative(sc, 400, np.random.default_rng(seed))
     q, bound, free = q[:1500], bound[:1500], free[:1500]
-    d = cup.obstacle_distance(q, 0.05)
+    d = sc.obstacle_distance(q, 0.05)
     assert (~free).sum() > 200 and free.sum() > 200
     differ = (d > 0) != free          # only within pybullet's rounding slack of contact (10 µm)
     assert np.all(np.abs(d[differ]) < 2e-5), f"signs differ from the collision check at d = {d[differ]}"
     assert d.max() <= 0.05
     assert np.all(d[free] >= np.minimum(bound[free], 0.05) - 1e-4)
     assert (bound[free] <= 0).sum() > 0.05 * free.sum() and (d[free] <= -2e-5).sum() == 0   # what the bound got wrong
+
+
+def test_obstacle_distance_has_the_judges_sign_and_beats_the_bound(cup):
+    check_obstacle_distance(cup, 11)
 
 
 def test_reference_paths_certify_queries(cup):

@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 from cmpbench.testing import finite_difference_jacobian
 from cmpbench.scenarios.ur5e import DoorScenario
 from cmpbench.scenarios.ur5e import robot as rb
-from test_cup import _conservative
+from test_cup import _conservative, check_obstacle_distance
 
 
 @pytest.fixture(scope="module")
@@ -90,17 +90,7 @@ def test_torch_clearance_is_conservative(door):
 
 
 def test_obstacle_distance_has_the_judges_sign_and_beats_the_bound(door):
-    """The training labels' d_c: pybullet's signed distance is > 0 exactly where the judge finds
-    no collision, is capped, and is never below the conservative torch bound (beyond slack)."""
-    q, bound, free = _conservative(door, 400, np.random.default_rng(12))
-    q, bound, free = q[:1500], bound[:1500], free[:1500]
-    d = door.obstacle_distance(q, 0.05)
-    assert (~free).sum() > 200 and free.sum() > 200
-    differ = (d > 0) != free          # only within pybullet's rounding slack of contact (10 µm)
-    assert np.all(np.abs(d[differ]) < 2e-5), f"signs differ from the collision check at d = {d[differ]}"
-    assert d.max() <= 0.05
-    assert np.all(d[free] >= np.minimum(bound[free], 0.05) - 1e-4)
-    assert (bound[free] <= 0).sum() > 0.05 * free.sum() and (d[free] <= -2e-5).sum() == 0   # what the bound got wrong
+    check_obstacle_distance(door, 12)
 
 
 def test_reference_paths_certify_queries(door):
