@@ -10,6 +10,7 @@ from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from cmpbench.scenarios.ur5e import robot as rb
 from cmpbench.scenarios.ur5e.cabinet import Cabinet, table_box
+from cmpbench.scenarios.arm.collision import BAND, FREE
 from cmpbench.scenarios.ur5e.clearance import MARGIN, ArmGeometry, chunked
 
 def portable(q: np.ndarray) -> np.ndarray:
@@ -31,6 +32,7 @@ class ArmScenario(Scenario):
     def __init__(self, bounds: np.ndarray) -> None:
         self.dim = 6
         self.bounds = np.asarray(bounds, dtype=np.float64)
+        self._lo, self._hi = np.ascontiguousarray(self.bounds[:, 0]), np.ascontiguousarray(self.bounds[:, 1])
         self.kin = rb.Kinematics(self.tool)
         self.chain = rb.tcp_chain(self.tool)
         self.boxes = self.cabinet.boxes() + [table_box()]
@@ -38,6 +40,31 @@ class ArmScenario(Scenario):
         for name, centre, half in self.boxes:
             self.scene.add_box(name, half, centre, rgba=(0.6, 0.6, 0.62, 1) if name == "table" else (0.78, 0.62, 0.45, 1))
         self._geometry: ArmGeometry | None = None
+        self.spheres = self._sphere_model()
+
+    def _hinged(self) -> list:
+        """Hinged obstacles of the sphere model (the door panel)."""
+        return []
+
+    def _sphere_model(self):
+        """The compiled sphere model (:mod:`cmpbench.scenarios.arm.collision`) of this arm, tool
+        and scene. The base never moves, so it is tested against the static boxes once, here."""
+        import pybullet as p
+
+        from cmpbench.scenarios.arm.chain import Chain
+        from cmpbench.scenarios.arm.collision import SphereModel
+        from cmpbench.scenarios.ur5e import spheres
+
+        fitted = spheres.load()
+        names = list(rb.ARM_LINKS) + [part.name for part in self.tool.parts]
+        links = {n: fitted[n] for n in names} | {"tcp": (np.zeros((0, 4)), np.zeros((0, 4)))}
+        base = self.scene.link_index["base_link_inertia"]
+        for body in self.scene.obstacles:
+            if p.getClosestPoints(self.scene.robot, body, 0.0, base, -1, physicsClientId=self.scene.client):
+                raise CmpbenchError(f"{self.id}: the robot's base touches obstacle {self.scene.obstacles[body]}")
+        boxes = [(c, np.eye(3), h) for _, c, h in self.boxes]
+        return SphereModel(Chain(rb.urdf_text(self.tool), rb.JOINTS), links, boxes, names[1:], self._hinged(),
+                           self.scene.self_pairs)
 
     @property
     def motion_certifier(self):
@@ -57,8 +84,14 @@ class ArmScenario(Scenario):
         """pybullet's signed distance (m, capped at ``cap``) to the cabinet, table, door and the
         arm itself — the judge's geometry — rather than :meth:`clearance`, whose conservative
         bound is a median ~1 cm (90 %: ~4.5 cm) short and calls many free shelf poses
-        colliding (on cup-v1 a valid reference path reaches a bound of −22 mm)."""
-        return self.motion_certifier.signed_distances(as_batch(q, self.dim), cap)
+        colliding (on cup-v1 a valid reference path reaches a bound of −22 mm). Where the sphere
+        model's lower bound already reaches ``cap`` the answer is ``cap`` without pybullet."""
+        q = as_batch(q, self.dim)
+        out = np.minimum(self.spheres.distances(q, cap).min(axis=1), cap)
+        near = out < cap          # the sphere bound proves the cap elsewhere
+        if near.any():
+            out[near] = self.motion_certifier.signed_distances(q[near], cap)
+        return out
 
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:
@@ -73,7 +106,30 @@ class ArmScenario(Scenario):
     def _pose_obstacles(self, q: np.ndarray) -> None:
         """Move configuration-dependent obstacles (the door) before a check."""
 
+    def is_valid(self, q: np.ndarray) -> np.ndarray:
+        """Bounds and collisions, decided by the sphere model where it can (free under the outer
+        spheres, or colliding under the inner ones) and by :meth:`collision_free_exact` in the band
+        between: the same verdict as the exact check, at microseconds per state."""
+        q = as_batch(q, self.dim)
+        codes = self.spheres.classify(q, self._lo, self._hi)
+        out = codes == FREE
+        band = codes == BAND
+        if band.any():
+            out[band] = self.collision_free_exact(q[band])
+        return out
+
     def collision_free(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`collision_free_exact`'s verdict, by the sphere model first (see :meth:`is_valid`)."""
+        q = as_batch(q, self.dim)
+        codes = self.spheres.classify(q)
+        out = codes == FREE
+        band = codes == BAND
+        if band.any():
+            out[band] = self.collision_free_exact(q[band])
+        return out
+
+    def collision_free_exact(self, q: np.ndarray) -> np.ndarray:
+        """pybullet's verdict per state (the judge's geometry)."""
         q = as_batch(q, self.dim)
         out = np.empty(len(q), dtype=bool)
         for i, x in enumerate(q):

@@ -61,8 +61,8 @@ class DoorScenario(CompiledConstraint, ArmScenario):
     cabinet = Cabinet(front=0.35, centre_y=0.5)
 
     def __init__(self) -> None:
+        self.door = Door(self.cabinet, handle_z=0.40)      # before the sphere model, which holds the panel
         super().__init__(BOUNDS)
-        self.door = Door(self.cabinet, handle_z=0.40)
         self.constraint_dim = 5
         self.tolerance = 0.01     # m: ~1 cm at the fingers, what a parallel gripper on a 24 mm bar absorbs
         self.resolution = 0.02
@@ -94,7 +94,12 @@ class DoorScenario(CompiledConstraint, ArmScenario):
     def _pose_obstacles(self, q: np.ndarray) -> None:
         self._place_door(float(self.panel_angle(q[None])[0]))
 
-    def collision_free(self, q: np.ndarray) -> np.ndarray:
+    def _hinged(self) -> list:
+        centre, _, half = self.door.panel(0.0)
+        local = np.array([self.door.thickness / 2, centre[1] - self.door.hinge[1]])
+        return [(self.door.hinge, self.door.phi0, self.door.theta_max, local, centre[2], half, "tcp")]
+
+    def collision_free_exact(self, q: np.ndarray) -> np.ndarray:
         q = as_batch(q, self.dim)
         out = np.empty(len(q), dtype=bool)
         for i, (x, theta) in enumerate(zip(q, self.panel_angle(q))):   # one batched FK for all door angles

@@ -47,6 +47,8 @@ CACHE_SIZE = 4096
 #: Subtracted from every pybullet distance: room for its float rounding (10 µm; planners'
 #: shortcut paths touch boards at tens of µm, which is free by the judge's own test).
 GJK_SLACK = 1e-5
+#: The sphere model's distances are computed up to this (m); beyond, this is the bound.
+SPHERE_CAP = 1.0
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
 #: Links carrying geometry, with the index of the last joint that moves them (-1: static).
@@ -108,6 +110,15 @@ class MotionCertifier:
             _, _, half = scenario.door.panel(0.0)      # the panel spans [0, 2h₀] × [0, 2h₁] from the hinge
             self.panel_radius = float(np.hypot(2 * half[0], 2 * half[1]))
             self.lever = LEVER
+        #: how far the sphere model's points reach beyond each moving link's farthest hull vertex
+        sph = scenario.spheres
+        excess = [0.0]
+        for i, name in enumerate(sph.names):
+            o = sph.osph[sph.ostart[i]:sph.ostart[i + 1]]
+            if len(o) and name in link_joint and link_joint[name] >= 0:
+                excess.append(float((np.linalg.norm(o[:, :3], axis=1) + o[:, 3]).max()
+                                    - np.linalg.norm(hulls[name].vertices, axis=1).max()))
+        self.sphere_excess = max(excess)
         self._cache: OrderedDict[bytes, tuple[str, np.ndarray]] = OrderedDict()
 
     def forget(self) -> None:
@@ -170,7 +181,8 @@ class MotionCertifier:
 
     def evaluate(self, q: np.ndarray) -> tuple[list[str], np.ndarray]:
         """Per state: why it is invalid ('' if valid) and its values ``[d_static, d_door, d_M,
-        ρ, θ, robot radii (6), TCP radii (6)]``; states seen recently come from a cache (a
+        ρ, θ, robot radii (6), TCP radii (6), sphere d_static, sphere d_door]`` (the first two
+        are pybullet's, NaN until :meth:`proven` needs them); states seen recently come from a cache (a
         path's consecutive segments, and a planner's consecutive edges, share their ends)."""
         keys = [x.tobytes() for x in q]
         # Read the hits before computing the misses: computing evicts the oldest entries, which
@@ -183,7 +195,7 @@ class MotionCertifier:
         todo = list(dict.fromkeys(k for k in keys if k not in found))
         if todo:
             found.update(self._compute(np.array([np.frombuffer(k) for k in todo]), todo))
-        values = np.empty((len(q), 17))
+        values = np.empty((len(q), 19))
         for i, k in enumerate(keys):
             values[i] = found[k][1]
         return [found[k][0] for k in keys], values
@@ -193,22 +205,23 @@ class MotionCertifier:
         origins, _, t_tcp = sc.kin.forward(q)
         d_m = self._manifold_bound(q, t_tcp[:, :3, 3])
         tcp = t_tcp[:, :3, 3]
-        values = np.zeros((len(q), 17))
-        values[:, 2], values[:, 5:] = d_m, self._radii(origins, tcp)
+        values = np.zeros((len(q), 19))
+        values[:, 2], values[:, 5:17] = d_m, self._radii(origins, tcp)
+        values[:, :2] = np.nan                         # pybullet's bounds: computed when a piece needs them
+        values[:, 17:] = sc.spheres.distances(q, SPHERE_CAP)
         if self.door_body is not None:
             values[:, 3] = np.linalg.norm(tcp[:, :2] - sc.door.hinge, axis=1)
             values[:, 4] = sc.door_angle(tcp)
-            panel = np.clip(values[:, 4], 0.0, sc.door.theta_max)
         in_bounds = sc.in_bounds(q)
+        free = np.zeros(len(q), dtype=bool)
+        if in_bounds.any():
+            free[in_bounds] = sc.collision_free(q[in_bounds])     # the judge's verdict (sphere model first)
         computed = {}
         for i, (x, key) in enumerate(zip(q, keys)):
             if not in_bounds[i]:
-                reason, values[i, :2] = "out of bounds", -np.inf
+                reason, values[i, :2], values[i, 17:] = "out of bounds", -np.inf, -np.inf
             else:
-                if self.door_body is not None:
-                    sc._place_door(float(panel[i]))
-                colliding, values[i, 0], values[i, 1] = self._distances(x)
-                reason = "in collision" if colliding else ""
+                reason = "" if free[i] else "in collision"
             if not reason and d_m[i] > sc.tolerance:
                 reason = f"leaves the manifold: d_M {d_m[i]:.3g} > tolerance {sc.tolerance:.3g}"
             computed[key] = self._cache[key] = (reason, values[i])
@@ -251,10 +264,55 @@ class MotionCertifier:
         return robot, tcp
 
     def proven(self, qa, qb, va, vb) -> np.ndarray:
+        """A piece is proven by the sphere model's distances, or failing that by pybullet's
+        (computed only for such pieces) exactly as without the sphere model, so everything
+        proven before still is."""
+        ok = self._proven(qa, qb, va, vb, True)
+        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb))
+        if len(todo):
+            va, vb = va[todo].copy(), vb[todo].copy()
+            self._exact_bounds(qa[todo], va)
+            self._exact_bounds(qb[todo], vb)
+            ok[todo] = self._proven(qa[todo], qb[todo], va, vb, False)
+        return ok
+
+    def _exact_bounds(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Fill pybullet's distance bounds (values 0, 1) where they are not computed yet, and
+        keep them in the cache."""
+        for i in np.flatnonzero(np.isnan(v[:, 0])):
+            key = q[i].tobytes()
+            if key in self._cache and not np.isnan(self._cache[key][1][0]):
+                v[i, :2] = self._cache[key][1][:2]
+                continue
+            if self.door_body is not None:
+                self.sc._place_door(float(self.sc.panel_angle(q[i][None])[0]))
+            _, v[i, 0], v[i, 1] = self._distances(q[i])
+            if key in self._cache:
+                self._cache[key][1][:2] = v[i, :2]
+
+    def _manifold_ok(self, qa, qb, va, vb) -> np.ndarray:
         dq = np.abs(qb - qa)
-        robot_r, tcp_r = self._piece_radii(dq, va, vb)
+        _, tcp_r = self._piece_radii(dq, va, vb)
+        turn, tcp_move = dq.sum(axis=1), (dq * tcp_r).sum(axis=1)
+        manifold = turn if self.door_body is None else np.hypot(tcp_move, self.lever * turn)
+        return (va[:, 2] + vb[:, 2] + manifold) / 2 <= self.sc.tolerance
+
+    def _proven(self, qa, qb, va, vb, spheres: bool) -> np.ndarray:
+        """The proof on the sphere model's distances (values 17, 18; their points reach at most
+        ``SPHERE_EXCESS`` beyond the hulls' farthest vertices, which the motion bound adds) or
+        on pybullet's (values 0, 1)."""
+        dq = np.abs(qb - qa)
+        if spheres:
+            grow = self.sphere_excess
+            distal = (dq[:, None, :] * self.after[None]) @ (self.radius + grow)
+            robot_r = np.minimum(np.minimum(va[:, 5:11], vb[:, 5:11]) + grow + distal, self.radius + grow)
+            _, tcp_r = self._piece_radii(dq, va, vb)
+            col = 17
+        else:
+            robot_r, tcp_r = self._piece_radii(dq, va, vb)
+            col = 0
         delta = (dq * robot_r).sum(axis=1)
-        free = va[:, 0] + vb[:, 0] > delta
+        free = va[:, col] + vb[:, col] > delta
         turn, tcp_move = dq.sum(axis=1), (dq * tcp_r).sum(axis=1)
         if self.door_body is None:
             manifold = turn                                   # tilt: 1-Lipschitz in ‖Δq‖₁
@@ -265,7 +323,7 @@ class MotionCertifier:
                 swing = np.where(rho_min > 0, tcp_move / rho_min, np.inf)
             no_wrap = np.maximum(np.abs(va[:, 4]), np.abs(vb[:, 4])) + swing < np.pi
             door_move = self.panel_radius * np.minimum(swing, self.sc.door.theta_max)
-            free &= no_wrap & (va[:, 1] + vb[:, 1] > delta + door_move)
+            free &= no_wrap & (va[:, col + 1] + vb[:, col + 1] > delta + door_move)
         return free & ((va[:, 2] + vb[:, 2] + manifold) / 2 <= self.sc.tolerance)
 
     def certify(self, a: np.ndarray, b: np.ndarray) -> list[str]:

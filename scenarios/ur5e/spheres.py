@@ -1,0 +1,49 @@
+"""The UR5e's sphere model: outer and inner spheres of every link's collision hull and of the
+tool parts (:func:`cmpbench.scenarios.arm.spheres.fit`), fitted once and stored in
+``spheres.json`` beside this module (fitting takes minutes; ``python -m
+cmpbench.scenarios.ur5e.spheres`` rewrites the file, and the tests check containment of the
+stored spheres against the hulls, so a stale file fails them)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+FILE = Path(__file__).with_name("spheres.json")
+#: Protrusion the greedy placement aims for (m); the proof does not depend on it.
+SLACK = 0.006
+
+
+def load() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{link: (outer [K, 4], inner [K, 4])}`` in link frames."""
+    data = json.loads(FILE.read_text())
+    return {name: (np.array(v["outer"]), np.array(v["inner"])) for name, v in data.items()}
+
+
+def _write() -> None:
+    from tqdm import tqdm
+
+    from cmpbench.scenarios.arm.spheres import fit
+    from cmpbench.scenarios.ur5e.clearance import _link_hulls
+    from cmpbench.scenarios.ur5e.cup import CupScenario
+
+    hulls = _link_hulls(CupScenario.tool)           # arm links, gripper and cup (door-v1 has no cup)
+    out = {}
+    for name, hull in tqdm(hulls.items(), desc="fitting spheres"):
+        outer, inner = fit(hull.vertices, slack=SLACK)
+        out[name] = {"outer": _micrometres(outer, +1), "inner": _micrometres(inner, -1)}
+    FILE.write_text(json.dumps(out) + "\n")
+
+
+def _micrometres(spheres: np.ndarray, grow: int) -> list:
+    """Spheres rounded to µm for the file; moving a centre by ≤ 0.9 µm is paid for by growing
+    (outer, ``grow`` +1) or shrinking (inner, −1) the radius by 1 µm, rounded the same way."""
+    centre = np.round(spheres[:, :3], 6)
+    radius = spheres[:, 3] + grow * 1e-6
+    radius = np.ceil(radius * 1e6) / 1e6 if grow > 0 else np.maximum(np.floor(radius * 1e6) / 1e6, 0.0)
+    return np.round(np.column_stack([centre, radius]), 6).tolist()
+
+
+if __name__ == "__main__":
+    _write()

@@ -1,0 +1,68 @@
+"""The compiled sphere model of the arm scenarios: outer spheres hold every hull, inner spheres
+lie inside it, and the fast paths give the exact checker's verdicts."""
+import numpy as np
+import pytest
+import trimesh
+
+from cmpbench.scenarios.arm import spheres as sp
+from cmpbench.scenarios.arm.collision import BAND, COLLIDING, FREE
+from cmpbench.scenarios.ur5e import CupScenario, DoorScenario
+from cmpbench.scenarios.ur5e import spheres as ur5e_spheres
+from cmpbench.scenarios.ur5e.clearance import _link_hulls
+
+
+@pytest.fixture(scope="module", params=["cup", "door"])
+def arm(request):
+    return CupScenario() if request.param == "cup" else DoorScenario()
+
+
+def test_outer_spheres_hold_the_hulls_and_inner_spheres_lie_inside():
+    fitted = ur5e_spheres.load()
+    for name, hull in _link_hulls(CupScenario.tool).items():
+        outer, inner = fitted[name]
+        points = np.concatenate([hull.vertices, trimesh.sample.sample_surface(hull, 3000, seed=1)[0]])
+        assert sp.contained(outer, points).all(), f"{name}: a hull point outside the outer spheres"
+        planes = sp.hull_planes(hull.vertices)
+        assert (inner[:, 3] <= sp.inscribed_radius(planes, inner[:, :3]) + 1e-9).all(), f"{name}: inner sphere pokes out"
+        shrunk = outer.copy()
+        shrunk[:, 3] -= 0.0015 + 2e-6                     # without the pad they still hold the hull's vertices
+        assert sp.contained(shrunk, hull.vertices).all()
+
+
+def test_fit_proves_containment_on_a_fresh_shape():
+    box = trimesh.creation.box(extents=(0.1, 0.04, 0.02))
+    outer, inner = sp.fit(box.vertices, slack=0.004, pad=0.0)
+    dense = trimesh.sample.sample_surface(box, 20000, seed=2)[0]
+    assert sp.contained(outer, dense).all()
+    assert (inner[:, 3] <= sp.inscribed_radius(sp.hull_planes(box.vertices), inner[:, :3]) + 1e-12).all()
+
+
+def _states(sc, rng, n=2000):
+    ends = np.array([x for q in sc.queries("train") for x in (q.start, q.goal)])
+    near = ends[rng.integers(len(ends), size=n // 2)] + rng.normal(scale=0.08, size=(n // 2, 6))
+    q = np.concatenate([rng.uniform(sc.bounds[:, 0], sc.bounds[:, 1], (n - n // 2, 6)), near])
+    return np.clip(q, sc.bounds[:, 0], sc.bounds[:, 1])
+
+
+def test_fast_verdicts_equal_the_exact_ones(arm):
+    q = _states(arm, np.random.default_rng(21))
+    exact = arm.collision_free_exact(q)
+    codes = arm.spheres.classify(q)
+    assert exact[codes == FREE].all() and not exact[codes == COLLIDING].any()
+    assert (codes == FREE).sum() > 0.2 * exact.sum() and (codes == COLLIDING).sum() > 0.2 * (~exact).sum()
+    assert (arm.is_valid(q) == exact).all()
+    assert (arm.is_valid(q[:1]) == exact[:1]).all()
+    outside = q[:5].copy()
+    outside[:, 0] = arm.bounds[0, 1] + 0.1
+    assert not arm.is_valid(outside).any()
+
+
+def test_sphere_distance_is_below_pybullets(arm):
+    q = _states(arm, np.random.default_rng(22), 1000)
+    bound = arm.spheres.distances(q, 0.05).min(axis=1)
+    exact = arm.motion_certifier.signed_distances(q, 0.05)
+    free = exact > 0
+    assert free.sum() > 100 and (~free).sum() > 100
+    assert np.all(bound[free] <= exact[free] + 1e-9), "the sphere bound exceeds pybullet's distance"
+    assert np.all(bound[~free] <= 1e-9)
+    assert np.allclose(arm.obstacle_distance(q, 0.05), np.where(bound >= 0.05, 0.05, exact), atol=2e-5)
