@@ -33,6 +33,18 @@ import numpy as np
 FREE, COLLIDING, BAND, OUT_OF_BOUNDS = 0, 1, 2, 3
 #: Inner-sphere overlap (m) taken as proof of a collision (pybullet's contact test has µm noise).
 DEPTH = 1e-4
+#: Growth of the hulls in the separating-axis test (m): pybullet's collision margin (1 mm) and
+#: rounding, and the 0.04 mm by which a 64-gon misses a cylinder.
+HULL_PAD = 0.0015
+#: Depth (m) of a hull vertex inside a box taken as proof of a collision.
+VERTEX_DEPTH = 0.002
+#: Directions of the links' outer polytopes (link frames): the axes and 64 Fibonacci directions, ±.
+_HALF = np.concatenate([np.eye(3), np.stack([np.sqrt(1 - (1 - (2 * np.arange(64) + 1) / 64) ** 2)
+                                             * np.cos(np.pi * (1 + 5 ** 0.5) * (np.arange(64) + 0.5)),
+                                             np.sqrt(1 - (1 - (2 * np.arange(64) + 1) / 64) ** 2)
+                                             * np.sin(np.pi * (1 + 5 ** 0.5) * (np.arange(64) + 0.5)),
+                                             1 - (2 * np.arange(64) + 1) / 64], axis=1)])
+DIRECTIONS = np.ascontiguousarray(np.concatenate([_HALF, -_HALF]))
 
 
 @numba.njit(cache=True)
@@ -97,25 +109,64 @@ def _box_sd(p, box):
 
 
 @numba.njit(cache=True)
-def _far_corner(p, box):
-    """Distance from ``p`` to the box's farthest corner: a box with a corner outside a ball
-    around a link is not inside that link."""
-    dx, dy, dz = p[0] - box[0], p[1] - box[1], p[2] - box[2]
-    out = 0.0
-    for k in range(3):
-        loc = abs(box[3 + k] * dx + box[6 + k] * dy + box[9 + k] * dz) + box[12 + k]
-        out += loc * loc
-    return math.sqrt(out)
+def _outside_hull(p, rot, pos, link, dirs, hsup):
+    """Whether the point ``p`` (world; the first three entries) is outside the link's outer
+    polytope ``{x : g·x ≤ h(g)}`` over the directions ``dirs`` (``hsup`` = the hull's supports),
+    which holds the hull. A link with no hull data is never proven outside."""
+    if hsup.shape[1] == 0 or hsup[link, 0] == -np.inf:
+        return False
+    dx, dy, dz = p[0] - pos[link, 0], p[1] - pos[link, 1], p[2] - pos[link, 2]
+    lx = rot[link, 0, 0] * dx + rot[link, 1, 0] * dy + rot[link, 2, 0] * dz
+    ly = rot[link, 0, 1] * dx + rot[link, 1, 1] * dy + rot[link, 2, 1] * dz
+    lz = rot[link, 0, 2] * dx + rot[link, 1, 2] * dy + rot[link, 2, 2] * dz
+    for d in range(dirs.shape[0]):
+        if dirs[d, 0] * lx + dirs[d, 1] * ly + dirs[d, 2] * lz > hsup[link, d] + HULL_PAD:
+            return True
+    return False
 
 
 @numba.njit(cache=True)
-def _sticks_out(ic, isph, first, centre, radius):
-    """Whether the first inner sphere of a link (a part of the link) reaches outside the ball
-    ``(centre, radius)`` around another link, so the first link is not inside the other."""
-    if isph.shape[0] == 0 or first >= isph.shape[0]:
+def _separated(rot, pos, link, box, hverts, hstart, dirs, hsup):
+    """Separating-axis proof that the link's hull grown by ``HULL_PAD`` misses the box: along the
+    box's axes (hull vertices projected) or the link's directions (precomputed supports)."""
+    if hstart[link] == hstart[link + 1]:
         return False
-    d = math.sqrt((ic[first, 0] - centre[0]) ** 2 + (ic[first, 1] - centre[1]) ** 2 + (ic[first, 2] - centre[2]) ** 2)
-    return d + isph[first, 3] > radius
+    dx, dy, dz = pos[link, 0] - box[0], pos[link, 1] - box[1], pos[link, 2] - box[2]
+    for k in range(3):
+        bx, by, bz = box[3 + k], box[6 + k], box[9 + k]                  # box axis k (world)
+        ux = rot[link, 0, 0] * bx + rot[link, 1, 0] * by + rot[link, 2, 0] * bz  # in the link frame
+        uy = rot[link, 0, 1] * bx + rot[link, 1, 1] * by + rot[link, 2, 1] * bz
+        uz = rot[link, 0, 2] * bx + rot[link, 1, 2] * by + rot[link, 2, 2] * bz
+        off = bx * dx + by * dy + bz * dz
+        lo, hi = 1e300, -1e300
+        for v in range(hstart[link], hstart[link + 1]):
+            t = ux * hverts[v, 0] + uy * hverts[v, 1] + uz * hverts[v, 2]
+            lo, hi = min(lo, t), max(hi, t)
+        if lo + off > box[12 + k] + HULL_PAD or hi + off < -box[12 + k] - HULL_PAD:
+            return True
+    for d in range(dirs.shape[0]):
+        ux = rot[link, 0, 0] * dirs[d, 0] + rot[link, 0, 1] * dirs[d, 1] + rot[link, 0, 2] * dirs[d, 2]
+        uy = rot[link, 1, 0] * dirs[d, 0] + rot[link, 1, 1] * dirs[d, 1] + rot[link, 1, 2] * dirs[d, 2]
+        uz = rot[link, 2, 0] * dirs[d, 0] + rot[link, 2, 1] * dirs[d, 1] + rot[link, 2, 2] * dirs[d, 2]
+        reach = 0.0                                                       # the box's support along u
+        for k in range(3):
+            reach += box[12 + k] * abs(ux * box[3 + k] + uy * box[6 + k] + uz * box[9 + k])
+        # link ⊂ {u·x ≤ h(g) + u·p}; box ⊂ {u·x ≥ u·c − reach}
+        if hsup[link, d] + ux * dx + uy * dy + uz * dz + HULL_PAD < -reach:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _vertex_inside(rot, pos, link, box, hverts, hstart):
+    """Whether a hull vertex lies ``VERTEX_DEPTH`` deep inside the box (pybullet's shape holds
+    the hull up to the rounding of primitive corners by its margin, which that depth covers)."""
+    p = np.empty(3)
+    for v in range(hstart[link], hstart[link + 1]):
+        _world(rot, pos, link, hverts[v], p)
+        if _box_sd(p, box) < -VERTEX_DEPTH:
+            return True
+    return False
 
 
 @numba.njit(cache=True)
@@ -143,7 +194,7 @@ def _hinged_box(hinged, h, rot, pos, box):
 
 @numba.njit(cache=True)
 def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
-           boxes, box_mask, hinged, hinged_mask, pairs, out):
+           boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, out):
     """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = outer distance to the static
     boxes and between the pairs, ``out[1]`` = to the hinged boxes, each capped at ``cap``."""
     n_l = lparent.shape[0]
@@ -174,18 +225,21 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
                 if d > 0.0:
                     continue
                 _centres(rot, pos, osph, ostart, link, oc, odone)
-                free = _far_corner(bc[link], box) > lbound[link, 3]      # the box cannot be inside the link
+                free = True
                 for s in range(ostart[link], ostart[link + 1]):
-                    if not free:
-                        break
                     if _box_sd(oc[s], box) - osph[s, 3] <= 0.0:
                         free = False
-                if free:
+                        break
+                if free and _outside_hull(box, rot, pos, link, dirs, hsup):    # the box is not inside the link
+                    continue
+                if _separated(rot, pos, link, box, hverts, hstart, dirs, hsup):
                     continue
                 _centres(rot, pos, isph, istart, link, ic, idone)
                 for s in range(istart[link], istart[link + 1]):
                     if _box_sd(ic[s], box) - isph[s, 3] < -DEPTH:
                         return COLLIDING
+                if _vertex_inside(rot, pos, link, box, hverts, hstart):
+                    return COLLIDING
                 code = BAND
             else:
                 if d >= best[slot]:
@@ -195,7 +249,7 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
                     d = _box_sd(oc[s], box) - osph[s, 3]
                     if d < best[slot]:
                         best[slot] = d
-                if best[slot] > 0.0 and _far_corner(bc[link], box) <= lbound[link, 3]:
+                if best[slot] > 0.0 and not _outside_hull(box, rot, pos, link, dirs, hsup):
                     best[slot] = 0.0            # nesting not ruled out: no bound
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
@@ -229,8 +283,8 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
         if free or (mode == 1 and best[0] > 0.0):
             _centres(rot, pos, isph, istart, a, ic, idone)
             _centres(rot, pos, isph, istart, b, ic, idone)
-            if not (_sticks_out(ic, isph, istart[a], bc[b], lbound[b, 3])
-                    and _sticks_out(ic, isph, istart[b], bc[a], lbound[a, 3])):
+            if not (_outside_hull(ic[istart[a]], rot, pos, b, dirs, hsup)
+                    and _outside_hull(ic[istart[b]], rot, pos, a, dirs, hsup)):
                 if mode == 0:
                     free = False                 # one link may hold the other: undecided
                 else:
@@ -252,7 +306,7 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
 
 @numba.njit(cache=True)
 def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
-                   boxes, box_mask, hinged, hinged_mask, pairs):
+                   boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup):
     """``[N] int8``: FREE, COLLIDING, BAND or OUT_OF_BOUNDS per state of ``qs [N, J]``."""
     n = qs.shape[0]
     codes = np.empty(n, np.int8)
@@ -266,20 +320,20 @@ def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound
             codes[i] = OUT_OF_BOUNDS
             continue
         codes[i] = _state(qs[i], 0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph,
-                          istart, boxes, box_mask, hinged, hinged_mask, pairs, out)
+                          istart, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, out)
     return codes
 
 
 @numba.njit(cache=True)
 def distances_batch(qs, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
-                    boxes, box_mask, hinged, hinged_mask, pairs):
+                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup):
     """``[N, 2]``: the outer model's distance to the static boxes and link pairs, and to the hinged
     boxes, capped at ``cap``."""
     n = qs.shape[0]
     res = np.empty((n, 2))
     for i in range(n):
         _state(qs[i], 1, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
-               boxes, box_mask, hinged, hinged_mask, pairs, res[i])
+               boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, res[i])
     return res
 
 
@@ -293,7 +347,7 @@ class SphereModel:
     to the hinge [2], centre z, half [3], tcp link name)`` per hinged box, tested against every
     link; ``pairs``: the self-collision pairs (link names)."""
 
-    def __init__(self, chain, links: dict, boxes, static_links, hinged, pairs) -> None:
+    def __init__(self, chain, links: dict, boxes, static_links, hinged, pairs, hulls: dict) -> None:
         self.names = list(links)
         index = {n: i for i, n in enumerate(self.names)}
         frames = [chain.frame(n) for n in self.names]
@@ -323,9 +377,15 @@ class SphereModel:
                                dtype=np.float64).reshape(-1, 11)
         self.hinged_mask = np.ones((len(self.names), len(self.hinged)), dtype=np.bool_)
         self.pairs = np.array([[index[a], index[b]] for a, b in pairs], dtype=np.int64).reshape(-1, 2)
+        verts = [np.asarray(hulls[n], float).reshape(-1, 3) if n in hulls else np.zeros((0, 3)) for n in self.names]
+        self.hverts = np.ascontiguousarray(np.concatenate(verts))
+        self.hstart = np.concatenate([[0], np.cumsum([len(v) for v in verts])]).astype(np.int64)
+        self.dirs = DIRECTIONS
+        self.hsup = np.stack([(v @ DIRECTIONS.T).max(0) if len(v) else np.full(len(DIRECTIONS), -np.inf)
+                              for v in verts])
         self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.osph,
                       self.ostart, self.isph, self.istart, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
-                      self.pairs)
+                      self.pairs, self.hverts, self.hstart, self.dirs, self.hsup)
         self._free_lo, self._free_hi = np.full(chain.parent.shape[0], -np.inf), np.full(chain.parent.shape[0], np.inf)
         q = np.zeros((2, chain.parent.shape[0]))
         frozen = q.copy()

@@ -63,8 +63,11 @@ class ArmScenario(Scenario):
             if p.getClosestPoints(self.scene.robot, body, 0.0, base, -1, physicsClientId=self.scene.client):
                 raise CmpbenchError(f"{self.id}: the robot's base touches obstacle {self.scene.obstacles[body]}")
         boxes = [(c, np.eye(3), h) for _, c, h in self.boxes]
+        from cmpbench.scenarios.ur5e.clearance import _link_hulls
+
+        hulls = {n: h.vertices for n, h in _link_hulls(self.tool).items() if n in links}
         return SphereModel(Chain(rb.urdf_text(self.tool), rb.JOINTS), links, boxes, names[1:], self._hinged(),
-                           self.scene.self_pairs)
+                           self.scene.self_pairs, hulls)
 
     @property
     def motion_certifier(self):
