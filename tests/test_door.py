@@ -72,7 +72,7 @@ def test_projection_returns_to_the_arc(door):
 
 def test_door_panel_follows_the_handle(door):
     q = door.queries("test")[0]
-    door.is_valid(q.goal[None])
+    door.collision_free_exact(q.goal[None])       # the exact check poses the panel (is_valid may not need it)
     import pybullet as p
     pos, _ = p.getBasePositionAndOrientation(door.panel_body, physicsClientId=door.scene.client)
     assert np.allclose(pos, door.door.panel(q.meta["goal_theta"])[0], atol=1e-6)

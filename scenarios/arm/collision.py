@@ -31,6 +31,9 @@ import numba
 import numpy as np
 
 FREE, COLLIDING, BAND, OUT_OF_BOUNDS = 0, 1, 2, 3
+#: Outer spheres per cluster: a link's spheres are ordered along its long axis and tested in
+#: runs of this many behind one ball around them.
+GROUP = 12
 #: Inner-sphere overlap (m) taken as proof of a collision (pybullet's contact test has µm noise).
 DEPTH = 1e-4
 #: Growth of the hulls in the separating-axis test (m): pybullet's collision margin (1 mm) and
@@ -170,6 +173,21 @@ def _vertex_inside(rot, pos, link, box, hverts, hstart):
 
 
 @numba.njit(cache=True)
+def _gap(p, r, q, t):
+    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2) - r - t
+
+
+@numba.njit(cache=True)
+def _clusters(rot, pos, cb, start, link, out, done):
+    """World centres of the link's cluster balls (at each cluster's first index)."""
+    if done[link]:
+        return
+    for g in range(start[link], start[link + 1], GROUP):
+        _world(rot, pos, link, cb[g], out[g])
+    done[link] = True
+
+
+@numba.njit(cache=True)
 def _centres(rot, pos, sph, start, link, out, done):
     if done[link]:
         return
@@ -193,7 +211,7 @@ def _hinged_box(hinged, h, rot, pos, box):
 
 
 @numba.njit(cache=True)
-def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
+def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
            boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, out):
     """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = outer distance to the static
     boxes and between the pairs, ``out[1]`` = to the hinged boxes, each capped at ``cap``."""
@@ -203,8 +221,8 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
     bc = np.empty((n_l, 3))
     for link in range(n_l):
         _world(rot, pos, link, lbound[link], bc[link])
-    oc, ic = np.empty((osph.shape[0], 3)), np.empty((isph.shape[0], 3))
-    odone, idone = np.zeros(n_l, np.bool_), np.zeros(n_l, np.bool_)
+    oc, ic, cc = np.empty((osph.shape[0], 3)), np.empty((isph.shape[0], 3)), np.empty((osph.shape[0], 3))
+    odone, idone, cdone = np.zeros(n_l, np.bool_), np.zeros(n_l, np.bool_), np.zeros(n_l, np.bool_)
     n_b, n_h = boxes.shape[0], hinged.shape[0]
     allb = np.empty((n_b + n_h, 15))
     allb[:n_b] = boxes
@@ -224,11 +242,17 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
             if mode == 0:
                 if d > 0.0:
                     continue
-                _centres(rot, pos, osph, ostart, link, oc, odone)
+                _clusters(rot, pos, cb, ostart, link, cc, cdone)
                 free = True
-                for s in range(ostart[link], ostart[link + 1]):
-                    if _box_sd(oc[s], box) - osph[s, 3] <= 0.0:
-                        free = False
+                for g in range(ostart[link], ostart[link + 1], GROUP):
+                    if _box_sd(cc[g], box) - cb[g, 3] > 0.0:
+                        continue
+                    _centres(rot, pos, osph, ostart, link, oc, odone)
+                    for s in range(g, min(g + GROUP, ostart[link + 1])):
+                        if _box_sd(oc[s], box) - osph[s, 3] <= 0.0:
+                            free = False
+                            break
+                    if not free:
                         break
                 if free and _outside_hull(box, rot, pos, link, dirs, hsup):    # the box is not inside the link
                     continue
@@ -244,11 +268,15 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
             else:
                 if d >= best[slot]:
                     continue
-                _centres(rot, pos, osph, ostart, link, oc, odone)
-                for s in range(ostart[link], ostart[link + 1]):
-                    d = _box_sd(oc[s], box) - osph[s, 3]
-                    if d < best[slot]:
-                        best[slot] = d
+                _clusters(rot, pos, cb, ostart, link, cc, cdone)
+                for g in range(ostart[link], ostart[link + 1], GROUP):
+                    if _box_sd(cc[g], box) - cb[g, 3] >= best[slot]:
+                        continue
+                    _centres(rot, pos, osph, ostart, link, oc, odone)
+                    for s in range(g, min(g + GROUP, ostart[link + 1])):
+                        d = _box_sd(oc[s], box) - osph[s, 3]
+                        if d < best[slot]:
+                            best[slot] = d
                 if best[slot] > 0.0 and not _outside_hull(box, rot, pos, link, dirs, hsup):
                     best[slot] = 0.0            # nesting not ruled out: no bound
     for k in range(pairs.shape[0]):
@@ -260,24 +288,32 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
                 continue
         elif dab >= best[0]:
             continue
+        _clusters(rot, pos, cb, ostart, a, cc, cdone)
+        _clusters(rot, pos, cb, ostart, b, cc, cdone)
         _centres(rot, pos, osph, ostart, a, oc, odone)
         _centres(rot, pos, osph, ostart, b, oc, odone)
         free = True
-        for s in range(ostart[a], ostart[a + 1]):
-            # one sphere of a against b's bounding sphere first
-            ds = math.sqrt((oc[s, 0] - bc[b, 0]) ** 2 + (oc[s, 1] - bc[b, 1]) ** 2 + (oc[s, 2] - bc[b, 2]) ** 2) \
-                - osph[s, 3] - lbound[b, 3]
-            if (mode == 0 and ds > 0.0) or (mode == 1 and ds >= best[0]):
+        for g in range(ostart[a], ostart[a + 1], GROUP):
+            limit = 0.0 if mode == 0 else best[0]
+            if _gap(cc[g], cb[g, 3], bc[b], lbound[b, 3]) > limit:
                 continue
-            for t in range(ostart[b], ostart[b + 1]):
-                d = math.sqrt((oc[s, 0] - oc[t, 0]) ** 2 + (oc[s, 1] - oc[t, 1]) ** 2 + (oc[s, 2] - oc[t, 2]) ** 2) \
-                    - osph[s, 3] - osph[t, 3]
-                if mode == 0:
-                    if d <= 0.0:
-                        free = False
+            for h in range(ostart[b], ostart[b + 1], GROUP):
+                limit = 0.0 if mode == 0 else best[0]
+                if _gap(cc[g], cb[g, 3], cc[h], cb[h, 3]) > limit:
+                    continue
+                for s in range(g, min(g + GROUP, ostart[a + 1])):
+                    for t in range(h, min(h + GROUP, ostart[b + 1])):
+                        d = _gap(oc[s], osph[s, 3], oc[t], osph[t, 3])
+                        if mode == 0:
+                            if d <= 0.0:
+                                free = False
+                                break
+                        elif d < best[0]:
+                            best[0] = d
+                    if mode == 0 and not free:
                         break
-                elif d < best[0]:
-                    best[0] = d
+                if mode == 0 and not free:
+                    break
             if mode == 0 and not free:
                 break
         if free or (mode == 1 and best[0] > 0.0):
@@ -294,6 +330,8 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
         _centres(rot, pos, isph, istart, a, ic, idone)
         _centres(rot, pos, isph, istart, b, ic, idone)
         for s in range(istart[a], istart[a + 1]):
+            if _gap(ic[s], isph[s, 3], bc[b], lbound[b, 3]) >= -DEPTH:
+                continue
             for t in range(istart[b], istart[b + 1]):
                 d = math.sqrt((ic[s, 0] - ic[t, 0]) ** 2 + (ic[s, 1] - ic[t, 1]) ** 2 + (ic[s, 2] - ic[t, 2]) ** 2) \
                     - isph[s, 3] - isph[t, 3]
@@ -305,7 +343,7 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
 
 
 @numba.njit(cache=True)
-def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
+def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup):
     """``[N] int8``: FREE, COLLIDING, BAND or OUT_OF_BOUNDS per state of ``qs [N, J]``."""
     n = qs.shape[0]
@@ -319,20 +357,20 @@ def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound
         if not inside:
             codes[i] = OUT_OF_BOUNDS
             continue
-        codes[i] = _state(qs[i], 0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph,
+        codes[i] = _state(qs[i], 0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph,
                           istart, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, out)
     return codes
 
 
 @numba.njit(cache=True)
-def distances_batch(qs, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
+def distances_batch(qs, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
                     boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup):
     """``[N, 2]``: the outer model's distance to the static boxes and link pairs, and to the hinged
     boxes, capped at ``cap``."""
     n = qs.shape[0]
     res = np.empty((n, 2))
     for i in range(n):
-        _state(qs[i], 1, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, ostart, isph, istart,
+        _state(qs[i], 1, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
                boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, res[i])
     return res
 
@@ -361,6 +399,17 @@ class SphereModel:
             return np.ascontiguousarray(np.concatenate(sph)), start
 
         self.osph, self.ostart = pack(0)
+        self.cb = np.zeros_like(self.osph)       # cluster balls, at each run's first index
+        for i in range(len(self.names)):
+            lo, hi = self.ostart[i], self.ostart[i + 1]
+            o = self.osph[lo:hi]
+            if len(o) > 1:                        # order along the principal axis
+                axis = np.linalg.svd(o[:, :3] - o[:, :3].mean(0))[2][0]
+                self.osph[lo:hi] = o[np.argsort(o[:, :3] @ axis)]
+            for g in range(lo, hi, GROUP):
+                run = self.osph[g:min(g + GROUP, hi)]
+                c = (run[:, :3].min(0) + run[:, :3].max(0)) / 2
+                self.cb[g] = (*c, (np.linalg.norm(run[:, :3] - c, axis=1) + run[:, 3]).max() + 1e-9)
         self.isph, self.istart = pack(1)
         bound = np.zeros((len(self.names), 4))
         for i in range(len(self.names)):          # a ball around each link's outer spheres
@@ -384,7 +433,7 @@ class SphereModel:
         self.hsup = np.stack([(v @ DIRECTIONS.T).max(0) if len(v) else np.full(len(DIRECTIONS), -np.inf)
                               for v in verts])
         self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.osph,
-                      self.ostart, self.isph, self.istart, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
+                      self.cb, self.ostart, self.isph, self.istart, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
                       self.pairs, self.hverts, self.hstart, self.dirs, self.hsup)
         self._free_lo, self._free_hi = np.full(chain.parent.shape[0], -np.inf), np.full(chain.parent.shape[0], np.inf)
         q = np.zeros((2, chain.parent.shape[0]))
