@@ -16,6 +16,7 @@ from cmpbench.report.breakeven import write_breakeven
 from cmpbench.report.failures import failure_tables
 from cmpbench.report.optimality import write_length_ratios
 from cmpbench.report.paired import write_paired
+from cmpbench.report.scaling import FIGURE_CAPTION as SCALING_CAPTION, write_scaling
 from cmpbench.report.figures import ECDF_CAPTION, success_vs_budget, time_distributions
 from cmpbench.report.tables import display_table, flag_note, summarize, to_latex, to_markdown
 from cmpbench.report.verdicts import write_verdicts
@@ -28,6 +29,7 @@ FIGURE_CAPTIONS = {
     "time_": "Planning time of every attempted run per planner (log scale): successes in blue, failures in grey, "
              "red bar the median of the successes.",
     "success_vs_budget_": ECDF_CAPTION,
+    "scaling_": SCALING_CAPTION,
     "paths_": "Each planner's path on one query (the query the most planners solved): dot = start, star = goal.",
 }
 
@@ -114,7 +116,7 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True,
     out = directory / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
     sections = [results_tables, failure_tables, run_figures, write_length_ratios, write_paired, write_breakeven,
-                write_verdicts]
+                write_verdicts, write_scaling]
     if pictures:
         sections.append(path_pictures)
     if paper:
