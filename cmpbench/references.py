@@ -6,6 +6,9 @@ endpoints measures, where an exact or certified value exists.
 * the sequenced surfaces (``geometric-*``): a dense graph search on the surfaces, see
   :mod:`cmpbench.references_graph`;
 * the arm scenarios: none (no certified shortest path in joint space is known).
+
+Each scenario says which (:meth:`cmpbench.Scenario.reference_length` and
+:meth:`~cmpbench.Scenario.reference_method`, None by default); this module holds the machinery.
 """
 from __future__ import annotations
 
@@ -231,7 +234,8 @@ SPHERE_SPACINGS = (0.1, 0.05, 0.02, 0.01)
 GEOMETRIC_SPACINGS = (0.4, 0.2, 0.1, 0.05)
 
 
-def _sphere_graph(scenario) -> RevolutionGraph:
+def sphere_graph(scenario) -> RevolutionGraph:
+    """The reference graph of ``sphere-v1``: 256 azimuths × a π/128 polar spacing."""
     theta = np.linspace(0.0, np.pi, 4001)
     return RevolutionGraph(scenario, np.column_stack([np.sin(theta), np.cos(theta)]), 256, np.pi / 128, _unit)
 
@@ -240,7 +244,8 @@ def _unit(q: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _geometric_graph(scenario) -> RevolutionGraph:
+def geometric_graph(scenario) -> RevolutionGraph:
+    """The reference graph of the sequenced surfaces: 320 azimuths × 0.08 arc length."""
     from cmpbench.scenarios.geometric import A, C, R, Z_EDGE
 
     rho = np.linspace(np.sqrt((scenario.bounds[2, 1] - C) / A), R, 2001)
@@ -250,60 +255,44 @@ def _geometric_graph(scenario) -> RevolutionGraph:
     return RevolutionGraph(scenario, np.concatenate([lower, tube[1:], upper[1:]]), 320, 0.08, scenario.closest_points)
 
 
-def reference_method(scenario_id: str) -> dict | None:
-    """How ``scenario_id``'s references are computed and how accurate they are (None: none exist)."""
-    if scenario_id == "sphere-v1":
-        return {"method": "great-circle arc where it is free (exact); else graph search on a 256 x 128 "
-                          "azimuth/polar grid round the band, pulled taut", "spacing": SPHERE_SPACINGS[-1],
-                "accuracy": "exact / chord polyline at 0.01 rad: -4e-6 relative on free pairs (tested)"}
-    if scenario_id == "bunny-v1":
-        return {"method": "exact polyhedral geodesic (MMP, Kirsanov's implementation via pygeodesic 0.1.11), "
-                          "endpoints inserted as mesh vertices", "accuracy": "exact (float64)"}
-    if scenario_id.startswith("geometric"):
-        return {"method": "graph search on a 320-azimuth x 0.08-arc-length grid over the three surfaces and "
-                          "their transition circles (edges through boxes dropped), pulled taut on the manifold",
-                "spacing": GEOMETRIC_SPACINGS[-1],
-                "accuracy": "chord polyline at 0.05: within -3e-5 relative of the continuous path in its "
-                            "route; the route is the graph's shortest (a near-tie between routes can be missed)"}
-    return None
+def graph_route_length(scenario, graph: RevolutionGraph, a: np.ndarray, b: np.ndarray,
+                       spacings: tuple[float, ...]) -> float:
+    """Length of ``graph``'s route ``a → b`` pulled taut (:func:`shorten_path`); nan if none."""
+    route = graph.route(a, b)
+    if route is None:
+        return float("nan")
+    path = shorten_path(scenario, route, graph.project, spacings)
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def reference_method(scenario) -> dict | None:
+    """How ``scenario``'s (a scenario or its id) references are computed and how accurate they
+    are (:meth:`Scenario.reference_method`; None: none exist)."""
+    if isinstance(scenario, str):
+        from cmpbench.registry import make_scenario
+
+        scenario = make_scenario(scenario)
+    return scenario.reference_method()
 
 
 def reference_lengths(scenario, splits=REFERENCE_SPLITS) -> dict:
-    """``{split: {query_id: length}}`` for ``scenario`` (empty where no reference exists)."""
+    """``{split: {query_id: length}}`` for ``scenario`` by its :meth:`Scenario.reference_length`
+    (empty where no reference exists)."""
     from tqdm import tqdm
 
-    sid = scenario.id
-    if reference_method(sid) is None:
+    if scenario.reference_method() is None:
         return {}
-    if sid == "bunny-v1":
-        geodesic = MeshGeodesic(scenario.vertices, scenario.faces, lambda q: scenario.mesh.closest(q)[1])
-        solve = geodesic.distance
-    else:
-        graph = _sphere_graph(scenario) if sid == "sphere-v1" else _geometric_graph(scenario)
-        spacings = SPHERE_SPACINGS if sid == "sphere-v1" else GEOMETRIC_SPACINGS
-
-        def solve(a, b):
-            if sid == "sphere-v1":
-                from cmpbench.scenarios.hard_splits import band_blocks_great_circle
-
-                if not band_blocks_great_circle(scenario, a, b):
-                    return great_circle_length(a, b)
-            route = graph.route(a, b)
-            if route is None:
-                return float("nan")
-            path = shorten_path(scenario, route, graph.project, spacings)
-            return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     out = {}
     for split in splits:
         queries = scenario.queries(split)
-        out[split] = {q.id: round(solve(q.start, q.goal), 9)
-                      for q in tqdm(queries, desc=f"{sid} {split} references", leave=False, disable=None)}
+        out[split] = {q.id: round(scenario.reference_length(q.start, q.goal), 9)
+                      for q in tqdm(queries, desc=f"{scenario.id} {split} references", leave=False, disable=None)}
     return out
 
 
 def write_references(scenario) -> Path:
     """Compute and write ``scenarios/references/<id>.json`` (canonical JSON)."""
-    body = {"scenario": scenario.id, **reference_method(scenario.id), "splits": reference_lengths(scenario)}
+    body = {"scenario": scenario.id, **scenario.reference_method(), "splits": reference_lengths(scenario)}
     path = REFERENCE_DIR / f"{scenario.id}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(body, indent=1, sort_keys=True) + "\n")

@@ -14,6 +14,7 @@ import abc
 import hashlib
 import inspect
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import ClassVar
 
@@ -166,6 +167,41 @@ class Scenario(abc.ABC):
     @abc.abstractmethod
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``[n, m]`` valid configurations on the manifold (``d_M ≈ 0``)."""
+
+    # ------------------------------------------------------- hard split and reference lengths
+    #: Queries in the ``hard`` split (``scenarios/docs/hard-splits.md``): ≥ 25 on the paper's
+    #: scenarios, ≥ 10 where a query is expensive to plan.
+    hard_count: ClassVar[int] = 50
+    #: Least C-space distance between the endpoints of a candidate of the default stream.
+    hard_min_separation: ClassVar[float] = 0.0
+
+    def hard_candidates(self, rng: np.random.Generator) -> Iterator[tuple[np.ndarray, np.ndarray, dict]]:
+        """The candidate pairs ``(start, goal, meta)`` the ``hard`` split keeps the first hard
+        ones of (:func:`cmpbench.scenarios.hard_splits.hard_queries`), drawn from ``rng``. The
+        default draws independent on-manifold pairs at least ``hard_min_separation`` apart, as
+        :func:`cmpbench.queries.random_pairs` does; override to draw them as the other splits do."""
+        from cmpbench.scenarios.hard_splits import random_candidates
+
+        return random_candidates(self, rng, self.hard_min_separation)
+
+    def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether the pair is hard, by a rule on the geometry alone (no planner is consulted).
+        The default is the *projected chord fails* rule
+        (:func:`cmpbench.scenarios.hard_splits.projected_chord_fails`): the straight chord, each
+        sample projected with :meth:`project`, is not a valid path."""
+        from cmpbench.scenarios.hard_splits import projected_chord_fails
+
+        return projected_chord_fails(self, start, goal)
+
+    def reference_method(self) -> dict | None:
+        """How :meth:`reference_length` is computed and how accurate it is (``{"method",
+        "accuracy", ...}``, written into ``references/<id>.json``); None: no reference exists."""
+        return None
+
+    def reference_length(self, start: np.ndarray, goal: np.ndarray) -> float | None:
+        """The length of the shortest valid on-manifold path ``start → goal`` where an exact or
+        certified value is known (the report's optimality ratio); None (the default): none is."""
+        return None
 
     # -------------------------------------------------------------------------- queries
     @property

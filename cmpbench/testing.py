@@ -125,6 +125,40 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
         _expect(not bad.any(), f"clearance() reports {int(bad.sum())} colliding configurations as free; "
                 "it must be conservative (≤ 0 wherever collision_free is False)")
 
+    def certified_segments():
+        # Known free: a short on-manifold step from each sample (the chord of a step of a tenth
+        # of the resolution stays far inside the tolerance). Known blocked: a segment from the
+        # sample along the constraint normal whose midpoint lies 10 tolerances off the manifold.
+        free_a, free_b, blocked_a, blocked_b = [], [], [], []
+        for q in state["q"][:4]:
+            jac = np.atleast_2d(sc.constraint_jacobian(q))
+            step = rng.normal(size=sc.dim)
+            step = sc.tangent_projection(q, step)[0]
+            b, ok = sc.project(q + 0.1 * sc.resolution * step / max(np.linalg.norm(step), 1e-12))
+            if ok and sc.is_valid(np.asarray(b)[None])[0]:
+                free_a.append(q)
+                free_b.append(np.asarray(b, dtype=np.float64))
+            normal = jac.T @ rng.normal(size=len(jac))
+            normal /= max(np.linalg.norm(normal), 1e-12)
+            for scale in (20, 40, 80, 160):
+                end = q + scale * sc.tolerance * normal
+                if float(sc.manifold_distance((q + end)[None] / 2)[0]) > 10 * sc.tolerance:
+                    blocked_a.append(q)
+                    blocked_b.append(end)
+                    break
+        _expect(free_a, "no valid on-manifold step could be built from the samples: check project() and is_valid()")
+        reasons = sc.certify_segments(np.array(free_a), np.array(free_b))
+        _expect(len(reasons) == len(free_a), f"certify_segments(a [S, m], b [S, m]) must return S reasons, "
+                f"got {len(reasons)} for S = {len(free_a)}")
+        refused = [r for r in reasons if r]
+        _expect(not refused, f"certify_segments refuses {len(refused)} of {len(free_a)} short on-manifold "
+                f"segments between valid samples (first: {refused[:1]}); it must certify free segments")
+        _expect(blocked_b, "the constraint normal never leads 10 tolerances off the manifold: check "
+                "constraint_jacobian() and manifold_distance()")
+        blocked = sc.certify_segments(np.array(blocked_a), np.array(blocked_b))
+        _expect(all(blocked), f"certify_segments accepts {sum(not r for r in blocked)} segments whose midpoint "
+                "lies 10 tolerances off the manifold; it must bound d_M between its samples")
+
     def queries():
         qs = sc.queries("test")
         _expect(len(qs) > 0, "queries('test') is empty; commit a query file with a test split")
@@ -138,7 +172,8 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
         ("declared attributes", declared), ("on-manifold samples", samples),
         ("manifold distance numpy/torch", distance_numpy_torch), ("constraint shapes", constraint_rows),
         ("Jacobian vs finite differences", jacobian_matches_finite_differences), ("projection", projection),
-        ("conservative clearance", clearance), ("frozen test queries", queries)])
+        ("conservative clearance", clearance), ("certified segments", certified_segments),
+        ("frozen test queries", queries)])
 
 
 # ---------------------------------------------------------------------------- planners

@@ -22,6 +22,7 @@ exact for a closed, consistently oriented mesh (Bærentzen & Aanæs 2005). On th
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,7 @@ from cmpbench.queries import random_pairs
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from cmpbench.scenarios._closest import ON_SET, closest_point_distance
-from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.hard_splits import bunny_detour, hard_queries
 
 MESH_FILE = Path(__file__).resolve().parent / "assets" / "bunny" / "bunny.npz"
 QUERY_SEED = 20261215
@@ -259,6 +260,27 @@ class BunnyScenario(Scenario):
 
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return self.mesh.sample(n, rng)
+
+    # ----------------------------------------------------------- hard split and references
+    hard_min_separation = MIN_SEPARATION
+
+    @cached_property
+    def geodesic(self):
+        """Exact polyhedral geodesic distances on the mesh (:class:`cmpbench.references.MeshGeodesic`)."""
+        from cmpbench.references import MeshGeodesic
+
+        return MeshGeodesic(self.vertices, self.faces, lambda q: self.mesh.closest(q)[1])
+
+    def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        """*Geodesic detour*: the exact geodesic is ``BUNNY_RATIO`` × the chord or longer."""
+        return bunny_detour(self.geodesic, start, goal)
+
+    def reference_method(self) -> dict:
+        return {"method": "exact polyhedral geodesic (MMP, Kirsanov's implementation via pygeodesic 0.1.11), "
+                          "endpoints inserted as mesh vertices", "accuracy": "exact (float64)"}
+
+    def reference_length(self, start: np.ndarray, goal: np.ndarray) -> float:
+        return self.geodesic.distance(start, goal)
 
     def generate_queries(self) -> dict:
         rng = np.random.default_rng(QUERY_SEED)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import abc
 import math
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -37,7 +38,7 @@ from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.types import CmpbenchError
 from cmpbench.scenarios._closest import ON_SET, closest_point_distance
-from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.hard_splits import hard_queries, projected_chord_fails, projected_chord_fails_or_long
 
 A, C, R = 0.1, 2.0, 2.0          # paraboloids z = ±(A ρ² + C), cylinder ρ = R
 Z_EDGE = A * R**2 + C            # 2.4: height of the two transition circles
@@ -352,6 +353,36 @@ class GeometricScenario(Scenario):
             out = np.concatenate([out, x[self.is_valid(x)]])
         raise CmpbenchError(f"{self.id}: could not draw {n} valid samples; the valid region is too small")
 
+    # ----------------------------------------------------------- hard split and references
+    #: Hard queries: 25 (sampling planners run 10 times on each query of these scenarios).
+    hard_count = 25
+    hard_min_separation = MIN_SEPARATION
+
+    def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        """*Projected chord fails*, or its projection is ``LONG_CHORD`` × the chord or longer
+        (without obstacles a chord passing close to the z-axis swings round)."""
+        return projected_chord_fails_or_long(self, start, goal)
+
+    def reference_method(self) -> dict:
+        from cmpbench.references import GEOMETRIC_SPACINGS
+
+        return {"method": "graph search on a 320-azimuth x 0.08-arc-length grid over the three surfaces and "
+                          "their transition circles (edges through boxes dropped), pulled taut on the manifold",
+                "spacing": GEOMETRIC_SPACINGS[-1],
+                "accuracy": "chord polyline at 0.05: within -3e-5 relative of the continuous path in its "
+                            "route; the route is the graph's shortest (a near-tie between routes can be missed)"}
+
+    def reference_length(self, start: np.ndarray, goal: np.ndarray) -> float:
+        from cmpbench.references import GEOMETRIC_SPACINGS, graph_route_length
+
+        return graph_route_length(self, self._reference_graph, start, goal, GEOMETRIC_SPACINGS)
+
+    @cached_property
+    def _reference_graph(self):
+        from cmpbench.references import geometric_graph
+
+        return geometric_graph(self)
+
     # ----------------------------------------------------------------------------- queries
     def generate_queries(self) -> dict:
         """The paper's pair first, then 24 pairs cycling through same-surface and cross-surface
@@ -386,6 +417,10 @@ class GeometricObstaclesScenario(GeometricScenario):
     def __init__(self) -> None:
         super().__init__()
         self.boxes = np.array([[0.0, 0.0, zc, hx, hy, hz] for zc, hx, hy, hz in BOXES])  # centre, half-sizes
+
+    def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        """*Projected chord fails* (the boxes make it fail; no length clause)."""
+        return projected_chord_fails(self, start, goal)
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         """Free unless inside or on a (closed) box."""

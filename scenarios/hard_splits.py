@@ -5,8 +5,11 @@ chord, pulled onto the surface) already solves most queries, so success rate can
 planner that learned the manifold from one that did not. Each scenario's ``hard`` split keeps,
 from a stream of candidate pairs drawn like its other splits (but from its own seed, so the
 other splits stay byte for byte what they were), the first ones that a rule on the *geometry
-alone* calls hard. No planner under test is run or consulted; the rules (one per scenario
-family, documented in ``scenarios/docs/hard-splits.md``) are:
+alone* calls hard. No planner under test is run or consulted. Each scenario chooses its rule,
+its candidate stream and its size (:meth:`Scenario.is_hard_query`,
+:meth:`Scenario.hard_candidates`, :attr:`Scenario.hard_count`; the default is the projected
+chord rule on independent on-manifold pairs); the rules defined here (documented in
+``scenarios/docs/hard-splits.md``) are:
 
 * **projected chord fails** (geometric scenarios, ``cup-v1``): the straight C-space chord,
   sampled at the scenario's resolution and each sample projected onto the manifold with the
@@ -29,7 +32,6 @@ family, documented in ``scenarios/docs/hard-splits.md``) are:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from functools import partial
 
 import numpy as np
 from tqdm import tqdm
@@ -45,10 +47,6 @@ BUNNY_RATIO = 1.3
 LONG_CHORD = 1.5
 DOOR_DEVIATION = 8.0
 DOOR_MIN_SWING = 0.9      # rad
-#: Hard queries per scenario: ≥ 50, and ≥ 25 where a query is expensive to plan (the geometric
-#: scenarios run sampling planners 10 times each; door has a single, short family of queries).
-HARD_COUNT = {"sphere-v1": 50, "bunny-v1": 50, "geometric-v1": 25, "geometric-obstacles-v1": 25,
-              "cup-v1": 50, "door-v1": 25}
 #: Candidates tried per hard query kept before giving up (the rule is then too strict).
 MAX_TRIES_PER_QUERY = 200
 
@@ -69,7 +67,7 @@ def select_hard(scenario: Scenario, candidates: Iterator[tuple[np.ndarray, np.nd
             tried += 1
             if tried > MAX_TRIES_PER_QUERY * n:
                 raise CmpbenchError(f"{scenario.id}: only {len(records)} of {n} hard queries in {tried - 1} "
-                                    "candidates; loosen the rule in scenarios/hard_splits.py")
+                                    "candidates; loosen its is_hard_query rule or lower its hard_count")
             rec = query_record(f"{prefix}-{len(records)}", start, goal, **meta)
             s, g = np.array(rec["start"]), np.array(rec["goal"])
             if check_query(scenario, Query(rec["id"], s, g)) is None and is_hard(s, g):
@@ -167,13 +165,6 @@ def random_candidates(scenario: Scenario, rng: np.random.Generator, min_separati
             yield a, b, {}
 
 
-def cup_candidates(scenario, rng: np.random.Generator) -> Iterator:
-    """Slot-to-slot pairs drawn exactly as the cup's other splits draw them."""
-    while True:
-        rec = scenario._pairs(rng, 1, "candidate")[0]
-        yield np.array(rec["start"]), np.array(rec["goal"]), rec["meta"]
-
-
 def door_candidates(scenario, rng: np.random.Generator) -> Iterator:
     """Pairs of door angles uniform over ``[0, θ_max]`` in either order, at least
     ``DOOR_MIN_SWING`` apart, on the kept branch."""
@@ -187,25 +178,9 @@ def door_candidates(scenario, rng: np.random.Generator) -> Iterator:
                {"start_theta": round(float(a), 6), "goal_theta": round(float(b), 6)})
 
 
-def hard_queries(scenario, query_seed: int) -> list[dict]:
-    """The ``hard`` split of ``scenario`` (one of :data:`HARD_COUNT`), from ``hard_seed(query_seed)``."""
+def hard_queries(scenario: Scenario, query_seed: int) -> list[dict]:
+    """The ``hard`` split of ``scenario``: the first ``scenario.hard_count`` candidates of
+    ``scenario.hard_candidates`` (drawn from ``hard_seed(query_seed)``) that are valid queries and
+    that ``scenario.is_hard_query`` accepts."""
     rng = np.random.default_rng(hard_seed(query_seed))
-    sid = scenario.id
-    if sid == "sphere-v1":
-        cands, rule = random_candidates(scenario, rng, 0.5), partial(band_blocks_great_circle, scenario)
-    elif sid == "bunny-v1":
-        from cmpbench.references import MeshGeodesic
-
-        geodesic = MeshGeodesic(scenario.vertices, scenario.faces, lambda q: scenario.mesh.closest(q)[1])
-        cands, rule = random_candidates(scenario, rng, 0.25), partial(bunny_detour, geodesic)
-    elif sid == "geometric-v1":
-        cands, rule = random_candidates(scenario, rng, 2.0), partial(projected_chord_fails_or_long, scenario)
-    elif sid == "geometric-obstacles-v1":
-        cands, rule = random_candidates(scenario, rng, 2.0), partial(projected_chord_fails, scenario)
-    elif sid == "cup-v1":
-        cands, rule = cup_candidates(scenario, rng), partial(projected_chord_fails, scenario)
-    elif sid == "door-v1":
-        cands, rule = door_candidates(scenario, rng), partial(door_far_chord, scenario)
-    else:
-        raise CmpbenchError(f"no hard-split rule for {sid}; add one to scenarios/hard_splits.py")
-    return select_hard(scenario, cands, rule, HARD_COUNT[sid])
+    return select_hard(scenario, scenario.hard_candidates(rng), scenario.is_hard_query, scenario.hard_count)

@@ -10,12 +10,14 @@ Obstacle: ``O = {|z| < BAND_HALF_HEIGHT} ∩ {|azimuth| > GAP_HALF_ANGLE} ∩ {0
 """
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import torch
 
 from cmpbench.queries import query_record, random_pairs
 from cmpbench.scenario import Scenario
-from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.hard_splits import band_blocks_great_circle, hard_queries
 
 BAND_HALF_HEIGHT = 0.15
 GAP_HALF_ANGLE = 0.35
@@ -88,6 +90,33 @@ class SphereScenario(Scenario):
             x /= np.linalg.norm(x, axis=1, keepdims=True)
             out = np.concatenate([out, x[self.collision_free(x)]])
         return out[:n]
+
+    # ----------------------------------------------------------- hard split and references
+    hard_min_separation = 0.5
+
+    def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        """*Band in the way*: the shorter great-circle arc crosses the band."""
+        return band_blocks_great_circle(self, start, goal)
+
+    def reference_method(self) -> dict:
+        from cmpbench.references import SPHERE_SPACINGS
+
+        return {"method": "great-circle arc where it is free (exact); else graph search on a 256 x 128 "
+                          "azimuth/polar grid round the band, pulled taut", "spacing": SPHERE_SPACINGS[-1],
+                "accuracy": "exact / chord polyline at 0.01 rad: -4e-6 relative on free pairs (tested)"}
+
+    def reference_length(self, start: np.ndarray, goal: np.ndarray) -> float:
+        from cmpbench.references import SPHERE_SPACINGS, graph_route_length, great_circle_length
+
+        if not band_blocks_great_circle(self, start, goal):
+            return great_circle_length(start, goal)
+        return graph_route_length(self, self._reference_graph, start, goal, SPHERE_SPACINGS)
+
+    @cached_property
+    def _reference_graph(self):
+        from cmpbench.references import sphere_graph
+
+        return sphere_graph(self)
 
     def generate_queries(self) -> dict:
         rng = np.random.default_rng(QUERY_SEED)

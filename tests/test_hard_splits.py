@@ -5,7 +5,8 @@ test_conformance; here the rules themselves are checked on the stored queries.""
 import numpy as np
 import pytest
 
-from cmpbench.registry import make_scenario
+from cmpbench.registry import make_scenario, scenarios
+from cmpbench.scenario import Scenario
 from cmpbench.validator import check_query
 from cmpbench.scenarios import hard_splits as hs
 
@@ -13,11 +14,11 @@ CHEAP_RULES = {"sphere-v1": hs.band_blocks_great_circle, "geometric-v1": hs.proj
                "geometric-obstacles-v1": hs.projected_chord_fails}
 
 
-@pytest.mark.parametrize("scenario_id", sorted(hs.HARD_COUNT))
+@pytest.mark.parametrize("scenario_id", scenarios.ids())
 def test_hard_split_has_its_size_and_valid_queries(scenario_id):
     sc = make_scenario(scenario_id)
     hard = sc.queries("hard")
-    assert len(hard) == hs.HARD_COUNT[scenario_id] >= 25
+    assert len(hard) == sc.hard_count >= 10
     assert [q.id for q in hard] == [f"hard-{i}" for i in range(len(hard))]
     assert all(check_query(sc, q) is None for q in hard)
     others = {(tuple(q.start), tuple(q.goal)) for split in ("test", "train", "warmup") for q in sc.queries(split)}
@@ -28,6 +29,16 @@ def test_hard_split_has_its_size_and_valid_queries(scenario_id):
 def test_every_stored_hard_query_satisfies_its_rule(scenario_id):
     sc = make_scenario(scenario_id)
     assert all(CHEAP_RULES[scenario_id](sc, q.start, q.goal) for q in sc.queries("hard"))
+    assert all(sc.is_hard_query(q.start, q.goal) for q in sc.queries("hard")[:5])   # the scenario chose it
+
+
+def test_each_scenario_chooses_its_rule_and_the_default_is_the_projected_chord():
+    assert scenarios.resolve("door-v1").hard_count == 25 and scenarios.resolve("sphere-v1").hard_count == 50
+    sc = make_scenario("geometric-obstacles-v1")
+    a, b = np.array([2 * np.cos(1.3), 2 * np.sin(1.3), 1.5]), np.array([2 * np.cos(1.85), 2 * np.sin(1.85), 1.5])
+    assert Scenario.is_hard_query(sc, a, b) and sc.is_hard_query(a, b)
+    assert sc.reference_method() is not None
+    assert Scenario.reference_method(sc) is None and Scenario.reference_length(sc, a, b) is None   # the defaults
 
 
 def test_the_band_rule_sees_the_band_and_the_gap():

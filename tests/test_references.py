@@ -14,7 +14,7 @@ def test_great_circle_closed_form():
 
 def test_the_sphere_graph_search_recovers_the_great_circle_where_the_band_is_not_in_the_way():
     sc = make_scenario("sphere-v1")
-    graph = refs._sphere_graph(sc)
+    graph = refs.sphere_graph(sc)
     a, b = np.array([0.6, 0.0, 0.8]), np.array([0.0, 0.6, 0.8])          # both above the band
     path = refs.shorten_path(sc, graph.route(a, b), graph.project, refs.SPHERE_SPACINGS)
     length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()

@@ -110,7 +110,8 @@ ADDED_FIELDS = frozenset({"obstacle_fraction", "obstacle_margin", "obstacle_step
 
 
 #: Per-scenario values (everything else is the default above). Chosen from the scenario's
-#: scale and tolerance, and checked on train queries only — never on test queries.
+#: scale and tolerance, and checked on train queries only — never on test queries. A scenario
+#: without a row gets :func:`derived_scales` from its own tolerance, resolution and goal radius.
 SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
     "sphere-v1": dict(epsilon=0.1, lam=0.25, delta_sample=0.1, d_min=0.005, d_max=0.1,
                       alpha=0.015, goal_radius=0.03, max_iterations=400, epochs=1000,
@@ -151,10 +152,31 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def config_for(scenario_id: str, speed_model: str, preset: str = "cpu", **overrides: Any) -> CNTFieldsConfig:
-    """The configuration for one scenario: defaults, then the table, then the ``preset``'s
-    scale, then ``overrides``."""
+def derived_scales(scenario) -> dict[str, Any]:
+    """The length scales of a scenario without a row in :data:`SCENARIO_CONFIGS`, from what it
+    declares (the table's rows follow the same proportions to within a factor of about two):
+    the margin ``ε`` and the off-manifold band from its tolerance ``δ`` (``ε = 2.5 δ``, samples
+    up to ``5 δ`` off the manifold, P-NTFields' clip at a 20th of that), the planning step from
+    its resolution and the planner's goal radius half the scenario's."""
+    delta = float(scenario.tolerance)
+    return dict(epsilon=2.5 * delta, delta_sample=5 * delta, d_min=0.25 * delta, d_max=5 * delta,
+                alpha=float(scenario.resolution), goal_radius=0.5 * float(scenario.goal_radius))
+
+
+def config_for(scenario, speed_model: str, preset: str = "cpu", **overrides: Any) -> CNTFieldsConfig:
+    """The configuration for one scenario (a scenario or its registered id): defaults, then its
+    row of the table (or, for a scenario without one, :func:`derived_scales`), then the
+    ``preset``'s scale, then ``overrides``."""
     if preset not in PRESETS:
         raise CmpbenchError(f"preset {preset!r} is unknown; use one of {sorted(PRESETS)}")
+    scenario_id = scenario if isinstance(scenario, str) else scenario.id
+    if scenario_id in SCENARIO_CONFIGS:
+        row = SCENARIO_CONFIGS[scenario_id]
+    else:
+        if isinstance(scenario, str):
+            from cmpbench.registry import make_scenario
+
+            scenario = make_scenario(scenario)
+        row = derived_scales(scenario)
     base = CNTFieldsConfig(speed_model=speed_model)
-    return base.replace(**SCENARIO_CONFIGS.get(scenario_id, {})).replace(**PRESETS[preset]).replace(**overrides)
+    return base.replace(**row).replace(**PRESETS[preset]).replace(**overrides)

@@ -86,7 +86,11 @@ SCENARIO_DEFAULTS: dict[str, dict[str, Any]] = {
 
 
 def make_config(scenario_id: str, **overrides: Any) -> CoMPNetXConfig:
-    """The default config of ``scenario_id`` with ``overrides`` applied (unknown keys are an error)."""
+    """The default config of ``scenario_id`` with ``overrides`` applied (unknown keys are an error).
+
+    The table holds budgets only; every length scale (``spacing``, ``extend_step``) derives from
+    the scenario's bounds (:meth:`CoMPNetXConfig.resolved`). A scenario without a row gets the
+    class defaults' budgets (200 expert queries of 5 s, 150 epochs, at most ``max_train_s``)."""
     names = {f.name for f in dataclasses.fields(CoMPNetXConfig)} - {"scenario_id"}
     unknown = sorted(set(overrides) - names)
     if unknown:

@@ -150,6 +150,13 @@ class CupScenario(CompiledConstraint, ArmScenario):
                                             start_slot=list(SLOTS[a]), goal_slot=list(SLOTS[b])))
         return records
 
+    def hard_candidates(self, rng: np.random.Generator):
+        """Slot-to-slot pairs drawn exactly as the other splits draw them (hard rule: the default
+        *projected chord fails*)."""
+        while True:
+            rec = self._pairs(rng, 1, "candidate")[0]
+            yield np.array(rec["start"]), np.array(rec["goal"]), rec["meta"]
+
     def generate_queries(self) -> dict:
         rng = np.random.default_rng(QUERY_SEED)
         return {"scenario": self.id, "seed": QUERY_SEED, "generator": "scenarios.ur5e:CupScenario.generate_queries",

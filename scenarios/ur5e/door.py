@@ -27,7 +27,7 @@ from cmpbench.scenario import as_batch
 from cmpbench.scenarios.ur5e import robot as rb
 from cmpbench.scenarios.ur5e.base import GRIPPER, ArmScenario, portable
 from cmpbench.scenarios.ur5e._compiled import DOOR_HANDLE, CompiledConstraint, CompiledRows, door_params
-from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.hard_splits import door_candidates, door_far_chord, hard_queries
 from cmpbench.scenarios.ur5e.cabinet import Cabinet, Door
 
 QUERY_SEED = 20261215
@@ -253,6 +253,17 @@ class DoorScenario(CompiledConstraint, ArmScenario):
                 records.append(query_record(f"{prefix}-{len(records)}", portable(qa), portable(qb),
                                             start_theta=round(a, 6), goal_theta=round(b, 6)))
         return records
+
+    #: Hard queries: 25 (the door has a single, short family of queries).
+    hard_count = 25
+
+    def hard_candidates(self, rng: np.random.Generator):
+        """Door-angle pairs in either order (:func:`~cmpbench.scenarios.hard_splits.door_candidates`)."""
+        return door_candidates(self, rng)
+
+    def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        """*Chord far off the manifold* (the projected chord never fails on the door)."""
+        return door_far_chord(self, start, goal)
 
     def generate_queries(self) -> dict:
         """30 test pairs from closed or partly open (θ ∈ [0, 0.5]) to open (θ ∈ [1.2, π/2]),
