@@ -76,7 +76,9 @@ def _run(args) -> None:
 
 def _report(args) -> None:
     from cmpbench.report import write_report
+    from cmpbench.results import check_writable, results_directory
 
+    check_writable(results_directory(args.results) / "report", "the report folder")
     for path in write_report(Path(args.results), paper=args.paper, html=args.html):
         print(path)
 
@@ -108,6 +110,10 @@ def _train(args) -> None:
         if args.planner not in ("cntfields", "pntfields"):
             raise CmpbenchError(f"--preset applies to cntfields and pntfields, not {args.planner!r}")
         extra["preset"] = args.preset
+    if args.out:
+        from cmpbench.results import check_writable
+
+        check_writable(args.out, "--out", directory=False)
     for sid in ids:
         print(cls.train(sid, device=args.device, out=Path(args.out) if args.out else None, progress=True, **extra))
 
@@ -129,9 +135,11 @@ def _queries(args) -> None:
 
 def _export(args) -> None:
     from cmpbench.report.ompl_db import export_ompl_database
-    from cmpbench.results import read_runs
+    from cmpbench.results import check_writable, read_runs
 
     read_runs(args.results)   # one line when there are no finished rows
+    if args.db:
+        check_writable(args.db, "--db", directory=False)
     if not (Path(args.results) / "manifest.json").is_file():
         raise CmpbenchError(f"no manifest.json in {args.results}: the export needs the run's provenance, which "
                             "`cmpbench run` writes beside runs.csv")

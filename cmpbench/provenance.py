@@ -106,6 +106,7 @@ def batch_record(suite, argv: list[str], query_files: list[Path]) -> dict:
         "threads": suite.threads,
         "device": suite.device,
         "base_seed": suite.base_seed,
+        "suite_name": suite.name,   # the name rows carry (a suite file need not spell it out)
         "suite": suite.raw,
         "query_files": {p.name: file_sha256(p) for p in query_files if p.exists()},
         "checkpoints": checkpoint_digests(),

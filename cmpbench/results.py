@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import math
+import os
 import threading
 import zlib
 from pathlib import Path
@@ -142,16 +143,68 @@ class ResultStore:
         self._paths.close()
 
 
+def check_writable(path: str | Path, what: str, *, directory: bool = True) -> None:
+    """Refuse, before anything is written, an output ``path`` that cannot be what it should be:
+    a file where a directory belongs (or the reverse), or a path under a file or an unwritable
+    folder. ``what`` names it in the message as the user gave it (``--out``)."""
+    path = Path(path)
+    if path.exists():
+        if directory and not path.is_dir():
+            raise CmpbenchError(f"{what} {path} is a file, not a directory; give a directory (a new one, or one "
+                                "cmpbench wrote)")
+        if not directory and path.is_dir():
+            raise CmpbenchError(f"{what} {path} is a directory; give a file path")
+        return
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CmpbenchError(f"{what} {path} cannot be created: {parent} is a file; give a path in a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CmpbenchError(f"{what} {path} cannot be created: {parent} is not writable; give a path you can write")
+
+
+def results_directory(directory: str | Path) -> Path:
+    """``directory`` if it is a folder; one line naming the fix when it is missing or a file."""
+    directory = Path(directory)
+    if not directory.exists():
+        raise CmpbenchError(f"no results directory {directory}; run `cmpbench run SUITE --out {directory}` first, "
+                            "or give the directory that holds runs.csv")
+    if not directory.is_dir():
+        raise CmpbenchError(f"{directory} is a file, not a results directory; give the directory that holds runs.csv")
+    return directory
+
+
+def _header(path: Path) -> list[str]:
+    with open(path, newline="", errors="replace") as f:
+        return next(csv.reader(f), [])
+
+
+def check_results_file(path: str | Path, required: tuple[str, ...] = COLUMNS) -> None:
+    """Refuse a ``runs.csv`` that cmpbench did not write: one without the ``required`` columns
+    (every column, in cmpbench's order, where rows are to be appended to it)."""
+    path = Path(path)
+    header = _header(path)
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise CmpbenchError(f"{path} is not a cmpbench results file (no column {missing[0]!r}); give the directory "
+                            "of a cmpbench run, or another --out")
+    if required == COLUMNS and tuple(header) != COLUMNS:
+        raise CmpbenchError(f"{path} was written by another version of cmpbench (its columns differ from this "
+                            "version's); give another --out, or continue it with the version that wrote it")
+
+
 def no_rows_error(directory: str | Path) -> CmpbenchError:
     return CmpbenchError(f"no finished rows in {directory}: run `cmpbench run SUITE --out {directory}`")
 
 
 def read_runs(directory: str | Path) -> pd.DataFrame:
     """The finished rows of ``directory/runs.csv``; one line naming the fix when there are none."""
-    path = Path(directory) / "runs.csv"
+    path = results_directory(directory) / "runs.csv"
     data = complete_lines(path.read_bytes()) if path.is_file() else b""
     if data.count(b"\n") < 2:   # missing, empty or only the header
         raise no_rows_error(directory)
+    check_results_file(path, (*KEY_COLUMNS, "planner", "status"))
     return pd.read_csv(io.BytesIO(data), keep_default_na=False, na_values=[""], dtype={"query_id": str, "reason": str})
 
 

@@ -28,12 +28,16 @@ The same checks apply to a suite built on the command line (:func:`inline_suite`
 """
 from __future__ import annotations
 
+import collections.abc
 import dataclasses
 import hashlib
 import inspect
 import itertools
 import json
+import math
 import re
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -139,21 +143,104 @@ def _fail(where: str, msg: str) -> None:
     raise CmpbenchError(f"suite field {where}: {msg}")
 
 
-def _number(value, where: str, kind=float, minimum=0.0):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= minimum:
-        _fail(where, f"expected a number > {minimum}, got {value!r}")
+def _number(value, where: str, kind=float, minimum=0.0, *, inclusive: bool = False):
+    """``value`` as ``kind`` if it is a finite number (a whole one for ``int``) above
+    ``minimum`` (or equal to it when ``inclusive``); else a one-line error naming ``where``."""
+    whole = kind is int
+    ok = (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+          and (value >= minimum if inclusive else value > minimum) and (isinstance(value, int) or not whole))
+    if not ok:
+        what = "a whole number" if whole else "a finite number"
+        bound = f"{'>=' if inclusive else '>'} {minimum:g}"
+        _fail(where, f"expected {what} {bound}, got {value!r}")
     return kind(value)
 
 
-def _accepted_params(planner_id: str) -> tuple[set[str] | None, set[str]]:
-    """(accepted keyword names or None for any, required names) of a planner's ``__init__``."""
-    from cmpbench.planner import Planner
+_KINDS = {bool: "true or false", int: "a whole number (int)", float: "a number (float)", str: "a string",
+          list: "a list", tuple: "a list", dict: "a mapping"}
 
+
+def _matches(annotation, value) -> bool | None:
+    """Whether a YAML value fits ``annotation``; None where the annotation is not one a suite
+    value can be checked against (a class of the planner's own, say), which is then accepted."""
+    origin = typing.get_origin(annotation)
+    if annotation is typing.Any or annotation is inspect.Parameter.empty:
+        return None
+    if origin in (typing.Union, types.UnionType):
+        found = [_matches(a, value) for a in typing.get_args(annotation)]
+        return True if True in found else None if None in found else False
+    if annotation is None or annotation is type(None):
+        return value is None
+    if origin is typing.Literal:
+        return value in typing.get_args(annotation)
+    base = origin or annotation
+    if base is bool:
+        return isinstance(value, bool)
+    if base is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if base is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if base is str:
+        return isinstance(value, str)
+    if base in (list, tuple, collections.abc.Sequence):
+        return isinstance(value, (list, tuple))
+    if base in (dict, collections.abc.Mapping):
+        return isinstance(value, dict)
+    return None
+
+
+def _expected(annotation) -> str:
+    """How an error names what ``annotation`` takes: ``a number (float)``, ``true or false``, …"""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        return " or ".join(_expected(a) for a in typing.get_args(annotation))
+    if annotation is None or annotation is type(None):
+        return "null"
+    if typing.get_origin(annotation) is typing.Literal:
+        return "one of " + ", ".join(map(repr, typing.get_args(annotation)))
+    return _KINDS.get(typing.get_origin(annotation) or annotation, getattr(annotation, "__name__", str(annotation)))
+
+
+def _parameter_types(cls) -> dict[str, Any]:
+    """The type each keyword of ``cls.__init__`` takes: its annotation (strings resolved, as
+    ``from __future__ import annotations`` leaves them), else the type of its default (any
+    value where the default is None or there is neither)."""
     try:
-        cls = planner_registry.resolve(planner_id)
+        hints = typing.get_type_hints(cls.__init__)
+    except Exception:   # an annotation that names something not importable here: fall back to defaults
+        hints = {}
+    out = {}
+    for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:
+        if p.name in hints:
+            out[p.name] = hints[p.name]
+        elif p.default is not p.empty and p.default is not None:
+            out[p.name] = type(p.default)
+    return out
+
+
+def _check_types(planner_id: str, cls, params: dict, grid: dict, where: str) -> None:
+    """Every given value must be of the type the planner's ``__init__`` takes, so a string
+    where a number belongs is an error now, not a crash row per query later."""
+    kinds = _parameter_types(cls)
+    given = [(f"{where}.params.{k}", k, v) for k, v in params.items()]
+    given += [(f"{where}.grid.{k}[{i}]", k, v) for k, values in grid.items() for i, v in enumerate(values)]
+    for field, name, value in given:
+        if name in kinds and _matches(kinds[name], value) is False:
+            _fail(field, f"planner {planner_id!r} takes {_expected(kinds[name])} for {name!r}, got {value!r} "
+                  f"({type(value).__name__}); write it as such (a number without quotes, true/false)")
+
+
+def _planner_class(planner_id: str) -> type:
+    try:
+        return planner_registry.resolve(planner_id)
     except ImportError as err:
         raise CmpbenchError(f"planner {planner_id!r} cannot be imported ({type(err).__name__}: {err}); "
                             "install what it needs or drop it from the suite") from None
+
+
+def _accepted_params(cls) -> tuple[set[str] | None, set[str]]:
+    """(accepted keyword names or None for any, required names) of a planner's ``__init__``."""
+    from cmpbench.planner import Planner
+
     if cls.__init__ is Planner.__init__:
         return set(), set()
     params = list(inspect.signature(cls.__init__).parameters.values())[1:]
@@ -164,9 +251,11 @@ def _accepted_params(planner_id: str) -> tuple[set[str] | None, set[str]]:
 
 
 def _check_params(planner_id: str, params: dict, grid: dict, where: str) -> None:
-    """Every name in ``params`` and ``grid`` must be a keyword of the planner's ``__init__``,
-    so a typo is an error now, not a crash row for every query later."""
-    accepted, required = _accepted_params(planner_id)
+    """Every name in ``params`` and ``grid`` must be a keyword of the planner's ``__init__``
+    and every value of the type it takes, so a typo is an error now, not a crash row for every
+    query later."""
+    cls = _planner_class(planner_id)
+    accepted, required = _accepted_params(cls)
     for field, names in (("params", params), ("grid", grid)):
         for name in sorted(set(names) - (set(names) if accepted is None else accepted)):
             _fail(f"{where}.{field}.{name}", f"planner {planner_id!r} has no parameter {name!r}; it accepts: "
@@ -174,6 +263,7 @@ def _check_params(planner_id: str, params: dict, grid: dict, where: str) -> None
     missing = sorted(required - set(params) - set(grid))
     if missing:
         _fail(f"{where}.params", f"planner {planner_id!r} needs parameter {missing[0]!r}")
+    _check_types(planner_id, cls, params, grid, where)
 
 
 def _planner_configs(entries, where: str, defaults: dict, overrides: dict) -> list[PlannerConfig]:
@@ -229,8 +319,15 @@ def load_suite(path: str | Path, **overrides) -> Suite:
     path = suite_path(path)
     if not path.exists():
         raise CmpbenchError(f"suite file {path} does not exist (suites ship in cmpbench/suites/)")
+    if path.is_dir():
+        raise CmpbenchError(f"suite file {path} is a directory; give a suite .yaml file (e.g. {path}/suite.yaml) "
+                            "or a shipped suite name")
     try:
         raw = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as err:
+        why = err.strerror if isinstance(err, OSError) and err.strerror else "it is not UTF-8 text"
+        raise CmpbenchError(f"suite file {path} is not a text file cmpbench can read ({why}); give a YAML suite "
+                            "file") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -253,19 +350,21 @@ def parse_suite(raw: Any, name: str = "suite", *, budget_s: float | None = None,
     for key, where in (("budget_s", "--budget"), ("repetitions", "--repetitions"),
                        ("max_iterations", "--max-iterations")):
         if key in overrides:
+            kind = int if key != "budget_s" else float
             try:
-                _number(overrides[key], where, int if key != "budget_s" else float)
+                _number(overrides[key], where, kind)
             except CmpbenchError:
-                raise CmpbenchError(f"{where} must be a number > 0, got {overrides[key]!r}") from None
+                what = "a whole number" if kind is int else "a finite number"
+                raise CmpbenchError(f"{where} must be {what} > 0, got {overrides[key]!r}") from None
     defaults = {"repetitions": raw.get("repetitions", 1), "budget_s": raw.get("budget_s", 10.0),
                 "max_iterations": raw.get("max_iterations")}
     _number(defaults["repetitions"], "repetitions", int)
     _number(defaults["budget_s"], "budget_s")
     if defaults["max_iterations"] is not None:
         _number(defaults["max_iterations"], "max_iterations", int)
-    base_seed = raw.get("base_seed", 0)
-    if not isinstance(base_seed, int) or isinstance(base_seed, bool):
-        _fail("base_seed", f"expected an integer, got {base_seed!r}")
+    if raw.get("max_queries") is not None:
+        _number(raw["max_queries"], "max_queries", int)
+    base_seed = _number(raw.get("base_seed", 0), "base_seed", int, 0, inclusive=True)
     if "groups" in raw:
         if "scenarios" in raw or "planners" in raw:
             _fail("groups", "give either `groups` or top-level `scenarios`/`planners`, not both")

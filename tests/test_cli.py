@@ -84,7 +84,7 @@ def test_the_paper_suite_is_found_by_name():
     (["--planner", "great-circle[stp=0.1]"], "planner 'great-circle' has no parameter 'stp'; it accepts: chunk, n_via, step"),
     (["--planner", "great-circel"], "did you mean 'great-circle'"),
     (["--planner", "great-circle", "--queries", "test-900:901"], "'test-900:901' matches no query"),
-    (["--planner", "great-circle", "--budget", "-1"], "--budget must be a number > 0"),
+    (["--planner", "great-circle", "--budget", "-1"], "--budget must be a finite number > 0, got -1.0"),
 ])
 def test_bad_command_lines_exit_2_with_one_line_before_anything_is_written(tmp_path, capsys, argv, expected):
     code, _, err = run_cli(capsys, "run", "--scenario", "sphere-v1", *argv, "--out", tmp_path / "o")
@@ -94,7 +94,7 @@ def test_bad_command_lines_exit_2_with_one_line_before_anything_is_written(tmp_p
 
 def test_a_suite_name_that_does_not_exist_lists_the_shipped_ones(capsys):
     code, _, err = run_cli(capsys, "run", "papr")
-    one_line_error(code, err, "shipped: paper, smoke")
+    one_line_error(code, err, "no shipped suite of that name (shipped: paper, ")
 
 
 @pytest.mark.parametrize("content", [None, b"", b"suite,group,config\n"])

@@ -8,6 +8,7 @@ plans exactly the missing keys.
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import os
@@ -23,7 +24,7 @@ from cmpbench.execution.messages import Ready, SetupFailed
 from cmpbench.execution.shard import ShardWork, kill_live_workers
 from cmpbench.provenance import append_batch, batch_record, checkpoint_digests, finish_batch, update_batch
 from cmpbench.registry import import_target
-from cmpbench.results import RETRIED_STATUSES, ResultStore, row_key
+from cmpbench.results import RETRIED_STATUSES, ResultStore, check_results_file, check_writable, row_key
 from cmpbench.scenario import file_sha256
 from cmpbench.suite import Shard, Suite
 from cmpbench.types import CmpbenchError
@@ -58,16 +59,54 @@ def query_ids_by_scenario(suite: Suite) -> tuple[dict[tuple[str, str], list[str]
     return ids, files
 
 
+def _manifest_batches(out: Path) -> list[dict]:
+    manifest = out / "manifest.json"
+    if not manifest.exists():
+        return []
+    try:
+        return list(json.loads(manifest.read_text())["batches"])
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        raise CmpbenchError(f"{manifest} is not a cmpbench manifest; give the directory of a cmpbench run, or "
+                            "another --out") from None
+
+
+def _check_same_suite(out: Path, suite: Suite) -> None:
+    """Refuse to resume into rows of another suite, or into rows whose configuration label now
+    stands for other settings (planner, parameters, budget): appended rows would be read as
+    one experiment with them. New labels, queries and repetitions are what resuming adds."""
+    names = [b.get("suite_name") or (b.get("suite") or {}).get("name") for b in _manifest_batches(out)]
+    rows = []
+    if (out / "runs.csv").is_file():
+        with open(out / "runs.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+    for name in [*names, *(r["suite"] for r in rows)]:
+        if name and name != suite.name:
+            raise CmpbenchError(f"{out} holds rows of suite {name!r}, not {suite.name!r}; give another --out (or "
+                                f"resume it with suite {name!r})")
+    now: dict[str, set[tuple]] = {}
+    for s in suite.shards:
+        now.setdefault(s.config.label, set()).add(_settings(s.config.planner_id, s.config.params, s.config.budget_s))
+    for row in rows:
+        if row["config"] in now:
+            then = _settings(row["planner"], json.loads(row["params"] or "{}"), float(row["budget_s"]))
+            if then not in now[row["config"]]:
+                field, was, gives = next((f, a, b) for f, a, b in zip(("planner", "params", "budget_s"), then,
+                                                                      min(now[row["config"]])) if a != b)
+                raise CmpbenchError(f"rows of {row['config']!r} in {out} were planned with {field} {was}, this suite "
+                                    f"gives {gives}; give another --out (or give the config another label)")
+
+
+def _settings(planner: str, params: dict, budget_s: float) -> tuple:
+    return planner, json.dumps(params, sort_keys=True, default=str), float(budget_s)
+
+
 def _check_same_inputs(out: Path, files: list[Path], suite: Suite) -> None:
     """Refuse to resume into rows that were planned on other frozen queries or other weights of
     a planner in this suite."""
-    manifest = out / "manifest.json"
-    if not manifest.exists():
-        return
     queries = {p.name: file_sha256(p) for p in files}
     used = {s.config.planner_id for s in suite.shards}
     weights = {k: v for k, v in checkpoint_digests().items() if k.split("/")[0] in used}
-    for batch in json.loads(manifest.read_text())["batches"]:
+    for batch in _manifest_batches(out):
         for kind, now, then in (("query file", queries, batch.get("query_files", {})),
                                 ("checkpoint", weights, batch.get("checkpoints", {}))):
             for name, digest in then.items():
@@ -117,9 +156,13 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, executor: 
     """Run every shard of ``suite``, appending rows to ``out/runs.csv``. Raises
     :class:`KeyboardInterrupt` after a clean stop on Ctrl-C (the rows so far are kept)."""
     out = Path(out)
+    check_writable(out, "--out")
     if (out / "runs.csv").exists() and not resume:
         raise CmpbenchError(f"{out}/runs.csv already has results; pass --resume to continue it or choose "
                             "another --out")
+    if (out / "runs.csv").is_file() and (out / "runs.csv").stat().st_size:
+        check_results_file(out / "runs.csv")
+    _check_same_suite(out, suite)
     executor = executor or LocalExecutor()
     ids, files = query_ids_by_scenario(suite)
     planned = [(s, s.tasks(ids[(s.scenario_id, s.split)])) for s in suite.shards]   # checks query selections
