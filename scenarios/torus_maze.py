@@ -1,4 +1,4 @@
-"""``torus-maze-n8-v1`` and ``torus-maze-n16-v1``: a point on a torus in R³ that must find its
+"""``torus-maze-n4-v1``, ``torus-maze-n8-v1`` and ``torus-maze-n16-v1``: a point on a torus in R³ that must find its
 way through a maze drawn on the torus's surface.
 
 The problem of the torus demo of the IMACS framework (Kingston, Moll & Kavraki, "Exploring
@@ -95,7 +95,7 @@ def torus_angles(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class TorusMazeScenario(Scenario):
     """The torus with a generated maze of ``n × n`` cells (set by the subclass)."""
 
-    capabilities = frozenset({"implicit_constraint"})
+    capabilities = frozenset({"implicit_constraint", "obstacles", "own_projection"})
     manifold_lipschitz = 1.0     # d_M is the exact distance to the torus: 1-Lipschitz (cmpbench.certify)
     hard_count = 25
     n_cells: ClassVar[int]
@@ -279,6 +279,56 @@ class TorusMazeScenario(Scenario):
                 "splits": {"test": test, "train": self._draw(stream, 50, "train"),
                            "warmup": self._draw(stream, 5, "warmup"),
                            "hard": hard_queries(self, self.query_seed)}}
+
+
+    # ------------------------------------------------------------------------------ render
+    def render(self, paths, file, *, title=None, labels=None) -> None:
+        """The torus textured with the maze (walls dark) under the first path, and beside it
+        one map of the (θ, φ) parameter square per path (the maze as the demo's image; a path
+        that wraps round the torus is cut at the seam)."""
+        from cmpbench.report.figures import draw_paths_3d, plt, reproducible_metadata
+
+        n_maps = max(1, len(paths))
+        fig = plt.figure(figsize=(2.6 * (1 + n_maps), 2.6))
+        ax = fig.add_subplot(1, 1 + n_maps, 1, projection="3d", computed_zorder=False)
+        res = 4 * self.pixels
+        tt, pp = np.meshgrid(np.linspace(0, TWO_PI, res + 1), np.linspace(0, TWO_PI, res + 1), indexing="ij")
+        rho = R_MAJOR + R_MINOR * np.cos(tt)
+        mid = ((np.arange(res) + 0.5) * self.pixels / res).astype(int)
+        shade = np.where(self.walls[np.ix_(mid, mid)], 0.25, 0.92)
+        ax.plot_surface(rho * np.cos(pp), rho * np.sin(pp), R_MINOR * np.sin(tt), facecolors=plt.cm.gray(shade),
+                        rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False, zorder=1)
+        if paths:     # drawn over the surface (also where it runs on the far side)
+            draw_paths_3d(ax, [paths[0]], lw=1.2)
+        lim = R_MAJOR + R_MINOR
+        ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-R_MINOR, R_MINOR))
+        ax.set_box_aspect((lim, lim, R_MINOR), zoom=1.4)
+        ax.set_axis_off()
+        ax.view_init(elev=55, azim=-60)
+        for k in range(n_maps):
+            m = fig.add_subplot(1, 1 + n_maps, 2 + k)
+            m.imshow(self.walls.T, origin="lower", extent=(0, TWO_PI, 0, TWO_PI), cmap="gray_r", vmin=0, vmax=1.6)
+            if paths:
+                theta, phi = torus_angles(np.asarray(paths[k], float))
+                cut = np.flatnonzero((np.abs(np.diff(theta)) > np.pi) | (np.abs(np.diff(phi)) > np.pi)) + 1
+                for piece_t, piece_p in zip(np.split(theta, cut), np.split(phi, cut)):
+                    m.plot(piece_t, piece_p, color=f"C{k}", lw=1.4)
+                m.plot(theta[0], phi[0], "ko", ms=3)
+                m.plot(theta[-1], phi[-1], "k*", ms=6)
+            m.set_xlabel("θ (tube angle)", fontsize=7)
+            m.set_ylabel("φ (azimuth)", fontsize=7)
+            m.tick_params(labelsize=6)
+            if labels:
+                m.set_title(labels[k], fontsize=7, color=f"C{k}")
+        fig.suptitle(title or self.id, fontsize=9)
+        fig.savefig(file, dpi=110, bbox_inches="tight", metadata=reproducible_metadata(file))
+        plt.close(fig)
+
+
+class TorusMazeN4(TorusMazeScenario):
+    id = "torus-maze-n4-v1"
+    n_cells, maze_seed, query_seed, min_maze_steps = 4, 4, 20261219, 8
+    query_sha256 = "261031396308bd0223c18a86bcb43098cafd26571bb1e32d374dd52faa66a275"
 
 
 class TorusMazeN8(TorusMazeScenario):

@@ -9,7 +9,7 @@ from cmpbench.scenario import file_sha256
 from cmpbench.scenarios.torus_maze import R_MAJOR, R_MINOR, TWO_PI, generate_maze, torus_angles, torus_point
 from cmpbench.testing import check_scenario, finite_difference_jacobian
 
-IDS = ["torus-maze-n8-v1", "torus-maze-n16-v1"]
+IDS = ["torus-maze-n4-v1", "torus-maze-n8-v1", "torus-maze-n16-v1"]
 
 
 @pytest.fixture(scope="module", params=IDS)
