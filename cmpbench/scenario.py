@@ -28,11 +28,22 @@ SPLITS = ("test", "train", "warmup", "hard")
 
 class Scenario(abc.ABC):
     id: ClassVar[str]
-    #: Feature tags planners can require, e.g. ``{"implicit_constraint", "mesh_surface"}``.
-    #: ``"staged"`` declares a union of manifolds planned as a sequence: the scenario then has
-    #: ``stages`` (pieces with their own ``constraint``/``constraint_jacobian``/``project``),
-    #: ``stage_index(q)`` ``[N]`` and ``sample_transition(i, n, rng)`` (points where stage ``i``
-    #: meets ``i + 1``); planners test the tag, never the attributes.
+    #: Feature tags planners can require or use, e.g. ``{"implicit_constraint", "mesh_surface"}``;
+    #: planners and the base class test the tags, never attributes or overridden methods, so a
+    #: scenario with a feature must declare it:
+    #:
+    #: - ``"obstacles"``: it has obstacles, so it overrides ``collision_free`` and ``clearance``
+    #:   (without the tag both are taken to be trivially free and are not called);
+    #: - ``"own_projection"``: ``project`` is its own (a closed form, or a Newton loop that knows
+    #:   the manifold), which planners may prefer to a generic Newton loop on ``F``;
+    #: - ``"mesh_surface"``: the manifold is a triangle mesh exposed as ``vertices`` ``[V, 3]``
+    #:   and ``faces`` ``[F, 3]``;
+    #: - ``"staged"``: a union of manifolds planned as a sequence: the scenario then has
+    #:   ``stages`` (pieces with their own ``constraint``/``constraint_jacobian``/``project``),
+    #:   ``stage_index(q)`` ``[N]`` and ``sample_transition(i, n, rng)`` (points where stage ``i``
+    #:   meets ``i + 1``).
+    #:
+    #: ``is_valid`` is bounds and ``collision_free``; scenarios override ``collision_free``, not it.
     capabilities: ClassVar[frozenset[str]] = frozenset({"implicit_constraint"})
     #: sha256 of the committed query file; a mismatch at load is an error, never a silent change.
     query_sha256: ClassVar[str | None] = None
@@ -135,7 +146,7 @@ class Scenario(abc.ABC):
         if self.manifold_lipschitz is None:
             return [f"{self.id} cannot certify segments (it declares no manifold_lipschitz and no "
                     "certify_segments)"] * len(a)
-        has_obstacles = type(self).clearance is not Scenario.clearance
+        has_obstacles = "obstacles" in self.capabilities
         return certify_point_segments(self, a, b, lipschitz=self.manifold_lipschitz,
                                       free_radius=self.clearance_numpy if has_obstacles else None)
 

@@ -16,14 +16,14 @@ It works on any planner's path whose consecutive states the segment check accept
 """
 from __future__ import annotations
 
-import inspect
 import math
 import time
-from typing import Any, Callable
 
 import numpy as np
 
 from cmpbench.scenario import Scenario
+from cmpbench.planners.common import EDGE_BATCH, Projector, edge_failures, path_length
+
 
 def _norm(v: np.ndarray) -> float:
     """Euclidean norm of one vector (np.linalg.norm's per-call overhead dominates tiny vectors)."""
@@ -35,26 +35,6 @@ def _norm(v: np.ndarray) -> float:
 #: would buy nothing.
 MIN_GAIN = 0.01
 
-#: Edges proven per call of the scenario's segment check: batches amortise its per-call cost,
-#: and a refuted edge early in a long walk spares proving the rest.
-EDGE_BATCH = 16
-
-Projector = Callable[[np.ndarray], tuple[np.ndarray, bool]]
-
-
-def projector(source: Any, tol: float, max_iter: int = 50) -> Projector:
-    """``q → (q', converged)`` for a scenario or a stage (whose ``project`` may take no
-    ``tol``: closed forms); one state ``[m]`` at a time."""
-    params = inspect.signature(source.project).parameters
-    kwargs = {k: v for k, v in (("tol", tol), ("max_iter", max_iter)) if k in params}
-    project = source.project
-
-    def run(q: np.ndarray) -> tuple[np.ndarray, bool]:
-        out = project(q, **kwargs)
-        q_new, ok = out if isinstance(out, tuple) else (out, True)
-        return np.asarray(q_new, dtype=np.float64), bool(ok)
-    return run
-
 
 class ConstrainedExtender:
     """ConstrainedExtend on one scenario (edge checks, bounds) and one projection (the
@@ -64,6 +44,7 @@ class ConstrainedExtender:
     def __init__(self, scenario: Scenario, project: Projector, step: float, *, min_progress: float = 0.1) -> None:
         self.scenario, self.project, self.step, self.min_progress = scenario, project, step, min_progress
         self.calls = {"project": 0, "segment": 0, "segment_s": 0.0}
+        self._taken = dict(self.calls)
 
     def extend(self, q: np.ndarray, target: np.ndarray, deadline: float, *,
                max_length: float = math.inf, check: str = "segment") -> tuple[list[np.ndarray], bool]:
@@ -107,8 +88,8 @@ class ConstrainedExtender:
 
     def edges_free(self, states: list[np.ndarray] | np.ndarray, deadline: float = math.inf) -> bool:
         """Whether every edge between consecutive ``states`` passes the segment check (in
-        batches of :data:`EDGE_BATCH` along the walk, stopping at the first refuted one; False
-        once ``deadline`` has passed)."""
+        batches of :data:`cmpbench.planners.common.EDGE_BATCH` along the walk, stopping at the
+        first refuted one; False once ``deadline`` has passed)."""
         edges = range(len(states) - 1)
         for c in range(0, len(edges), EDGE_BATCH):
             if time.perf_counter() > deadline or any(self.edge_failures_of(states, edges[c:c + EDGE_BATCH])):
@@ -117,23 +98,19 @@ class ConstrainedExtender:
 
     def edge_failures_of(self, states: list[np.ndarray] | np.ndarray, edges) -> list[bool]:
         """Whether the segment check refutes the edges ``states[k] → states[k + 1]`` for ``k`` in
-        ``edges`` (one batched call where the scenario certifies segments in batches)."""
-        states, edges = np.asarray(states, dtype=np.float64), np.asarray(list(edges), dtype=np.int64)
-        if not len(edges):
-            return []
+        ``edges`` (:func:`cmpbench.planners.common.edge_failures`), counted in :attr:`calls`."""
+        edges = list(edges)
         self.calls["segment"] += len(edges)
         t0 = time.perf_counter()
-        certify = getattr(self.scenario, "certify_segments", None)
-        if certify is not None:
-            out = [bool(reason) for reason in certify(states[edges], states[edges + 1])]
-        else:
-            out = [not self.scenario.segment_free(states[k], states[k + 1]) for k in edges]
+        out = edge_failures(self.scenario, np.asarray(states, dtype=np.float64), edges)
         self.calls["segment_s"] += time.perf_counter() - t0
         return out
 
-
-def path_length(path: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    def take_calls(self) -> dict[str, float]:
+        """The calls counted since the last take (``project``, ``segment``, ``segment_s``)."""
+        out = {key: self.calls[key] - self._taken[key] for key in self.calls}
+        self._taken = dict(self.calls)
+        return out
 
 
 def shortcut(path: np.ndarray, extender: ConstrainedExtender, rng: np.random.Generator, *, iterations: int,

@@ -13,8 +13,8 @@ among the stage pieces of a sequenced manifold by their lengths), inside the sam
 ``shortcut_iterations=0`` returns the first solution.
 
 **Edges.** Every edge of a returned path has passed the scenario's segment check
-(``certify_segments`` where the scenario has it, else ``segment_free``) — the check the
-validator judges paths with. With ``lazy=True`` (the default) the trees grow with a check of
+(:meth:`cmpbench.scenario.Scenario.certify_segments`) — the check the validator judges
+paths with. With ``lazy=True`` (the default) the trees grow with a check of
 each new *state* only, and the edges of a path found are proven when it is found (in batches;
 a refuted edge cuts its subtree out of the tree and the search goes on). Proving an edge on the
 arm (pybullet distance bounds, bisected) costs many state checks, and most tree
@@ -56,63 +56,14 @@ import numpy as np
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
-from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut, shortcut_transition
+from cmpbench.planners._shortcut import ConstrainedExtender, shortcut, shortcut_transition
+from cmpbench.planners.common import Tree, path_length, plan_stages, projector
 
 #: Seconds kept back from the budget for assembling the path.
 TIME_MARGIN_S = 0.02
-_TRANSITION_ATTEMPTS = 20
 SEQUENCE_MODES = ("stages", "union")
 #: Lazily grown edges proven per batch when a path is found.
 PROOF_CHUNK = 16
-
-
-class _Tree:
-    """Nodes in a growing array with parent links (−1 at roots; a goal tree may have several
-    roots); brute-force nearest neighbour, which beats an index at thousands of nodes."""
-
-    def __init__(self, roots: np.ndarray) -> None:
-        roots = np.atleast_2d(roots)
-        self.nodes = np.empty((max(256, 2 * len(roots)), roots.shape[1]))
-        self.parent = np.full(len(self.nodes), -1, dtype=np.int64)
-        self.proven = np.ones(len(self.nodes), dtype=bool)   # the edge to the parent passed the segment check
-        self.nodes[: len(roots)] = roots
-        self.n = self.n_roots = len(roots)
-
-    def add_chain(self, states: list[np.ndarray], parent: int, proven: bool) -> int:
-        """Append ``states`` as a chain below ``parent``; returns the last one's index."""
-        for q in states:
-            if self.n == len(self.nodes):
-                self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes)])
-                self.parent = np.concatenate([self.parent, np.full(len(self.parent), -1, dtype=np.int64)])
-                self.proven = np.concatenate([self.proven, np.ones(len(self.proven), dtype=bool)])
-            self.nodes[self.n], self.parent[self.n], self.proven[self.n] = q, parent, proven
-            parent = self.n
-            self.n += 1
-        return parent
-
-    def prune(self, i: int) -> None:
-        """Cut node ``i`` and everything below it out of the tree (its edge was refuted): they
-        move to infinity, where no nearest-neighbour query finds them."""
-        cut = np.zeros(self.n, dtype=bool)
-        cut[i] = True
-        while True:
-            below = cut[self.parent[: self.n]] & (self.parent[: self.n] >= 0) & ~cut
-            if not below.any():
-                break
-            cut |= below
-        self.nodes[: self.n][cut] = np.inf
-
-    def nearest(self, q: np.ndarray) -> int:
-        diff = self.nodes[: self.n] - q
-        return int(np.einsum("ij,ij->i", diff, diff).argmin())
-
-    def branch(self, i: int) -> list[int]:
-        """Node indices from ``i`` up to its root."""
-        out = []
-        while i >= 0:
-            out.append(i)
-            i = int(self.parent[i])
-        return out
 
 
 class CBiRRTPlanner(Planner):
@@ -146,9 +97,6 @@ class CBiRRTPlanner(Planner):
         self._step = self.step if self.step is not None else scenario.resolution
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
         self._staged = self.sequence == "stages" and "staged" in scenario.capabilities
-        if hasattr(scenario, "certify_segments"):   # builds the scenario's certifier (the arm's: convex hulls) now
-            mid = scenario.bounds.mean(axis=1)[None]
-            scenario.certify_segments(mid, mid)
 
     def _extender(self, source: Any) -> ConstrainedExtender:
         return ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._step,
@@ -159,31 +107,20 @@ class CBiRRTPlanner(Planner):
         t0 = time.perf_counter()
         deadline = t0 + budget.time_s - TIME_MARGIN_S - 0.01 * budget.time_s
         rng = np.random.default_rng(query.seed)
-        sc = self.scenario
-        sources, order = [sc], [0]
-        if self._staged:
-            a, b = (int(i) for i in np.asarray(sc.stage_index(np.stack([query.start, query.goal]))).reshape(-1))
-            order = list(range(a, b + 1)) if b >= a else list(range(a, b - 1, -1))
-            sources = [sc.stages[i] for i in order]
         extras: dict[str, Any] = {"nodes": 0, "project": 0, "segment": 0, "segment_s": 0.0}
-        pieces, extenders, current = [], [], np.asarray(query.start, float)
-        for n, source in enumerate(sources):
-            if n == len(sources) - 1:
-                goals = np.asarray(query.goal, float)[None]
-            else:
-                goals = self._transitions(min(order[n], order[n + 1]), rng)
-                if len(goals) == 0:
-                    return PlanResult.failure(f"no valid transition point between stages {order[n]} and "
-                                              f"{order[n + 1]} in {_TRANSITION_ATTEMPTS} draws", **extras)
+        extenders: list[ConstrainedExtender] = []
+
+        def solve_piece(source, current, goals):
             extender = self._extender(source)
+            extenders.append(extender)
             piece = self._connect(extender, current, goals, rng, deadline, extras)
             self._count(extender, extras)
-            if piece is None:
-                reason = "budget spent" if time.perf_counter() > deadline else "no path"
-                return PlanResult.failure(f"{reason} on stage problem {n + 1} of {len(sources)}", **extras)
-            pieces.append(piece)
-            extenders.append(extender)
-            current = piece[-1]
+            return piece, "budget spent" if piece is None and time.perf_counter() > deadline else "no path"
+
+        pieces, failure = plan_stages(self.scenario, query.start, query.goal, rng, staged=self._staged,
+                                      n_transitions=self.n_transitions, solve_piece=solve_piece)
+        if failure:
+            return PlanResult.failure(failure, **extras)
         extras["first_solution_s"] = time.perf_counter() - t0
         extras["first_solution_length"] = sum(path_length(p) for p in pieces)
         t1, taken = time.perf_counter(), 0
@@ -208,12 +145,10 @@ class CBiRRTPlanner(Planner):
     @staticmethod
     def _count(extender: ConstrainedExtender, extras: dict) -> None:
         """Add the extender's calls since the last count to ``extras``."""
-        seen = getattr(extender, "_counted", {"project": 0, "segment": 0, "segment_s": 0.0})
-        for key in ("project", "segment", "segment_s"):
-            extras[key] += extender.calls[key] - seen[key]
-        extender._counted = dict(extender.calls)
+        for key, n in extender.take_calls().items():
+            extras[key] += n
 
-    def _joined_path(self, extender: ConstrainedExtender, trees: list[_Tree], a: int, near: int, other_end: int,
+    def _joined_path(self, extender: ConstrainedExtender, trees: list[Tree], a: int, near: int, other_end: int,
                      join_edge: bool, deadline: float) -> np.ndarray | None:
         """The path start → goal through ``trees[a]``'s node ``near`` and the other tree's node
         ``other_end`` (joined by an edge of the last extension when ``join_edge``; else they
@@ -256,20 +191,12 @@ class CBiRRTPlanner(Planner):
                 return None
         return path
 
-    def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
-        for _ in range(_TRANSITION_ATTEMPTS):
-            pts = np.asarray(self.scenario.sample_transition(i, 4 * self.n_transitions, rng), float)
-            pts = pts[self.scenario.is_valid(pts)][: self.n_transitions]
-            if len(pts):
-                return pts
-        return np.empty((0, self.scenario.dim))
-
     def _connect(self, extender: ConstrainedExtender, start: np.ndarray, goals: np.ndarray,
                  rng: np.random.Generator, deadline: float, extras: dict) -> np.ndarray | None:
         """One bidirectional search from ``start`` to any of ``goals``: the path ``[T, m]``
         (start first, a goal last) or None when the deadline passes."""
         lo, hi = self.scenario.bounds[:, 0], self.scenario.bounds[:, 1]
-        trees = [_Tree(start), _Tree(goals)]
+        trees = [Tree(start), Tree(goals)]
         check = "state" if self.lazy else "segment"
         a = 0   # index of the active tree; trees[0] is always the start tree
         while time.perf_counter() < deadline:

@@ -19,7 +19,7 @@ The heat method's distance is approximate: if the descent reaches a vertex with 
 neighbour before the goal (a spurious local minimum of ``φ``), the chain falls back to
 geometry-central's Dijkstra path, and ``extras["fallback"]`` says so.
 
-The planner needs a scenario with capability ``"mesh_surface"`` that exposes the mesh as
+The planner needs a scenario with capability ``"mesh_surface"``, which declares the mesh as
 ``vertices`` ``[V, 3]`` and ``faces`` ``[F, 3]`` (``bunny-v1``); any other scenario is
 reported ``skipped``.
 """
@@ -51,12 +51,8 @@ class HeatMethodPlanner(Planner):
 
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
         super().setup(scenario, seed=seed, device=device)
-        try:
-            vertices = np.ascontiguousarray(scenario.vertices, dtype=np.float64)
-            faces = np.ascontiguousarray(scenario.faces, dtype=np.int64)
-        except AttributeError:
-            raise CmpbenchError(f"{scenario.id} declares 'mesh_surface' but has no `vertices` [V, 3] and "
-                                "`faces` [F, 3] attributes; expose its triangle mesh under those names") from None
+        vertices = np.ascontiguousarray(scenario.vertices, dtype=np.float64)   # what "mesh_surface" declares
+        faces = np.ascontiguousarray(scenario.faces, dtype=np.int64)
         if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
             raise CmpbenchError(f"{scenario.id}: mesh must be vertices [V, 3] and faces [F, 3], got "
                                 f"{list(vertices.shape)} and {list(faces.shape)}")

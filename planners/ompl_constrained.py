@@ -69,7 +69,6 @@ collector cannot see, and long benchmark loops leak (see ``benchmarks/ompl_memor
 """
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from typing import Any, ClassVar
@@ -82,13 +81,13 @@ from ompl import util as ou
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
+from cmpbench.planners.common import edges_free, path_length, plan_stages, projector
 
 SPACES = ("projected", "atlas", "tangent-bundle")
 PROJECTIONS = ("scenario", "ompl")
+MOTION_VALIDATORS = ("discrete", "certified")
 #: Seconds kept back from the query budget for path extraction (plus 2 % of the budget).
 TIME_MARGIN_S = 0.05
-#: Attempts at drawing valid transition points for one stage problem before giving up.
-_TRANSITION_ATTEMPTS = 20
 
 
 class _RowsConstraint(ob.Constraint):
@@ -126,49 +125,35 @@ class _ClosedFormConstraint(_RowsConstraint):
     def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int,
                  deadline: list[float]) -> None:
         super().__init__(source, ambient_dim, co_dim, tolerance, max_iterations, deadline)
-        self._project = source.project
-        self._kwargs = {"tol": tolerance} if "tol" in inspect.signature(source.project).parameters else {}
+        self._project = projector(source, tolerance, max_iterations)
 
     def project(self, x: np.ndarray) -> bool:
         if time.perf_counter() > self._deadline[0]:
             return False
         self.calls["project"] += 1
-        out = self._project(x, **self._kwargs)
-        q, ok = out if isinstance(out, tuple) else (out, True)
+        q, ok = self._project(x)
         x[:] = q
-        return bool(ok)
+        return ok
 
 
 def _has_own_project(source: Any) -> bool:
-    if isinstance(source, Scenario):
-        return type(source).project is not Scenario.project
-    return callable(getattr(source, "project", None))
+    """A scenario declares ``own_projection``; the stages of a ``staged`` scenario always have
+    their own ``project`` (:class:`cmpbench.scenario.Scenario`)."""
+    return "own_projection" in source.capabilities if isinstance(source, Scenario) else True
 
 
 def _validity_checker(scenario: Scenario, deadline: list[float]):
-    """``state → bool``, the scenario's ``is_valid`` for one state, holding plain data only (a
-    buffer, the bounds as floats, a bound method; never the space). It is OMPL's most frequent
-    callback, so where the scenario keeps the base ``is_valid`` (bounds, then
-    ``collision_free``) the bounds are checked on Python floats and ``collision_free`` is called
-    only if the scenario overrides it: numpy's per-call overhead on a [1, m] array is most of
-    the cost (see ``benchmarks/ompl_profile.py``). Past ``deadline[0]`` every state is invalid:
-    OMPL checks its termination condition only between iterations, and one extension of many
-    slow checks (an arm's collision queries) would otherwise overrun the budget."""
-    dim = scenario.dim
-    buf = np.empty((1, dim))
-    index = tuple(range(dim))
-    if type(scenario).is_valid is not Scenario.is_valid:
-        is_valid = scenario.is_valid
-
-        def check(state) -> bool:
-            if time.perf_counter() > deadline[0]:
-                return False
-            for i in index:
-                buf[0, i] = state[i]
-            return bool(is_valid(buf)[0])
-        return check
+    """``state → bool``, the scenario's ``is_valid`` for one state (bounds, then
+    ``collision_free``), holding plain data only (a buffer, the bounds as floats, a bound
+    method; never the space). It is OMPL's most frequent callback, so the bounds are checked on
+    Python floats and ``collision_free`` is called only if the scenario declares ``obstacles``:
+    numpy's per-call overhead on a [1, m] array is most of the cost (see
+    ``benchmarks/ompl_profile.py``). Past ``deadline[0]`` every state is invalid: OMPL checks
+    its termination condition only between iterations, and one extension of many slow checks
+    (an arm's collision queries) would otherwise overrun the budget."""
+    buf = np.empty((1, scenario.dim))
     box = tuple((i, float(lo), float(hi)) for i, (lo, hi) in enumerate(scenario.bounds))
-    collision_free = scenario.collision_free if type(scenario).collision_free is not Scenario.collision_free else None
+    collision_free = scenario.collision_free if "obstacles" in scenario.capabilities else None
 
     def check(state) -> bool:
         if time.perf_counter() > deadline[0]:
@@ -180,6 +165,84 @@ def _validity_checker(scenario: Scenario, deadline: list[float]):
             buf[0, i] = x
         return collision_free is None or bool(collision_free(buf)[0])
     return check
+
+
+class _CertifiedMotionValidator(ob.MotionValidator):
+    """OMPL's motion check, then the scenario's certified segment check on what the motion is.
+
+    A motion ``s1 → s2`` on a constrained space is the discrete geodesic between them (states
+    ``delta`` apart along the manifold), and the path OMPL returns is those states
+    (``PathGeometric.interpolate``). The validator judges every straight segment between them
+    with :meth:`cmpbench.scenario.Scenario.certify_segments`, so checking states alone lets a
+    segment cut an obstacle corner between two of them. This validator accepts a motion only
+    when the space's own validator does (``inner``: every geodesic state valid, ``s2`` reached)
+    *and* every segment between consecutive geodesic states (``s1`` to ``s2``) is certified. It
+    keeps the states it proved for each accepted motion (:meth:`proven_path` joins them), so the
+    returned path is exactly what was proven, whatever a recomputed geodesic would give (an
+    atlas grows charts between calls).
+
+    It holds the space information (to build a motion's states); :meth:`release` drops it and
+    the proven motions, which the planner calls when its problem is done: the space information
+    holds this validator too, a reference cycle across the nanobind boundary that Python's
+    collector cannot see."""
+
+    def __init__(self, si, inner, scenario: Scenario, deadline: list[float]) -> None:
+        super().__init__(si)
+        self._si, self._inner, self._scenario, self._deadline = si, inner, scenario, deadline
+        self._dim = scenario.dim
+        self._proven: dict[bytes, np.ndarray] = {}
+        self.calls = {"motions_certified": 0, "motions_refuted": 0, "certify_s": 0.0}
+
+    def checkMotion(self, s1, s2) -> bool:
+        if time.perf_counter() > self._deadline[0] or not self._inner.checkMotion(s1, s2):
+            return False
+        return self._certify(s1, s2) is not None
+
+    def _states(self, states) -> np.ndarray:
+        dim = self._dim
+        return np.array([[s[i] for i in range(dim)] for s in states], dtype=np.float64)
+
+    def _certify(self, s1, s2) -> np.ndarray | None:
+        """The motion's states from ``s1`` up to (not including) ``s2`` if every segment from
+        ``s1`` to ``s2`` is certified (then kept), else None."""
+        motion = og.PathGeometric(self._si, s1, s2)
+        motion.interpolate()
+        states = self._states(motion.getStates())
+        t0 = time.perf_counter()
+        ok = edges_free(self._scenario, states, self._deadline[0])
+        self.calls["certify_s"] += time.perf_counter() - t0
+        self.calls["motions_certified" if ok else "motions_refuted"] += 1
+        if not ok:
+            return None
+        self._proven[states[[0, -1]].tobytes()] = states[:-1]
+        return states[:-1]
+
+    def proven_path(self, solution) -> np.ndarray | None:
+        """The states of ``solution`` (a path of accepted motions, before interpolation) joined
+        by the states proven for each motion (``[T, m]``); a motion met in reverse (PRM's
+        undirected roadmap) is the reverse of the proven one. A motion never checked (none
+        should be) is certified now; None if it is refuted."""
+        vertices = self._states(solution.getStates())
+        states = solution.getStates()
+        parts = []
+        for k in range(len(vertices) - 1):
+            a, b = vertices[k], vertices[k + 1]
+            part = self._proven.get(np.stack([a, b]).tobytes())
+            if part is None and (back := self._proven.get(np.stack([b, a]).tobytes())) is not None:
+                part = np.concatenate([back, b[None]])[::-1][:-1]
+            if part is None:
+                part = self._certify(states[k], states[k + 1])
+            if part is None:
+                return None
+            parts.append(part)
+        return np.concatenate([*parts, vertices[-1:]])
+
+    def release(self):
+        """Drop the space information and the proven motions; returns the inner validator (to
+        put back in place of this one)."""
+        inner, self._si, self._inner = self._inner, None, None
+        self._proven.clear()
+        return inner
 
 
 def _seed_ompl(seed: int) -> None:
@@ -202,11 +265,14 @@ class _OMPLConstrainedPlanner(Planner):
                  epsilon: float = 0.05, rho: float = 0.25, exploration: float = 0.75,
                  alpha: float = math.pi / 8, max_charts: int = 200, separated: bool = True,
                  simplify: bool = False, n_transitions: int = 8, projection: str = "scenario",
-                 shortcut: int = 0) -> None:
+                 shortcut: int = 0, motion_validator: str = "discrete") -> None:
         if space not in SPACES:
             raise CmpbenchError(f"unknown OMPL constrained space {space!r}; use one of {', '.join(SPACES)}")
         if projection not in PROJECTIONS:
             raise CmpbenchError(f"unknown projection {projection!r}; use one of {', '.join(PROJECTIONS)}")
+        if motion_validator not in MOTION_VALIDATORS:
+            raise CmpbenchError(f"unknown motion_validator {motion_validator!r}; use one of "
+                                f"{', '.join(MOTION_VALIDATORS)}")
         self.space = space
         self.delta = delta                  # step of discrete geodesics; None: see module doc
         self.lambda_ = lambda_              # max ratio of geodesic to straight-line length
@@ -223,6 +289,7 @@ class _OMPLConstrainedPlanner(Planner):
         self.n_transitions = n_transitions  # sequenced manifolds: transition goals per stage
         self.projection = projection        # "scenario": its own project where it has one; "ompl": Newton
         self.shortcut = shortcut            # constrained shortcuts of the found path (cmpbench.planners._shortcut); 0: none
+        self.motion_validator = motion_validator  # "discrete": OMPL's; "certified": also the scenario's segment check
 
     # ------------------------------------------------------------------------ setup
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
@@ -240,31 +307,20 @@ class _OMPLConstrainedPlanner(Planner):
         deadline = t0 + budget.time_s - TIME_MARGIN_S - 0.02 * budget.time_s
         _seed_ompl(query.seed)
         rng = np.random.default_rng(query.seed)
-        sc = self.scenario
-        stages, order = [sc], [0]
-        if self._staged:  # the stages from the start's to the goal's, in order
-            a, b = (int(i) for i in np.asarray(sc.stage_index(np.stack([query.start, query.goal]))).reshape(-1))
-            order = list(range(a, b + 1)) if b >= a else list(range(a, b - 1, -1))
-            stages = [sc.stages[i] for i in order]
-        pieces, extras = [np.asarray(query.start, float)[None]], {"space": self.space, "segments": []}
-        current = np.asarray(query.start, float)
-        for n, source in enumerate(stages):
-            if n == len(stages) - 1:
-                goals = np.asarray(query.goal, float)[None]
-            else:
-                goals = self._transitions(min(order[n], order[n + 1]), rng)
-                if len(goals) == 0:
-                    return PlanResult.failure(f"no valid transition point between stages {order[n]} "
-                                              f"and {order[n + 1]} in {_TRANSITION_ATTEMPTS} draws", **extras)
-            path, info = self._plan(source, current, goals, deadline)
+        extras: dict[str, Any] = {"space": self.space, "segments": []}
+
+        def solve_piece(source, current, goals):
+            path, info = self._plan(source, current, goals[: self._max_goals], deadline)
             extras["segments"].append(info)
             if path is None:
-                return PlanResult.failure(f"OMPL {info['status']} on stage problem {n + 1} of {len(stages)}",
-                                          **extras)
-            if self.shortcut:
-                path = self._shortcut(source, path, rng, deadline, extras)
-            pieces.append(path[1:])
-            current = path[-1]
+                return None, f"OMPL {info['status']}"
+            return (self._shortcut(source, path, rng, deadline, extras) if self.shortcut else path), ""
+
+        pieces, failure = plan_stages(self.scenario, query.start, query.goal, rng, staged=self._staged,
+                                      n_transitions=self.n_transitions, solve_piece=solve_piece)
+        if failure:
+            return PlanResult.failure(failure, **extras)
+        pieces = [pieces[0][:1]] + [p[1:] for p in pieces]
         waypoints = np.concatenate(pieces)
         waypoints[-1] = query.goal
         # Atlas and tangent-bundle solutions can contain edges that no discrete geodesic joins
@@ -277,7 +333,7 @@ class _OMPLConstrainedPlanner(Planner):
                   extras: dict) -> np.ndarray:
         """``shortcut`` constrained shortcuts of one stage problem's path (steps of ``delta``,
         edges proven by the scenario's segment check), within the query's deadline."""
-        from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+        from cmpbench.planners._shortcut import ConstrainedExtender, shortcut
 
         t0 = time.perf_counter()
         extender = ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._delta)
@@ -287,14 +343,6 @@ class _OMPLConstrainedPlanner(Planner):
         extras["shortcut_s"] = extras.get("shortcut_s", 0.0) + time.perf_counter() - t0
         extras["shortcuts"] = extras.get("shortcuts", 0) + taken
         return path
-
-    def _transitions(self, i: int, rng: np.random.Generator) -> np.ndarray:
-        for _ in range(_TRANSITION_ATTEMPTS):
-            pts = np.asarray(self.scenario.sample_transition(i, 4 * self.n_transitions, rng), float)
-            pts = pts[self.scenario.is_valid(pts)][: min(self.n_transitions, self._max_goals or self.n_transitions)]
-            if len(pts):
-                return pts
-        return np.empty((0, self.scenario.dim))
 
     def _plan(self, source: Any, start: np.ndarray, goals: np.ndarray, deadline: float):
         """One OMPL problem on ``source``'s constraint: ``start`` to any of ``goals``. Returns the
@@ -330,6 +378,10 @@ class _OMPLConstrainedPlanner(Planner):
         css.setLambda(self.lambda_)
         ss = og.SimpleSetup(csi)
         ss.setStateValidityChecker(self._checker)
+        certified = None
+        if self.motion_validator == "certified":
+            certified = _CertifiedMotionValidator(csi, csi.getMotionValidator(), sc, self._deadline)
+            csi.setMotionValidator(certified)
         start_state = css.allocState()
         start_state.copy(start.tolist())
         goal_region = ob.GoalStates(csi)
@@ -356,11 +408,18 @@ class _OMPLConstrainedPlanner(Planner):
                 ss.simplifySolution(deadline - time.perf_counter())
             self._deadline[0] = math.inf  # interpolating the found path must not fail
             solution = ss.getSolutionPath()
-            solution.interpolate()
-            dim = sc.dim
-            path = np.array([[s[i] for i in range(dim)] for s in solution.getStates()])
+            if certified is None:
+                solution.interpolate()
+                path = np.array([[s[i] for i in range(sc.dim)] for s in solution.getStates()])
+            else:
+                path = certified.proven_path(solution)
+                if path is None:
+                    info["status"] = "solution with a refuted motion"
         self._deadline[0] = math.inf
         info.update(constraint.calls)
+        if certified is not None:
+            info.update(certified.calls)
+            csi.setMotionValidator(certified.release())
         if self.space != "projected":
             info["charts"] = css.getChartCount()
         ss.clear()

@@ -216,7 +216,7 @@ class BunnyScenario(Scenario):
     """
 
     id = "bunny-v1"
-    capabilities = frozenset({"implicit_constraint", "mesh_surface"})
+    capabilities = frozenset({"implicit_constraint", "mesh_surface", "own_projection"})
     #: d_M is a distance to a set, so 1-Lipschitz (certified segments, cmpbench.certify); the
     #: computed d_M is the distance to a point of the mesh, never below the true distance.
     manifold_lipschitz = 1.0

@@ -247,7 +247,7 @@ class GeometricScenario(Scenario):
     """
 
     id = "geometric-v1"
-    capabilities = frozenset({"implicit_constraint", "staged"})   # stages, stage_index, sample_transition
+    capabilities = frozenset({"implicit_constraint", "staged", "own_projection"})   # stages, stage_index, sample_transition
     manifold_lipschitz = 1.0     # d_M is the exact distance to the union: 1-Lipschitz (cmpbench.certify)
     query_sha256 = "dedd4d22f7d26729bae83799e4eafe92cc4adcd5e6f8744483ab0172559f94a2"
 
@@ -412,6 +412,7 @@ class GeometricObstaclesScenario(GeometricScenario):
     """The same surfaces with the four boxes of §4.2 (plus-shaped walls above and below z = 0)."""
 
     id = "geometric-obstacles-v1"
+    capabilities = GeometricScenario.capabilities | {"obstacles"}
     query_sha256 = "4b84ba71191bfb3a580d3b54c98a0035360ad1ae89be952ca056d82bfc9a8528"
 
     def __init__(self) -> None:

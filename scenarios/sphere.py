@@ -27,7 +27,7 @@ QUERY_SEED = 20261214
 
 class SphereScenario(Scenario):
     id = "sphere-v1"
-    capabilities = frozenset({"implicit_constraint", "sphere"})
+    capabilities = frozenset({"implicit_constraint", "sphere", "obstacles", "own_projection"})
     manifold_lipschitz = 1.0     # d_M = |‖q‖ − 1| is 1-Lipschitz: certified segments (cmpbench.certify)
     query_sha256 = "4826d185df573f719241587cec216476389fe753634b01962035119b8be8703d"
 

@@ -9,8 +9,8 @@ from cmpbench.registry import scenarios
 from cmpbench.testing import check_planner
 from cmpbench.types import Budget, CmpbenchError, Query
 from cmpbench.validator import validate
-from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
-from cmpbench.planners.cbirrt import _Tree
+from cmpbench.planners._shortcut import ConstrainedExtender, shortcut
+from cmpbench.planners.common import Tree, path_length, projector
 
 
 def test_extension_walks_on_the_manifold_and_lands_exactly_on_an_on_manifold_target(sphere):
@@ -30,7 +30,7 @@ def test_extension_towards_an_off_manifold_sample_stops_where_it_gets_no_closer(
 
 
 def test_pruning_moves_a_subtree_out_of_reach():
-    tree = _Tree(np.zeros((1, 2)))
+    tree = Tree(np.zeros((1, 2)))
     tip = tree.add_chain([np.array([1.0, 0.0]), np.array([2.0, 0.0])], 0, proven=False)
     tree.add_chain([np.array([0.0, 1.0])], 0, proven=False)
     tree.prune(1)

@@ -11,11 +11,17 @@ can still escape where the network keeps proposing blocked states (CoMPNetX like
 back on classical samples to stay probabilistically complete).
 
 Constrained extension (as in CBiRRT): move ``extend_step`` towards the sample, project with
-``scenario.project``, and accept the new state only if the projection converged, ``d_M`` is
-within the scenario's tolerance, the step made progress and did not jump, and the straight
-chord from the previous state is valid (``is_valid`` and ``d_M ≤ tolerance`` at the
-scenario's resolution). The returned path is the joined tree branches, densified so that no two
-states are more than ``resolution`` apart, every inserted state projected onto the manifold.
+``scenario.project``, and accept the new state only if the projection converged, the step made
+progress and did not jump, and the straight chord from the previous state passes the edge
+check. CoMPNetX checks every step of its extensions for collisions and constraint violation,
+so by default (``edge_check="certified"``) that check is the scenario's certified segment
+check (:meth:`cmpbench.scenario.Scenario.segment_free`, batched), the one the validator judges
+paths with: every chord the trees join is proven. ``edge_check="sampled"`` instead checks
+``is_valid`` and ``d_M ≤ tolerance`` at samples ``resolution`` apart along the chord (the
+planner before certified edges, kept for comparison): a chord can then cut an obstacle's
+corner between two samples, and the path is judged ``invalid_path``. The returned path is the
+joined tree branches, densified so that no two states are more than ``resolution`` apart, every
+inserted state projected onto the manifold where that keeps the segments proven.
 With ``shortcut_iterations`` > 0 that path is then shortened by constrained shortcuts
 (:func:`cmpbench.planners._shortcut.shortcut`, as CBiRRT does) within the same budget; the default 0
 keeps the configuration the paper's rows use.
@@ -31,45 +37,14 @@ import torch
 
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
-from cmpbench.types import Budget, PlanResult, Query
+from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
+from cmpbench.planners.common import Tree, densify, edge_failures
 from cmpbench.planners.compnetx import training
 
 
 #: Extension steps projected before their chords are checked in one batch.
 CHUNK = 16
-
-
-class _Tree:
-    """Nodes in a growing array with parent links; brute-force nearest neighbour (trees here
-    stay at thousands of nodes, where a vectorised scan beats building an index)."""
-
-    def __init__(self, root: np.ndarray) -> None:
-        self.nodes = np.empty((256, len(root)))
-        self.parent = np.empty(256, dtype=np.int64)
-        self.nodes[0], self.parent[0], self.n = root, -1, 1
-
-    def add(self, q: np.ndarray, parent: int) -> int:
-        if self.n == len(self.nodes):
-            self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes)])
-            self.parent = np.concatenate([self.parent, np.empty_like(self.parent)])
-        self.nodes[self.n], self.parent[self.n] = q, parent
-        self.n += 1
-        return self.n - 1
-
-    @property
-    def newest(self) -> np.ndarray:
-        return self.nodes[self.n - 1]
-
-    def nearest(self, q: np.ndarray) -> int:
-        return int(np.argmin(((self.nodes[:self.n] - q) ** 2).sum(axis=1)))
-
-    def branch(self, i: int) -> np.ndarray:
-        """States from the root to node ``i``."""
-        out = []
-        while i >= 0:
-            out.append(self.nodes[i])
-            i = int(self.parent[i])
-        return np.array(out[::-1])
+EDGE_CHECKS = ("certified", "sampled")
 
 
 class CoMPNetXPlanner(Planner):
@@ -81,13 +56,16 @@ class CoMPNetXPlanner(Planner):
 
     def __init__(self, checkpoint: str | None = None, uniform_probability: float = 0.1,
                  extend_step: float | None = None, max_extend_steps: int = 50, shortcut: bool = True,
-                 shortcut_iterations: int = 0) -> None:
+                 shortcut_iterations: int = 0, edge_check: str = "certified") -> None:
+        if edge_check not in EDGE_CHECKS:
+            raise CmpbenchError(f"compnetx: edge_check must be one of {', '.join(EDGE_CHECKS)}, got {edge_check!r}")
         self.checkpoint = checkpoint                    # None: planners/checkpoints/compnetx/<scenario>.pt
         self.uniform_probability = uniform_probability
         self.extend_step = extend_step                  # None: the value stored with the model
         self.max_extend_steps = max_extend_steps        # per extension (a connect may repeat them)
         self.shortcut = shortcut                        # lazy-states contraction of the found path
         self.shortcut_iterations = shortcut_iterations  # then constrained shortcuts (cmpbench.planners._shortcut); 0: none
+        self.edge_check = edge_check                    # "certified": segment_free per chord; "sampled": at resolution
 
     # ------------------------------------------------------------------------- training
     @classmethod
@@ -128,7 +106,7 @@ class CoMPNetXPlanner(Planner):
         deadline = time.perf_counter() + budget.time_s
         rng = np.random.default_rng(query.seed)
         generator = torch.Generator().manual_seed(int(query.seed))
-        trees = [_Tree(np.asarray(query.start, float)), _Tree(np.asarray(query.goal, float))]
+        trees = [Tree(np.asarray(query.start, float)), Tree(np.asarray(query.goal, float))]
         start_tree = trees[0]
         stats = {"iterations": 0, "network_samples": 0, "uniform_samples": 0, "projection_failures": 0}
         max_iter = budget.max_iterations
@@ -151,7 +129,7 @@ class CoMPNetXPlanner(Planner):
                 target = a.nodes[i_new]
                 j, _, reached = self._extend(b, b.nearest(target), target, None, deadline)
                 if reached:  # b's new node j equals a's node i_new: join without repeating it
-                    path = np.concatenate([a.branch(i_new), b.branch(j)[::-1][1:]])
+                    path = np.concatenate([a.states_to(i_new), b.states_to(j)[::-1][1:]])
                     if a is not start_tree:
                         path = path[::-1]
                     extras = {**stats, "nodes": a.n + b.n, "tree_waypoints": len(path)}
@@ -166,7 +144,7 @@ class CoMPNetXPlanner(Planner):
         reason = "time budget exhausted" if time.perf_counter() >= deadline else "iteration budget exhausted"
         return PlanResult.failure(reason, **stats, nodes=trees[0].n + trees[1].n)
 
-    def _extend(self, tree: _Tree, i: int, target: np.ndarray, max_steps: int | None,
+    def _extend(self, tree: Tree, i: int, target: np.ndarray, max_steps: int | None,
                 deadline: float | None = None) -> tuple[int, bool, bool]:
         """Constrained extension of ``tree`` from node ``i`` towards ``target``; returns the last
         node added (or ``i``), whether the tree grew and whether ``target`` was reached.
@@ -220,10 +198,10 @@ class CoMPNetXPlanner(Planner):
         while i < n:
             j = n
             while j > i + 1 and time.perf_counter() < deadline:
-                probe = _Tree(path[i])
+                probe = Tree(path[i])
                 k, _, reached = self._extend(probe, 0, path[j], None, deadline)
                 if reached:
-                    out.append(probe.branch(k)[1:])
+                    out.append(probe.states_to(k)[1:])
                     break
                 j = i + (j - i) // 2
             else:
@@ -236,7 +214,8 @@ class CoMPNetXPlanner(Planner):
                             extras: dict) -> np.ndarray:
         """``shortcut_iterations`` constrained shortcuts of the densified path (steps of the
         scenario's resolution, edges proven by its segment check), as CBiRRT shortcuts."""
-        from cmpbench.planners._shortcut import ConstrainedExtender, path_length, projector, shortcut
+        from cmpbench.planners._shortcut import ConstrainedExtender, shortcut
+        from cmpbench.planners.common import path_length, projector
 
         sc, t0 = self.scenario, time.perf_counter()
         extender = ConstrainedExtender(sc, projector(sc, min(1e-4, sc.tolerance / 100)), sc.resolution)
@@ -247,10 +226,14 @@ class CoMPNetXPlanner(Planner):
         return path
 
     def _chords_ok(self, states: np.ndarray) -> np.ndarray:
-        """For each straight chord between successive ``states``, whether it stays valid and
-        within tolerance of the manifold, checked at the scenario's resolution (the validator's
-        densification); one batched ``is_valid`` and ``manifold_distance`` call for all."""
+        """For each straight chord between successive ``states``, whether it passes the edge
+        check: the scenario's certified segment check (``edge_check="certified"``), or validity
+        and ``d_M ≤ tolerance`` at samples ``resolution`` apart (``"sampled"``, one batched
+        ``is_valid`` and ``manifold_distance`` call for all), which a chord can pass while it
+        cuts an obstacle's corner between two samples."""
         sc = self.scenario
+        if self.edge_check == "certified":
+            return ~np.array(edge_failures(sc, states, range(len(states) - 1)), dtype=bool)
         a, b = states[:-1], states[1:]
         counts = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / sc.resolution).astype(int)) + 1
         chord = np.repeat(np.arange(len(a)), counts)
@@ -260,21 +243,34 @@ class CoMPNetXPlanner(Planner):
         return np.logical_and.reduceat(good, np.concatenate([[0], np.cumsum(counts)[:-1]]))
 
     def _densify(self, path: np.ndarray) -> np.ndarray:
-        """Insert states so successive ones are at most ``resolution`` apart, each projected onto
-        the manifold; an inserted state keeps its (already checked) chord position where the
-        projection failed, moved far, or landed on an invalid state."""
+        """Insert states so successive ones are at most ``resolution`` apart (the validator's
+        :func:`cmpbench.validator.densify`, chord by chord), each projected onto the manifold;
+        an inserted state keeps its (already checked) chord position where the projection
+        failed, moved far, or landed on an invalid state — and, with certified edges, where a
+        segment to a neighbour would not pass the certified check, so that every segment of the
+        returned path is proven (a piece of a proven chord is)."""
         sc = self.scenario
-        parts, inserted = [path[:1]], [np.zeros(1, bool)]
-        for a, b in zip(path[:-1], path[1:]):
-            k = max(1, int(np.ceil(np.linalg.norm(b - a) / sc.resolution)))
-            parts.append(a + np.arange(1, k + 1)[:, None] / k * (b - a))
-            inserted.append(np.arange(1, k + 1) < k)
-        dense, idx = np.concatenate(parts), np.flatnonzero(np.concatenate(inserted))
-        if len(idx):
-            results = [sc.project(q) for q in dense[idx]]
-            moved = np.array([q for q, _ in results], dtype=float)
-            keep = np.array([ok for _, ok in results], dtype=bool)
-            keep &= np.linalg.norm(moved - dense[idx], axis=1) <= sc.resolution
-            keep &= sc.is_valid(moved)
-            dense[idx[keep]] = moved[keep]
+        blocks = [densify(path[k:k + 2], sc.resolution)[1:] for k in range(len(path) - 1)]
+        dense = np.concatenate([path[:1], *blocks])
+        idx = np.flatnonzero(np.concatenate([[False], *[np.arange(len(b)) < len(b) - 1 for b in blocks]]))
+        if not len(idx):
+            return dense
+        chord = dense.copy()
+        results = [sc.project(q) for q in dense[idx]]
+        moved = np.array([q for q, _ in results], dtype=float)
+        keep = np.array([ok for _, ok in results], dtype=bool)
+        keep &= np.linalg.norm(moved - dense[idx], axis=1) <= sc.resolution
+        keep &= sc.is_valid(moved)
+        dense[idx[keep]] = moved[keep]
+        if self.edge_check == "certified":
+            off = np.zeros(len(dense), dtype=bool)
+            off[idx[keep]] = True
+            while True:   # segments with a moved end, proven or moved back to the chord
+                edges = np.flatnonzero(off[:-1] | off[1:])
+                refuted = edges[np.array(edge_failures(sc, dense, edges), dtype=bool)] if len(edges) else edges
+                if not len(refuted):
+                    break
+                back = np.unique(np.concatenate([refuted, refuted + 1]))
+                back = back[off[back]]
+                dense[back], off[back] = chord[back], False
         return dense

@@ -43,7 +43,7 @@ def upright_pose(position, yaw: float) -> np.ndarray:
 
 class CupScenario(CompiledConstraint, ArmScenario):
     id = "cup-v1"
-    capabilities = frozenset({"implicit_constraint", "arm"})
+    capabilities = frozenset({"implicit_constraint", "arm", "obstacles", "own_projection"})
     query_sha256 = "e30dfc985750f9805d3f01f6f3abef3105a9e8fbcdcdf3daa259286191fdb5b7"
 
     tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)

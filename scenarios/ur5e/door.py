@@ -54,7 +54,7 @@ def _right_jacobian_inv(e: np.ndarray) -> np.ndarray:
 
 class DoorScenario(CompiledConstraint, ArmScenario):
     id = "door-v1"
-    capabilities = frozenset({"implicit_constraint", "arm"})
+    capabilities = frozenset({"implicit_constraint", "arm", "obstacles", "own_projection"})
     query_sha256 = "4efcb35556c247f20b947158ab7606585eb8bf21aefcfba3a8019940ba90b181"
 
     tool = rb.Tool(parts=(GRIPPER,), tcp_z=0.13)
