@@ -23,6 +23,7 @@ _BUILTIN_SCENARIOS = {
     "geometric-obstacles-v1": "cmpbench.scenarios.geometric:GeometricObstaclesScenario",
     "cup-v1": "cmpbench.scenarios.ur5e:CupScenario",
     "door-v1": "cmpbench.scenarios.ur5e:DoorScenario",
+    "chain-l5-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL5",
     "torus-maze-n4-v1": "cmpbench.scenarios.torus_maze:TorusMazeN4",
     "torus-maze-n8-v1": "cmpbench.scenarios.torus_maze:TorusMazeN8",
     "torus-maze-n16-v1": "cmpbench.scenarios.torus_maze:TorusMazeN16",

@@ -93,7 +93,7 @@ def projected_chord(scenario: Scenario, start: np.ndarray, goal: np.ndarray) -> 
     return out
 
 
-def _sampled_path_valid(scenario: Scenario, path: np.ndarray) -> bool:
+def sampled_path_valid(scenario: Scenario, path: np.ndarray) -> bool:
     """Every segment of ``path`` sampled at the scenario's resolution is in bounds, collision-free
     and within ``tolerance`` of the manifold: the rule's own fixed check, so that the split
     does not change when the validator's segment check is refined."""
@@ -108,13 +108,13 @@ def projected_chord_fails(scenario: Scenario, start: np.ndarray, goal: np.ndarra
     """Whether the projected chord is not a valid path: a projection fails, or the projected
     polyline, sampled at the resolution, collides, leaves the bounds or leaves the manifold."""
     path = projected_chord(scenario, start, goal)
-    return path is None or not _sampled_path_valid(scenario, path)
+    return path is None or not sampled_path_valid(scenario, path)
 
 
 def projected_chord_fails_or_long(scenario: Scenario, start: np.ndarray, goal: np.ndarray) -> bool:
     """:func:`projected_chord_fails`, or its projection is ``LONG_CHORD`` × the chord or longer."""
     path = projected_chord(scenario, start, goal)
-    if path is None or not _sampled_path_valid(scenario, path):
+    if path is None or not sampled_path_valid(scenario, path):
         return True
     return path_length(path) >= LONG_CHORD * float(np.linalg.norm(goal - start))
 
