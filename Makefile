@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 THREADS ?= 2
 JOBS   ?= 1
 
-.PHONY: install test smoke bench publish report paper-pdf perf train clean
+.PHONY: install test smoke bench bench-all publish publish-suite report paper-pdf perf train clean
 
 install: $(STAMP)
 
@@ -40,6 +40,26 @@ publish:
 	cp -r $(addprefix $(BENCH_DIR)/,runs.csv manifest.json benchmark.db report) results/paper/
 	$(PY) -m cmpbench.rescore archive $(BENCH_DIR) results/paper/paths
 	$(PY) scripts/readme_tables.py results/paper README.md
+
+# `make bench-all`: every shipped suite (cmpbench/suites/*.yaml but the installation check
+# `smoke`), each planned into build/<suite> (resumable) and published under results/<suite>/:
+# the paper suite by `make publish`, any other by `make publish-suite SUITE=<name>` (its
+# report with --html, runs.csv, manifest.json, the Planner Arena database, the paths archive).
+SUITES ?= $(filter-out smoke,$(basename $(notdir $(wildcard cmpbench/suites/*.yaml))))
+bench-all: install
+	@for s in $(SUITES); do \
+	  $(PY) -m cmpbench run $$s --out build/$$s --resume --jobs $(JOBS) || exit 1; \
+	  if [ $$s = paper ]; then $(MAKE) --no-print-directory publish BENCH_DIR=build/paper || exit 1; \
+	  else $(MAKE) --no-print-directory publish-suite SUITE=$$s || exit 1; fi; \
+	done
+
+SUITE ?= paper
+publish-suite:
+	$(PY) -m cmpbench report build/$(SUITE) --html
+	$(PY) -m cmpbench export build/$(SUITE)
+	rm -rf results/$(SUITE) && mkdir -p results/$(SUITE)
+	cp -r $(addprefix build/$(SUITE)/,runs.csv manifest.json benchmark.db report) results/$(SUITE)/
+	$(PY) -m cmpbench.rescore archive build/$(SUITE) results/$(SUITE)/paths
 
 report: install
 	$(PY) -m cmpbench report results/paper --paper
