@@ -8,8 +8,11 @@ A planner never decides its own success: it returns waypoints and a claim, and
 
 Optional capabilities are declared here, with defaults, rather than discovered with
 ``hasattr``: ``train`` (learned planners; the base refuses), ``solve_batch`` (the base loops
-over ``solve``), ``training_query_ids``. Scenarios declare theirs the same way
-(:class:`cmpbench.scenario.Scenario`, e.g. ``stages`` for sequenced manifolds).
+over ``solve``), ``training_query_ids``. Scenarios declare theirs as ``capabilities`` tags
+(:attr:`cmpbench.scenario.Scenario.capabilities`: ``obstacles``, ``own_projection``,
+``mesh_surface``, ``staged``), which a planner requires through its own ``capabilities`` and
+otherwise tests by tag, never by ``hasattr`` or by comparing a scenario's methods with the base
+class's. A planner only reads its scenario: what it keeps (trees, counters, caches) is its own.
 """
 from __future__ import annotations
 

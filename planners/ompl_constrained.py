@@ -16,15 +16,15 @@ arguments. ``lambda`` is spelled ``lambda_`` (a Python keyword). ``tolerance=Non
 judges ``d_M ≤ scenario.tolerance`` on a path that it densifies *linearly* between our states,
 and the chords must keep a margin for that.
 
-**Projection.** With ``projection="scenario"`` (the default), when the scenario (or stage)
-overrides ``project`` — a closed form such as the sphere's normalisation or the exact closest
-point on a mesh, or a Newton loop that knows the manifold better (the arm's joint-limit
-clamping and rejection of spurious roots such as an upside-down cup) — the constraint's
-``project`` calls it instead of OMPL's Newton loop: one Python call per projection instead of
-two (``F`` and ``J``) per Newton iteration. A scenario that keeps
-:meth:`cmpbench.scenario.Scenario.project` (a Python Gauss-Newton loop) is projected by OMPL's
-native Newton loop, which is faster than calling ours; ``projection="ompl"`` forces that for
-every scenario.
+**Projection.** With ``projection="scenario"`` (the default), when the scenario declares
+``own_projection`` (a stage always has its own ``project``) — a closed form such as the
+sphere's normalisation or the exact closest point on a mesh, or a Newton loop that knows the
+manifold better (the arm's joint-limit clamping and rejection of spurious roots such as an
+upside-down cup) — the constraint's ``project`` calls it instead of OMPL's Newton loop: one
+Python call per projection instead of two (``F`` and ``J``) per Newton iteration. A scenario
+without it (the base :meth:`cmpbench.scenario.Scenario.project`, a Python Gauss-Newton loop) is
+projected by OMPL's native Newton loop, which is faster than calling ours;
+``projection="ompl"`` forces that for every scenario.
 
 **Sequenced manifolds** (``geometric-v1``): a scenario with the ``staged`` capability (its
 ``stages`` are surfaces with their own ``constraint``/``constraint_jacobian``, ``stage_index(q)``
@@ -35,7 +35,8 @@ there). From the stage of the start to the stage of the goal, each stage problem
 chosen planner on that stage's constraint from the current state to a goal region of
 ``n_transitions`` valid transition points (an ``ompl.base.GoalStates``, so the goal tree grows
 from all of them and the planner picks the reachable one); the reached transition point starts
-the next stage. All stages share the query's deadline.
+the next stage (:func:`cmpbench.planners.common.plan_stages`, which ``cbirrt`` shares). All
+stages share the query's deadline.
 
 **Time.** OMPL stops itself at ``budget.time_s`` minus a small margin
 (:data:`TIME_MARGIN_S` plus 2 % of the budget) kept for path extraction; the harness's hard
@@ -53,6 +54,18 @@ The validator densifies them *linearly* at ``scenario.resolution`` and checks ev
 ``delta=None`` therefore means ``min(0.05, scenario.resolution)``: OMPL's default, or the
 validator's resolution where that is finer. The chords then also stay within ``κ·delta²/8``
 of the manifold (curvature κ).
+
+**Motion validator.** ``motion_validator="discrete"`` (the default) is OMPL's own check of a
+motion on a constrained space: every state of its discrete geodesic is valid and the end is
+reached. It checks states, not the straight segments between them that the validator certifies
+(:meth:`cmpbench.scenario.Scenario.certify_segments`), and not the state the motion ends in
+(RRT-Connect's start tree relies on the motion check for that), so a path can cut an obstacle's
+corner between two states or end a motion in collision: ``invalid_path``.
+``motion_validator="certified"`` accepts a motion only when OMPL's check passes *and* every
+segment of its discrete geodesic, end included, is certified by the scenario's segment check;
+the returned path is made of exactly the states so proven (:class:`_CertifiedMotionValidator`),
+in every space. Certifying costs time (each motion's geodesic is computed twice and its
+segments bisected), which the budget pays.
 
 **Shortcutting.** ``shortcut=N`` shortens each stage problem's path by ``N`` constrained
 shortcuts (:func:`cmpbench.planners._shortcut.shortcut`: the extension of Berenson et al.'s CBiRRT, steps
