@@ -13,6 +13,12 @@
 # inside the budget); `cbirrt[shortcut_iterations=0]` is its first solution. OMPL's constrained
 # RRT-Connect (projected, atlas) runs beside it under its own name, and on the door also with
 # `range` set to the C-space box diagonal (10.88 rad), which OMPL's default range does not reach.
+# OMPL's rows use its own discrete motion validator (the default, `motion_validator: discrete`):
+# it checks states, and the judge certifies the segments between them, so some of its paths cut
+# an obstacle's corner. On the scenarios with obstacles (and geometric-v1, which shares their
+# group) projected RRT-Connect also runs with `motion_validator: certified` (every segment
+# proven by the scenario's segment check, as `cbirrt` and `compnetx` prove theirs), so the two
+# rows side by side show what the edge check is worth and what it costs.
 # `euclid-tangent` (the planning loop with no learned field) runs everywhere as the null
 # baseline: it shows how much of a learned planner's success the field itself earns;
 # `cntfields-oracle` runs the same loop on graph-geodesic travel times: the ceiling of the
@@ -31,6 +37,7 @@ groups:
     scenarios: [cup-v1, door-v1]
     planners:
       - {id: ompl-rrtconnect, params: {space: projected}, budget_s: 20}
+      - {id: ompl-rrtconnect, params: {space: projected, motion_validator: certified}, budget_s: 20}
       - {id: cbirrt, budget_s: 20}
       - {id: cbirrt, params: {shortcut_iterations: 0}, budget_s: 20}
       - {id: ompl-rrtconnect, params: {space: atlas}, budget_s: 20}
@@ -42,6 +49,7 @@ groups:
     scenarios: [cup-v1, door-v1]
     planners:
       - {id: ompl-rrtconnect, params: {space: projected}, budget_s: 20}
+      - {id: ompl-rrtconnect, params: {space: projected, motion_validator: certified}, budget_s: 20}
       - {id: cbirrt, budget_s: 20}
       - {id: ompl-rrtconnect, params: {space: atlas}, budget_s: 20}
       - {id: compnetx, budget_s: 20}
@@ -69,6 +77,7 @@ groups:
       - {id: cbirrt, repetitions: 10, budget_s: 10}
       - {id: cbirrt, params: {shortcut_iterations: 0}, repetitions: 10, budget_s: 10}
       - {id: ompl-rrtconnect, params: {space: projected}, repetitions: 10, budget_s: 10}
+      - {id: ompl-rrtconnect, params: {space: projected, motion_validator: certified}, repetitions: 10, budget_s: 10}
       - {id: compnetx, repetitions: 10, budget_s: 10}
   - name: hard-geometric
     split: hard
@@ -79,6 +88,7 @@ groups:
       - {id: euclid-tangent, budget_s: 10}
       - {id: cbirrt, repetitions: 10, budget_s: 10}
       - {id: ompl-rrtconnect, params: {space: projected}, repetitions: 10, budget_s: 10}
+      - {id: ompl-rrtconnect, params: {space: projected, motion_validator: certified}, repetitions: 10, budget_s: 10}
       - {id: compnetx, repetitions: 10, budget_s: 10}
   - name: bunny
     scenarios: [bunny-v1]
