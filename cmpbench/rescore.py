@@ -3,9 +3,31 @@
 A result directory is only as trustworthy as its scoring; this recomputes status and metrics
 from the stored paths and lists every row whose stored verdict differs (for example after a
 scenario's tolerance changed or a query file was edited). Paths are read from ``paths.jsonl``
-(what a run writes) or, for a published directory, from its committed archive ``paths/``: one
-``<scenario>.npz`` per scenario, lossless (the float64 bytes of every waypoint, split into byte
-planes so that the sign/exponent bytes compress, then deflated), small enough for git.
+(what a run writes) or, for a published directory, from its committed archive ``paths/``.
+
+The archive is one ``<scenario>.npz`` per scenario (numpy's zip of arrays, deflated), lossless
+and small enough to commit after every republish. The runner judges and stores waypoints on a
+power-of-two grid (:mod:`cmpbench.grid`), so a waypoint is an integer index ``k`` per coordinate
+with ``q = k * step`` exactly; along a path those indices change smoothly, and their finite
+differences are small integers that compress where float64 mantissas do not. Arrays:
+
+- ``format``: ``"cmpbench-grid-deltas/1"``;
+- ``keys``, ``shapes``: per path (sorted by key), its row key and its shape, as JSON;
+- ``step``: float64 ``[m]``, the grid step of each coordinate;
+- ``orders``: int8 ``[paths, m]``, the difference order ``p`` (1 to 4) per path and coordinate,
+  the one whose residuals are smallest; ``-1`` in every column for a path that is not on the
+  grid (NaN, a wrong shape, a run older than the grid), which is kept in ``raw``;
+- ``planes``: uint8 ``[bytes, m * waypoints]``, the residuals of all on-grid paths: per path and
+  coordinate ``j`` the column ``k[:, j]`` with the difference of order 1, ..., ``p`` taken in turn
+  from positions 1, ..., ``p`` on (so it starts with the first waypoint's index, then the first
+  difference, ...), paths stacked in key order into ``[waypoints, m]``, stored coordinate by
+  coordinate, zigzag-coded (``2x`` for ``x >= 0``, ``-2x - 1`` below) as little-endian unsigned
+  integers split into byte planes (byte ``b`` of every residual in row ``b``; only as many rows
+  as the largest residual needs), so that the mostly-zero high bytes deflate to almost nothing;
+- ``raw``: float64, the off-grid paths' values, flattened in key order.
+
+Archives written before the grid (``planes`` holding the 8 byte planes of float64 waypoints,
+no ``format``) are still read.
 
     python -m cmpbench.rescore archive RUN_DIR OUT_DIR    # write OUT_DIR/<scenario>.npz
 """
@@ -18,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cmpbench.grid import from_indices, grid_indices, grid_step, on_grid
 from cmpbench.registry import make_scenario
 from cmpbench.results import KEY_COLUMNS, read_paths, read_runs, row_key
 from cmpbench.types import CmpbenchError
@@ -25,6 +48,8 @@ from cmpbench.validator import validate
 
 _PLANNED = {"success", "invalid_path"}
 ARCHIVE = "paths"
+FORMAT = "cmpbench-grid-deltas/1"
+ORDERS = (1, 2, 3, 4)
 
 
 def write_paths_archive(run_dir: str | Path, out_dir: str | Path) -> list[Path]:
@@ -34,19 +59,99 @@ def write_paths_archive(run_dir: str | Path, out_dir: str | Path) -> list[Path]:
         raise CmpbenchError(f"{run_dir} has no stored paths (paths.jsonl); run the suite there first")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    by_scenario: dict[str, list[tuple[tuple, np.ndarray]]] = {}
+    by_scenario: dict[str, dict[tuple, np.ndarray]] = {}
     for key, wp in paths.items():
-        by_scenario.setdefault(key[KEY_COLUMNS.index("scenario")], []).append((key, wp))
+        by_scenario.setdefault(key[KEY_COLUMNS.index("scenario")], {})[key] = wp
     written = []
     for sid, items in sorted(by_scenario.items()):
-        items.sort(key=lambda kv: kv[0])
-        flat = np.concatenate([np.ascontiguousarray(wp, dtype="<f8").ravel() for _, wp in items])
-        planes = flat.view(np.uint8).reshape(-1, 8).T.copy()            # [8, n]: byte k of every value
         file = out_dir / f"{sid}.npz"
-        np.savez_compressed(file, keys=np.array([json.dumps(list(k)) for k, _ in items]),
-                            shapes=np.array([wp.shape for _, wp in items], dtype=np.int64), planes=planes)
+        write_scenario_archive(items, make_scenario(sid).bounds, file)
         written.append(file)
     return written
+
+
+def _differences(k: np.ndarray, order: int) -> np.ndarray:
+    """``k`` (int64 ``[T]`` or ``[T, m]``) with differences of order 1..``order`` taken from
+    positions 1..``order`` on (the inverse is :func:`_sums`)."""
+    x = k.copy()
+    for j in range(order):
+        x[j + 1:] = np.diff(x[j:], axis=0)
+    return x
+
+
+def _sums(x: np.ndarray, order: int) -> np.ndarray:
+    x = x.copy()
+    for j in reversed(range(order)):
+        x[j:] = np.cumsum(x[j:], axis=0)
+    return x
+
+
+def _residuals(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per coordinate, the order with the fewest residual bits, and those residuals."""
+    cand = np.stack([_differences(k, p) for p in ORDERS])                      # [orders, T, m]
+    best = np.log2(np.abs(cand.astype(np.float64)) + 1).sum(axis=1).argmin(axis=0)   # [m]
+    return np.asarray(ORDERS, dtype=np.int8)[best], cand[best, :, np.arange(k.shape[1])].T
+
+
+def write_scenario_archive(paths: dict[tuple, np.ndarray], bounds: np.ndarray, file: str | Path) -> Path:
+    """Write one scenario's ``paths`` (row key -> waypoints) to ``file`` in the format above."""
+    step, m = grid_step(bounds), len(bounds)
+    keys, shapes, orders, residuals, raw = [], [], [], [], []
+    for key in sorted(paths):
+        wp = np.asarray(paths[key], dtype=np.float64)
+        k = grid_indices(wp, bounds) if on_grid(wp, bounds) else None
+        keys.append(json.dumps(list(key)))
+        shapes.append(json.dumps(list(wp.shape)))
+        if k is not None and np.array_equal(from_indices(k, step).view(np.uint64), wp.view(np.uint64)):
+            order, res = _residuals(k)
+            orders.append(order)
+            residuals.append(res)
+        else:
+            orders.append(np.full(m, -1, dtype=np.int8))
+            raw.append(wp.ravel())
+    flat = np.concatenate(residuals).T.ravel() if residuals else np.zeros(0, np.int64)   # coordinate-major
+    zigzag = ((flat << 1) ^ (flat >> 63)).view(np.uint64)
+    width = max(1, (int(zigzag.max()).bit_length() + 7) // 8) if zigzag.size else 1
+    planes = zigzag.astype("<u8").view(np.uint8).reshape(-1, 8)[:, :width].T.copy()
+    np.savez_compressed(file, format=np.array(FORMAT), keys=np.array(keys), shapes=np.array(shapes), step=step,
+                        orders=np.array(orders, dtype=np.int8).reshape(-1, m), planes=planes,
+                        raw=np.concatenate(raw) if raw else np.zeros(0))
+    return Path(file)
+
+
+def _read_grid_archive(data) -> dict[tuple, np.ndarray]:
+    step, orders, planes = data["step"], data["orders"], data["planes"]
+    m = len(step)
+    full = np.zeros((planes.shape[1], 8), dtype=np.uint8)
+    full[:, :planes.shape[0]] = planes.T
+    zigzag = full.view("<u8").ravel()
+    flat = (zigzag >> np.uint64(1)).view(np.int64) ^ -(zigzag & np.uint64(1)).view(np.int64)
+    residuals = flat.reshape(m, -1).T                                          # [waypoints, m]
+    raw = data["raw"]
+    out, row, at = {}, 0, 0
+    for key, shape, order in zip(data["keys"], data["shapes"], orders):
+        shape = tuple(json.loads(str(shape)))
+        if order[0] < 0:
+            n = int(np.prod(shape))
+            out[tuple(json.loads(str(key)))] = raw[at:at + n].reshape(shape).copy()
+            at += n
+            continue
+        res = residuals[row:row + shape[0]]
+        k = np.stack([_sums(res[:, j], int(order[j])) for j in range(m)], axis=1)
+        out[tuple(json.loads(str(key)))] = from_indices(k, step)
+        row += shape[0]
+    return out
+
+
+def _read_byte_plane_archive(data) -> dict[tuple, np.ndarray]:
+    """The format before the grid: the 8 byte planes of every float64 value."""
+    flat = np.ascontiguousarray(data["planes"].T).view("<f8").ravel()
+    out, offset = {}, 0
+    for key, shape in zip(data["keys"], data["shapes"]):
+        n = int(np.prod(shape))
+        out[tuple(json.loads(str(key)))] = flat[offset:offset + n].reshape(shape)
+        offset += n
+    return out
 
 
 def read_paths_archive(directory: str | Path) -> dict[tuple, np.ndarray]:
@@ -54,12 +159,13 @@ def read_paths_archive(directory: str | Path) -> dict[tuple, np.ndarray]:
     out: dict[tuple, np.ndarray] = {}
     for file in sorted((Path(directory) / ARCHIVE).glob("*.npz")):
         with np.load(file) as data:
-            flat = np.ascontiguousarray(data["planes"].T).view("<f8").ravel()
-            offset = 0
-            for key, shape in zip(data["keys"], data["shapes"]):
-                n = int(np.prod(shape))
-                out[tuple(json.loads(str(key)))] = flat[offset:offset + n].reshape(shape)
-                offset += n
+            if "format" not in data.files:
+                out.update(_read_byte_plane_archive(data))
+            elif str(data["format"]) == FORMAT:
+                out.update(_read_grid_archive(data))
+            else:
+                raise CmpbenchError(f"{file} is in archive format {data['format']}, which this cmpbench "
+                                    f"cannot read ({FORMAT}); update cmpbench")
     return out
 
 

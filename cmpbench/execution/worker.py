@@ -4,7 +4,10 @@ as the parent sends them.
 The planner and the validator get *separate* scenario instances, so nothing a planner does to
 its scenario (caches, monkey-patching, a pybullet state it leaves behind) can change how its
 paths are judged. The worker announces :class:`Solved` the moment ``solve`` returns, so the
-parent's hard timeout covers planning only, never validation. It ignores SIGINT: only the
+parent's hard timeout covers planning only, never validation. Returned waypoints are moved to
+the scenario's waypoint grid (:mod:`cmpbench.grid`) *before* they are judged, and exactly the
+judged array is sent back to be stored, so re-judging a stored path repeats the verdict bit for
+bit, from ``paths.jsonl`` or from the compact archive. It ignores SIGINT: only the
 parent decides how a run stops, so an interrupted query gets no row at all.
 """
 from __future__ import annotations
@@ -55,6 +58,7 @@ def worker_main(conn, shard, threads: int, device: str) -> None:
     import numpy as np
     import torch
 
+    from cmpbench.grid import snap
     from cmpbench.validator import check_query, validate
 
     torch.set_num_threads(threads)
@@ -93,10 +97,11 @@ def worker_main(conn, shard, threads: int, device: str) -> None:
             conn.send(RowReady({"status": "crash", "reason": f"solve raised {error}", "time_s": time_s}, None))
             continue
         t1 = time.perf_counter()
-        verdict = validate(judge, query, result.waypoints, result.claimed_solved)
+        waypoints = snap(result.waypoints, judge.bounds)      # the judged path is the stored one
+        verdict = validate(judge, query, waypoints, result.claimed_solved)
         row = {**verdict.as_row(), "time_s": time_s, "validate_s": time.perf_counter() - t1,
                "claimed_solved": bool(result.claimed_solved), "planner_extras": result.extras}
         if time_s > budget.time_s:
             row["status"], row["reason"] = "timeout", f"solve took {time_s:.3g} s > budget {budget.time_s:g} s"
-        waypoints = None if result.waypoints is None else np.asarray(result.waypoints, dtype=np.float64)
+        waypoints = None if waypoints is None else np.asarray(waypoints, dtype=np.float64)
         conn.send(RowReady(row, waypoints))
