@@ -23,13 +23,20 @@ import numpy as np
 BITS = 30
 
 
+def has_grid(bounds: np.ndarray) -> bool:
+    """Whether ``bounds`` (``[m, 2]``) define a grid: finite, with ``lo < hi`` in every coordinate.
+    Paths of a scenario without one are judged and stored as returned."""
+    bounds = np.asarray(bounds, dtype=np.float64)
+    width = bounds[:, 1] - bounds[:, 0] if bounds.ndim == 2 and bounds.shape[1] == 2 else np.zeros(0)
+    return width.size > 0 and bool(np.all(np.isfinite(bounds)) and np.all(width > 0))
+
+
 def grid_step(bounds: np.ndarray) -> np.ndarray:
     """Per-coordinate step ``h`` (float64 powers of two) for ``bounds`` of shape ``[m, 2]``."""
+    if not has_grid(bounds):
+        raise ValueError(f"the waypoint grid needs finite bounds with lo < hi; got {np.asarray(bounds).tolist()}")
     bounds = np.asarray(bounds, dtype=np.float64)
-    width = bounds[:, 1] - bounds[:, 0]
-    if not np.all(np.isfinite(width) & (width > 0)):
-        raise ValueError(f"the waypoint grid needs finite bounds with lo < hi; got {bounds.tolist()}")
-    _, exponent = np.frexp(width)                      # width = mantissa * 2**exponent, mantissa in [0.5, 1)
+    _, exponent = np.frexp(bounds[:, 1] - bounds[:, 0])   # width = mantissa * 2**exponent, mantissa in [0.5, 1)
     return np.ldexp(1.0, exponent - 1 - BITS)
 
 
@@ -37,8 +44,8 @@ def on_grid(waypoints, bounds: np.ndarray) -> bool:
     """Whether ``waypoints`` can be snapped: a finite real ``[T, m]`` array for ``m`` bounded
     coordinates, each within 2**52 grid steps of 0 (so that its index is an exact float64)."""
     wp = np.asarray(waypoints)
-    if wp.ndim != 2 or wp.shape[1] != len(bounds) or not (np.issubdtype(wp.dtype, np.integer)
-                                                          or np.issubdtype(wp.dtype, np.floating)):
+    real = np.issubdtype(wp.dtype, np.integer) or np.issubdtype(wp.dtype, np.floating)
+    if not (real and has_grid(bounds) and wp.ndim == 2 and wp.shape[1] == len(bounds)):
         return False
     wp = wp.astype(np.float64)
     return bool(np.all(np.isfinite(wp)) and np.all(np.abs(wp) < 2.0 ** 52 * grid_step(bounds)))

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cmpbench.grid import from_indices, grid_indices, grid_step, on_grid
+from cmpbench.grid import from_indices, grid_indices, grid_step, has_grid, on_grid
 from cmpbench.registry import make_scenario
 from cmpbench.results import KEY_COLUMNS, read_paths, read_runs, row_key
 from cmpbench.types import CmpbenchError
@@ -95,7 +95,8 @@ def _residuals(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def write_scenario_archive(paths: dict[tuple, np.ndarray], bounds: np.ndarray, file: str | Path) -> Path:
     """Write one scenario's ``paths`` (row key -> waypoints) to ``file`` in the format above."""
-    step, m = grid_step(bounds), len(bounds)
+    m = len(bounds)
+    step = grid_step(bounds) if has_grid(bounds) else np.zeros(m)      # no grid: every path raw
     keys, shapes, orders, residuals, raw = [], [], [], [], []
     for key in sorted(paths):
         wp = np.asarray(paths[key], dtype=np.float64)

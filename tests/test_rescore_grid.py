@@ -39,6 +39,7 @@ def test_snapping_moves_a_waypoint_by_at_most_half_a_step_onto_the_grid_and_keep
     assert np.array_equal(bits(snap(q, BOUNDS)), bits(q))                    # idempotent
     for off in (np.full((3, 3), np.nan), np.zeros((3, 2)), np.zeros(3), None):
         assert snap(off, BOUNDS) is off                                      # judged as returned
+    assert snap(wp, np.array([[0.0, np.inf]] * 3)) is wp                     # no grid without bounds
 
 
 def test_snapped_paths_round_trip_through_the_archive_bit_for_bit(tmp_path):
