@@ -34,6 +34,7 @@ the splits: ``scenarios/docs/torus-maze.md``.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from functools import cached_property
 from typing import ClassVar
@@ -152,9 +153,17 @@ class TorusMazeScenario(Scenario):
 
     def project(self, q, *, tol=None, max_iter=50):
         """The exact closest point; fails on the z-axis and the core circle (no unique one)."""
-        if np.ndim(q) == 1:
-            p, ok = self.closest_points(np.asarray(q, dtype=np.float64)[None])
-            return p[0], bool(ok[0])
+        if np.ndim(q) == 1:       # one state in plain floats: OMPL projects one at a time
+            x, y, z = (float(v) for v in q)
+            rho = math.hypot(x, y)
+            if rho == 0.0:
+                return np.array([x, y, z]), False
+            cx, cy = R_MAJOR * x / rho, R_MAJOR * y / rho
+            s = math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + z * z)
+            if s == 0.0:
+                return np.array([x, y, z]), False
+            k = R_MINOR / s
+            return np.array([cx + k * (x - cx), cy + k * (y - cy), k * z]), True
         p, ok = self.closest_points(q)
         return p, bool(ok.all())
 
@@ -166,6 +175,12 @@ class TorusMazeScenario(Scenario):
         return (np.floor(theta / TWO_PI * n).astype(int) % n, np.floor(phi / TWO_PI * n).astype(int) % n)
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
+        if len(q) == 1:           # one state in plain floats: OMPL checks one at a time
+            x, y, z = (float(v) for v in q[0])
+            n = self.pixels
+            i = int(math.atan2(z, math.hypot(x, y) - R_MAJOR) % TWO_PI / TWO_PI * n) % n
+            j = int(math.atan2(y, x) % TWO_PI / TWO_PI * n) % n
+            return np.array([not self.walls[i, j]])
         i, j = self.pixel_of(q)
         return ~self.walls[i, j]
 

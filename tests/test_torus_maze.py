@@ -176,3 +176,10 @@ def test_scenario_kit_passes(maze):
 def test_query_files_are_frozen_and_regenerate_byte_for_byte(maze):
     assert file_sha256(maze.query_file) == maze.query_sha256
     assert regenerated_bytes(maze) == maze.query_file.read_bytes()
+
+
+def test_one_state_fast_paths_agree_with_the_batched_ones(maze):
+    rng = np.random.default_rng(5)
+    q = maze.sample_on_manifold(300, rng) + rng.normal(0, 0.3, (300, 3))
+    assert np.array_equal([maze.collision_free(x[None])[0] for x in q], maze.collision_free(q))
+    assert np.allclose([maze.project(x)[0] for x in q], maze.project(q)[0], atol=1e-14)
