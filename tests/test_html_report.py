@@ -1,12 +1,14 @@
-"""report/index.html: self-contained, and working in a real browser (Debian's headless chromium,
+"""report/index.html: its data inside, its figures and CSV files linked beside it, nothing from
+the network, and working in a real browser (Debian's headless chromium,
 driven by selenium through Debian's chromedriver; skipped where they are not installed —
 CI installs them)."""
-import base64
 import json
 import os
 import re
 import shutil
 import tempfile
+from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 import pandas as pd
 import pytest
@@ -29,18 +31,25 @@ def page(tmp_path_factory):
     return out
 
 
-def test_the_page_embeds_everything_and_fetches_nothing(page):
-    text = (page / "report" / "index.html").read_text()
+def test_the_page_links_its_figures_and_csv_files_and_fetches_nothing(page):
+    report = page / "report"
+    text = (report / "index.html").read_text()
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)|url\(\s*["']?https?:|@import""", text)
-    pngs = sorted((page / "report" / "figures").glob("*.png"))
-    assert pngs and all(base64.b64encode(p.read_bytes()).decode() in text for p in pngs)
+    assert "data:" not in text                                    # nothing embedded a second time
+    pngs = sorted((report / "figures").glob("*.png"))
+    assert pngs and all(f'src="figures/{p.name}"' in text for p in pngs)
+    csvs = [page / "runs.csv", *sorted(report.glob("*.csv"))]
+    assert len(csvs) > 1 and all(f'href="{os.path.relpath(c, report)}"' in text for c in csvs)
+    linked = re.findall(r'(?:src|href)="([^"#]+)"', text)
+    assert linked and all((report / unquote(link)).is_file() for link in linked)
     md_tables = sum(f.read_text().count("\n|---") for f in (page / "report").glob("*.md"))
     assert text.count('<table class="data"') == md_tables + 1  # + the table of all runs
     data = json.loads(re.search(r'<script type="application/json" id="cmpbench-data">(.*?)</script>', text, re.S)[1])
     runs = pd.read_csv(page / "runs.csv", dtype={"query_id": str})
     assert sum(len(v) for v in data["queries"]["sphere-v1"].values()) == len(runs)
     solved = runs[(runs["status"] == "success") & (runs["repetition"] == 0)]
-    assert sum(len(v) for v in data["paths"]["sphere-v1"]["paths"].values()) == len(solved)
+    drawn = [p for v in data["paths"]["sphere-v1"]["paths"].values() for p in v.values()]
+    assert len(drawn) == len(solved) and all(2 <= len(p) <= 64 for p in drawn)
 
 
 @pytest.fixture()
@@ -106,5 +115,24 @@ def test_the_page_renders_without_errors_and_its_filters_and_drilldown_work(page
     solved = runs[(runs["query_id"] == failed["query_id"]) & (runs["status"] == "success") & (runs["repetition"] == 0)]
     assert len(panels) == len(solved)
 
+    errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+    assert errors == []
+
+
+def test_the_linked_figures_and_csv_files_load_from_file_urls(page, browser):
+    from selenium.webdriver.common.by import By
+
+    browser.get((page / "report" / "index.html").as_uri())
+    images = browser.find_elements(By.CSS_SELECTOR, "img")
+    assert len(images) >= len(list((page / "report" / "figures").glob("*.png")))
+    browser.execute_script("window.scrollTo(0, document.body.scrollHeight)")
+    widths = browser.execute_script(
+        "return Array.from(document.images).map((img) => img.complete ? img.naturalWidth : -1)")
+    assert widths and all(w > 0 for w in widths), widths                 # every figure decoded
+    links = [a.get_property("href") for a in browser.find_elements(By.CSS_SELECTOR, ".downloads a")]
+    assert any(link.endswith("/runs.csv") for link in links)
+    for link in links:                                                   # absolute file:// URLs as resolved
+        url = urlparse(link)
+        assert url.scheme == "file" and Path(unquote(url.path)).is_file(), link
     errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
     assert errors == []

@@ -1,27 +1,30 @@
-"""One self-contained HTML page of a results directory: ``report/index.html``.
+"""One HTML page of a results directory: ``report/index.html``.
 
-Nothing is fetched when the page is viewed: the styles, the script, the figures (PNG as data
-URIs), the CSV files (as downloads) and the data of the per-query drill-down are all inside
-the file. The page shows every Markdown file the report wrote (``report/*.md``: the results
+Nothing is fetched from the network when the page is viewed. The styles, the script and the
+data of the per-query drill-down are inside the file; the figures (``figures/*.png``) and the
+CSV files (``../runs.csv``, ``*.csv``) are linked by relative paths, so the page works from
+``file://`` or any web server as long as it stays in its results directory, and a republished
+report does not carry every figure and table a second time. The page shows every Markdown file the report wrote (``report/*.md``: the results
 tables, the paper comparison and any section added later) with its tables sortable and
 filterable, every figure in ``report/figures/``, all runs, and a drill-down: for one query of
-a scenario, each planner's status, time, length, margin and reason, with its path drawn
-(point scenarios: projected onto the manifold's two main directions, over samples of the
+a scenario, each planner's status, time, length, margin and reason, with its path drawn from
+at most :data:`MAX_POINTS` of its waypoints (point scenarios: projected onto the manifold's two main directions, over samples of the
 manifold; arms: joint angles from start to goal).
 """
 from __future__ import annotations
 
-import base64
 import html
 import json
 import math
+import os
 import re
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 import pandas as pd
 
-from cmpbench.results import read_paths, read_runs, row_key
+from cmpbench.results import read_runs, row_key
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 #: Markdown files shown first, in this order; any other ``report/*.md`` follows by name.
@@ -32,16 +35,17 @@ CLOUD_POINTS = 500    # manifold samples under each projected path
 
 # ----------------------------------------------------------------------------- Markdown
 def _image(match: re.Match, base: Path | None) -> str:
-    """``![alt](file)``: a PNG beside the Markdown, embedded; anything else stays its alt text."""
+    """``![alt](file)``: a PNG beside the Markdown (which is beside the page), linked; anything
+    else stays its alt text."""
     alt, target = match.group(1), match.group(2)
     file = (base / target) if base is not None and "://" not in target else None
     if file is not None and file.suffix == ".png" and file.exists():
-        return f'<img class="inline" alt="{html.escape(alt)}" src="{_png(file)}">'
+        return f'<img class="inline" alt="{html.escape(alt)}" src="{_href(file, base)}">'
     return html.escape(alt)
 
 
 def _inline(text: str, base: Path | None = None) -> str:
-    """Inline Markdown: images (embedded), links (relative ones kept, others as text), code, bold."""
+    """Inline Markdown: images (linked), links (relative ones kept, others as text), code, bold."""
     pieces = re.split(r"(!\[[^\]]*\]\([^)]*\))", text)
     out = []
     for k, piece in enumerate(pieces):
@@ -71,7 +75,7 @@ def _table(lines: list[str]) -> str:
 def markdown_to_html(text: str, base: Path | None = None) -> str:
     """The Markdown the report writes — headings, pipe tables, lists, paragraphs — as HTML;
     headings move one level down (the page's title is its only ``h1``); images relative to
-    ``base`` are embedded."""
+    ``base`` (the page's directory) are linked."""
     out, lines, i = [], text.splitlines(), 0
     while i < len(lines):
         line = lines[i]
@@ -103,8 +107,9 @@ def markdown_to_html(text: str, base: Path | None = None) -> str:
 
 
 # ----------------------------------------------------------------------------- pieces
-def _png(file: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(file.read_bytes()).decode()
+def _href(file: Path, page_dir: Path) -> str:
+    """``file`` relative to the page's directory, as an escaped URL (``/`` separators)."""
+    return html.escape(quote(Path(os.path.relpath(file, page_dir)).as_posix()))
 
 
 def _figures(figures: Path) -> str:
@@ -113,19 +118,18 @@ def _figures(figures: Path) -> str:
     blocks = []
     for file in sorted(figures.glob("*.png")):
         caption = next((c for prefix, c in FIGURE_CAPTIONS.items() if file.name.startswith(prefix)), "")
-        blocks.append(f'<figure><img alt="{html.escape(file.stem)}" src="{_png(file)}">'
-                      f"<figcaption><strong>{html.escape(file.stem)}</strong> {html.escape(caption)} "
-                      f"(PDF beside it: <code>figures/{html.escape(file.stem)}.pdf</code>)</figcaption></figure>")
+        pdf = file.with_suffix(".pdf")
+        also = f' (<a href="{_href(pdf, figures.parent)}">PDF</a>)' if pdf.exists() else ""
+        blocks.append(f'<figure><img alt="{html.escape(file.stem)}" src="{_href(file, figures.parent)}">'
+                      f"<figcaption><strong>{html.escape(file.stem)}</strong> {html.escape(caption)}{also}"
+                      f"</figcaption></figure>")
     return "\n".join(blocks) or "<p>No figures.</p>"
 
 
 def _downloads(directory: Path, report: Path) -> str:
-    links = []
-    for file in [directory / "runs.csv", *sorted(report.glob("*.csv"))]:
-        if file.exists():
-            data = base64.b64encode(file.read_bytes()).decode()
-            links.append(f'<a download="{html.escape(file.name)}" href="data:text/csv;base64,{data}">{html.escape(file.name)}</a>')
-    return '<p class="downloads">Data (embedded): ' + " ".join(links) + "</p>"
+    links = [f'<a download href="{_href(file, report)}">{html.escape(file.name)}</a>'
+             for file in [directory / "runs.csv", *sorted(report.glob("*.csv"))] if file.exists()]
+    return '<p class="downloads">Data (CSV files beside this page): ' + " ".join(links) + "</p>"
 
 
 def _num(v) -> float | None:
@@ -166,7 +170,9 @@ def _drill_data(directory: Path, runs: pd.DataFrame) -> dict:
         queries.setdefault(r["scenario"], {}).setdefault(str(r["query_id"]), []).append(
             [r["group"], r["config"], int(r["repetition"]), r["status"], _num(r["time_s"]), _num(r["length"]), _num(r["margin"]),
              "" if not isinstance(r["reason"], str) else r["reason"][:300]])
-    stored = read_paths(directory)
+    from cmpbench.rescore import stored_paths
+
+    stored = stored_paths(directory)          # paths.jsonl of a run, or a published directory's archive
     paths: dict = {}
     ok = runs[(runs["status"] == "success") & (runs["repetition"] == 0)]
     for scenario_id, rows in ok.groupby("scenario", sort=False):

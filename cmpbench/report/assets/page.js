@@ -1,5 +1,5 @@
 // cmpbench results page: sortable, filterable tables and the per-query drill-down.
-// Everything it shows is embedded in the page (no network at view time).
+// Its data is embedded in the page; figures and CSV files are linked beside it (no network at view time).
 (function () {
   "use strict";
   const DATA = JSON.parse(document.getElementById("cmpbench-data").textContent);
