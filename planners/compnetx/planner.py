@@ -44,6 +44,9 @@ from cmpbench.planners.compnetx import training
 
 #: Extension steps projected before their chords are checked in one batch.
 CHUNK = 16
+#: Seconds kept back from the budget (plus 1 % of it) for assembling the path: densifying it and
+#: proving the segments that densification moved.
+TIME_MARGIN_S = 0.02
 EDGE_CHECKS = ("certified", "sampled")
 
 
@@ -103,7 +106,7 @@ class CoMPNetXPlanner(Planner):
         return set(record["expert"]["query_ids"]) if record else set()
 
     def solve(self, query: Query, budget: Budget) -> PlanResult:
-        deadline = time.perf_counter() + budget.time_s
+        deadline = time.perf_counter() + budget.time_s - TIME_MARGIN_S - 0.01 * budget.time_s
         rng = np.random.default_rng(query.seed)
         generator = torch.Generator().manual_seed(int(query.seed))
         trees = [Tree(np.asarray(query.start, float)), Tree(np.asarray(query.goal, float))]
@@ -124,7 +127,7 @@ class CoMPNetXPlanner(Planner):
                     stats["projection_failures"] += 1
                     trees.reverse()
                     continue
-            i_new, grew, _ = self._extend(a, a.nearest(sample), sample, self.max_extend_steps)
+            i_new, grew, _ = self._extend(a, a.nearest(sample), sample, self.max_extend_steps, deadline)
             if grew:
                 target = a.nodes[i_new]
                 j, _, reached = self._extend(b, b.nearest(target), target, None, deadline)
