@@ -183,3 +183,11 @@ def test_one_state_fast_paths_agree_with_the_batched_ones(maze):
     q = maze.sample_on_manifold(300, rng) + rng.normal(0, 0.3, (300, 3))
     assert np.array_equal([maze.collision_free(x[None])[0] for x in q], maze.collision_free(q))
     assert np.allclose([maze.project(x)[0] for x in q], maze.project(q)[0], atol=1e-14)
+
+
+def test_render_draws_the_maze_and_paths(tmp_path):
+    sc = make_scenario("torus-maze-n4-v1")
+    q = sc.queries("test")[1]
+    sc.render([np.stack([q.start, q.goal])], tmp_path / "a.png", labels=["chord"])
+    sc.render([], tmp_path / "b.png")
+    assert (tmp_path / "a.png").stat().st_size > 10_000 and (tmp_path / "b.png").exists()
