@@ -1,8 +1,12 @@
 """The report's tables: significant figures, grouping, the fixed summary schema, the query-set
-flag, and LaTeX that pdflatex compiles (when pdflatex is on the PATH: CI installs TeX Live)."""
+flag, and LaTeX that pdflatex compiles and that fits a portrait article page at \\small (when
+pdflatex is on the PATH: CI installs TeX Live, and there a missing pdflatex fails)."""
 import json
 import os
+import re
 import shutil
+import subprocess
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -90,3 +94,94 @@ def test_every_generated_tex_file_compiles_with_pdflatex(rows, tmp_path):
         assert pages >= 1 and overfull == [], (fragment.name, overfull)
     pdf, pages, _ = tables_pdf(tmp_path)
     assert pdf.read_bytes().startswith(b"%PDF") and pages >= len(fragments)
+
+
+REPO = Path(__file__).resolve().parent.parent
+#: How far a table may shrink to fit the page and stay readable (\small at 0.9 is 8.1 pt).
+MIN_SCALE = 0.9
+
+
+@pytest.fixture(scope="module")
+def published(tmp_path_factory):
+    """The report's tables from a sample of the published rows: every configuration, scenario
+    and split (their real names and numbers, so the widths are the real ones), two queries each."""
+    runs = pd.read_csv(REPO / "results" / "paper" / "runs.csv", dtype={"query_id": str, "reason": str},
+                       keep_default_na=False, na_values=[""])
+    first = runs[runs["repetition"] == 0].groupby(["group", "scenario", "split", "config"], sort=False).head(2)
+    out = tmp_path_factory.mktemp("published")
+    first.to_csv(out / "runs.csv", index=False)
+    import cmpbench.report
+    import cmpbench.report.breakeven
+
+    with pytest.MonkeyPatch.context() as patch:   # the tables only: figures take most of a report's time
+        patch.setattr(cmpbench.report, "run_figures", lambda *args: [])
+        patch.setattr(cmpbench.report.breakeven, "cumulative_figure", lambda *args: [])
+        write_report(out, paper=True, pictures=False)
+    return out / "report"
+
+
+def _fit_log(fragments: list[Path], tmp_path: Path) -> str:
+    """pdflatex's log of every fragment on the portrait page, each table's natural width and
+    each file's name written into it (the real ``\\resizebox`` still applies)."""
+    tex = document(fragments).replace(r"\begin{document}", "\n".join([
+        r"\let\cmpbenchresizebox\resizebox",
+        r"\renewcommand{\resizebox}[3]{\sbox0{#3}\typeout{NATURAL=\the\wd0}\cmpbenchresizebox{#1}{#2}{#3}}",
+        r"\begin{document}", r"\typeout{LINEWIDTH=\the\linewidth}"]))
+    for f in fragments:
+        tex = tex.replace(rf"\input{{{f.resolve().as_posix()}}}", rf"\typeout{{FILE={f.name}}}\input{{{f.resolve().as_posix()}}}")
+    (tmp_path / "doc.tex").write_text(tex)
+    subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"], cwd=tmp_path,
+                   capture_output=True, timeout=120)
+    return (tmp_path / "doc.log").read_text(errors="replace")
+
+
+@needs_pdflatex
+def test_every_table_fits_a_portrait_article_page_at_small_without_shrinking_below_readable(published, tmp_path):
+    fragments = [f for f in report_fragments(published) if f.read_text().strip()]
+    assert {f.name for f in fragments} >= {"tables.tex", "paper_comparison.tex", "length_ratio.tex", "paired.tex",
+                                            "breakeven.tex"}
+    assert all(r"\small" in f.read_text() for f in fragments)
+    log = _fit_log(fragments, tmp_path)
+    assert "Output written on doc.pdf" in log, log[-2000:]
+    line = float(re.search(r"LINEWIDTH=([\d.]+)pt", log)[1])
+    assert line < 360, "not the portrait article page"
+    problems, current = [], None
+    for entry in log.splitlines():
+        if entry.startswith("FILE="):
+            current = entry[5:]
+        elif m := re.match(r"Overfull \\hbox \(([\d.]+)pt too wide\)", entry):
+            if float(m[1]) > 1.0:
+                problems.append(f"{current}: {entry}")
+        elif m := re.match(r"NATURAL=([\d.]+)pt", entry):
+            if line / float(m[1]) < MIN_SCALE:
+                problems.append(f"{current}: a table {float(m[1]):.0f}pt wide would shrink to "
+                                f"{line / float(m[1]):.2f} of \\small")
+        elif "Float too large" in entry:
+            problems.append(f"{current}: {entry}")
+    assert problems == []
+
+
+def _tabulars(tex: str) -> list[str]:
+    return re.findall(r"\\toprule\n(.*?)\\bottomrule", tex, flags=re.S)
+
+
+def test_rows_are_grouped_by_scenario_with_one_rule_per_scenario(published):
+    for name in ("tables.tex", "length_ratio.tex", "paper_comparison.tex", "breakeven.tex"):
+        for body in _tabulars((published / name).read_text()):
+            groups = re.findall(r"\\multicolumn\{\d+\}\{@\{\}l\}\{\\textit\{([^}]*)\}", body)
+            assert groups and len(groups) == len(set(groups)), (name, groups)   # each scenario once: rows together
+            assert body.count(r"\midrule") == len(groups), (name, body)        # the rule under the header, then one each
+
+
+def test_length_ratio_rows_of_a_scenario_stand_together():
+    from cmpbench.report.optimality import summary, with_length_ratio
+    rows = []
+    for config in ("a", "b"):
+        for scenario in ("geometric-v1", "geometric-obstacles-v1"):
+            rows.append(_row(config, scenario, "test-0", "success", 0.1))
+    runs = pd.DataFrame(rows, columns=COLUMNS).assign(group="geometric")
+    refs = {(s, "test", "test-0"): 1.0 for s in ("geometric-v1", "geometric-obstacles-v1")}
+    table = summary(with_length_ratio(runs, refs)).drop(columns=["median", "q25", "q75", "group", "split"])
+    body = _tabulars(to_latex(table, keys=["config"]))[0]
+    assert body.count("geometric-v1") == 1 and body.count("geometric-obstacles-v1") == 1
+    assert body.count(r"\midrule") == 2

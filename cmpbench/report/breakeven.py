@@ -190,6 +190,13 @@ def write_breakeven(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path
     table = side_by_side(records, paper())
     files[1].write_text("\n".join(["# What learning costs before it pays", "", CAPTION, "", to_markdown(table), "",
                                    "![cumulative time](figures/breakeven.png)", ""]))
-    files[2].write_text(to_latex(table.drop(columns=["note"]), caption="What learning costs before it pays",
-                                 label="tab:breakeven", note=CAPTION, group_column="planner"))
+    tex = []
+    for split, g in table.groupby("split", sort=False):
+        # One table per split, by scenario; the paper's columns only where it reports numbers.
+        shown = g.drop(columns=["note", "split"])
+        shown = shown[[c for c in shown.columns if not (c.startswith("paper") and shown[c].eq("–").all())]]
+        tex.append(to_latex(shown, caption=f"What learning costs before it pays ({split} split)",
+                            label="tab:breakeven" if not tex else f"tab:breakeven-{split}", note=CAPTION,
+                            keys=["planner"]))
+    files[2].write_text("\n".join(tex))
     return files + cumulative_figure(records, out / "figures" / "breakeven")

@@ -20,8 +20,9 @@ from pathlib import Path
 from cmpbench.report.tables import tex_escape
 from cmpbench.types import CmpbenchError
 
+#: A portrait ``article`` page at its own (10 pt, default) text width: the page every table
+#: must fit at ``\small`` (:func:`cmpbench.report.tables.to_latex`).
 PREAMBLE = r"""\documentclass[10pt]{article}
-\usepackage[margin=0.8in,landscape]{geometry}
 \usepackage{booktabs}
 \usepackage{graphicx}
 \begin{document}

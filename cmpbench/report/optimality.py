@@ -69,8 +69,10 @@ def write_length_ratios(directory: Path, runs: pd.DataFrame, out: Path) -> list[
     tex = []
     for group, g in (shown.groupby("group", sort=False) if len(shown) else []):
         md += [f"## {group}", "", to_markdown(g.drop(columns=["group"])), ""]
-        tex.append(to_latex(g.drop(columns=["group"]), caption=f"{group}: length ratio to the reference shortest path",
-                            label=f"tab:length-ratio-{group}", note=CAPTION))
+        splits = ", ".join(dict.fromkeys(g["split"]))
+        tex.append(to_latex(g.drop(columns=["group", "split"]), caption=f"{group}: length ratio to the reference "
+                            f"shortest path ({splits} split)", label=f"tab:length-ratio-{group}", note=CAPTION,
+                            keys=["config"]))
     files[2].write_text("\n".join(md))
     files[3].write_text("\n".join(tex))
     return files

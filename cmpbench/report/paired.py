@@ -161,7 +161,8 @@ def write_paired(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
     tex = []
     for (scenario, split), g in (table.groupby(["scenario", "split"], sort=False) if records else []):
         md += [f"## {scenario} ({split})", "", to_markdown(g.drop(columns=["scenario", "split"])), ""]
-        tex.append(to_latex(g.drop(columns=["scenario", "split"]), caption=f"{scenario} ({split}): paired comparisons",
+        shown = g.drop(columns=["scenario", "split"]).assign(A="A = " + g["A"])   # rows under their A, one rule each
+        tex.append(to_latex(shown, caption=f"{scenario} ({split}): paired comparisons",
                             label=f"tab:paired-{scenario}-{split}", note=CAPTION, group_column="A"))
     files[1].write_text("\n".join(md))
     files[2].write_text("\n".join(tex))

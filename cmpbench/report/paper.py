@@ -159,8 +159,12 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
         md += [f"## {name}", ""] + ([TABLE_NOTES[name], ""] if name in TABLE_NOTES else [])
         flagged = g["n"].astype(str).str.contains(QUERY_FLAG).any()
         md += [to_markdown(g.drop(columns=["table"])), ""] + ([QUERY_FLAG_NOTE, ""] if flagged else [])
-        tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper",
-                            label=f"tab:paper-{name}",
+        # Rows named by our configuration under "scenario: queries", the paper's planner beside it.
+        shown = g.assign(scenario=g["scenario"] + ": " + g["queries"]).rename(columns={"planner": "paper planner"})
+        shown = shown[["scenario", "ours config", "paper planner",
+                       *(c for c in shown.columns if c not in ("scenario", "ours config", "paper planner", "queries",
+                                                               "table", "paper margin", "ours margin"))]]
+        tex.append(to_latex(shown, caption=f"{name}: ours vs. the paper", label=f"tab:paper-{name}",
                             note=" ".join(filter(None, [TABLE_NOTES.get(name, ""), QUERY_FLAG_NOTE if flagged else ""]))))
     if costs is not None and len(costs):
         md += ["## Data generation and training time", "", to_markdown(costs), ""]

@@ -203,41 +203,151 @@ def tex_escape(s: str) -> str:
     return s
 
 
-#: Tables with more columns than this are scaled to the text width and span both columns.
+#: Tables with more columns than this span both columns of a two-column paper (``table*``).
 WIDE = 7
+#: The text width of a portrait ``article`` page (10 pt, no geometry package) and the space
+#: around a column, in pt: what a table part is packed to.
+LINE_PT, COLUMN_SEP_PT = 345.0, 12.0
+#: Widths of Computer Modern Roman 10 pt characters (pt), scaled by 0.9 for ``\small``; any
+#: other character counts as :data:`OTHER_PT`.
+_GLYPH_PT = {**dict.fromkeys("0123456789", 5.0), **dict.fromkeys(".,:;![]`'", 2.78), " ": 3.33, "(": 3.89,
+             ")": 3.89, "-": 3.33, "–": 5.0, "=": 7.78, "+": 7.78, "%": 8.33, "±": 7.78, "×": 7.78, "≥": 7.78,
+             "≤": 7.78, "<": 7.78, ">": 7.78, "/": 5.0, "_": 5.0, "†": 4.44, "*": 5.0, "|": 2.78,
+             **dict(zip("abcdefghijklmnopqrstuvwxyz", (5.0, 5.56, 4.44, 5.56, 4.44, 3.06, 5.0, 5.56, 2.78, 3.06, 5.28,
+                                                     2.78, 8.33, 5.56, 5.0, 5.56, 5.28, 3.92, 3.94, 3.89, 5.56, 5.28,
+                                                     7.22, 5.28, 5.28, 4.44)))}
+OTHER_PT, SMALL = 7.5, 0.9
+
+
+def text_pt(text: str) -> float:
+    """The width of ``text`` set in ``\small`` Computer Modern, in pt (an estimate within a few %)."""
+    return SMALL * sum(_GLYPH_PT.get(ch, OTHER_PT) for ch in text)
+#: Text cells and headers longer than this many characters are broken into stacked lines.
+CELL_CHARS, HEADER_CHARS = 18, 12
+#: Lines of ``\small`` text a table may take on the page (the rest is caption and rules).
+PAGE_LINES = 38
+
+
+def _lines(text: str, limit: int) -> list[str]:
+    """``text`` broken into lines of at most ``limit`` characters where it can be broken:
+    after a space, a comma or a semicolon and before a ``[`` (a word longer than ``limit``
+    keeps its own line)."""
+    pieces, piece = [], ""
+    for i, ch in enumerate(text):
+        if ch == "[" and piece.strip():
+            pieces.append(piece)
+            piece = ""
+        piece += ch
+        if ch in " ,;" and i + 1 < len(text) and text[i + 1] != " ":
+            pieces.append(piece)
+            piece = ""
+    pieces.append(piece)
+    lines = [""]
+    for piece in pieces:
+        if lines[-1] and len((lines[-1] + piece).rstrip()) > limit:
+            lines.append("")
+        lines[-1] += piece
+    return [line.strip() for line in lines if line.strip()] or [""]
+
+
+def _stacked(lines: list[str], align: str, where: str = "t") -> str:
+    escaped = [tex_escape(line) for line in lines]
+    if len(escaped) == 1:
+        return escaped[0]
+    return rf"\begin{{tabular}}[{where}]{{@{{}}{align}@{{}}}}" + r" \\ ".join(escaped) + r"\end{tabular}"
+
+
+def _is_text(values: list[str]) -> bool:
+    """Whether a column holds words (left-aligned) rather than numbers (right-aligned)."""
+    shown = [v for v in values if v not in ("", "–", "-")]
+    return sum(not v[:1].isdigit() and v[:1] not in "-+[<>.≤≥" for v in shown) * 2 > len(shown)
+
+
+def _parts(widths: dict[str, float], keys: list[str]) -> list[list[str]]:
+    """The columns of each part of a table: ``keys`` in every part, the others in their order,
+    as many as fit :data:`LINE_PT` beside the keys (at least one per part)."""
+    room = LINE_PT - sum(widths[k] for k in keys)
+    parts: list[list[str]] = [[]]
+    for col in (c for c in widths if c not in keys):
+        if parts[-1] and sum(widths[c] for c in parts[-1]) + widths[col] > room:
+            parts.append([])
+        parts[-1].append(col)
+    return [[*keys, *part] for part in parts]
+
+
+def _row_chunks(lines: list[int], groups: list | None, first: int) -> list[list[int]]:
+    """Row indices of each table down the page: at most :data:`PAGE_LINES` lines each (the
+    first ``first`` fewer, for its caption), broken where a group starts if the group would
+    not fit whole, inside a group only if the group alone does not fit."""
+    chunks: list[list[int]] = [[]]
+    used, budget = 0, PAGE_LINES - first
+    for i, n in enumerate(lines):
+        starts = groups is not None and (i == 0 or groups[i] != groups[i - 1])
+        if starts and chunks[-1]:
+            rest = sum(lines[j] for j in range(i, len(lines)) if groups[j] == groups[i]) + 1
+            if used + rest > budget and rest <= PAGE_LINES:
+                chunks.append([])
+                used, budget = 0, PAGE_LINES
+        head = 1 if groups is not None and (starts or not chunks[-1]) else 0
+        if chunks[-1] and used + head + n > budget:
+            chunks.append([])
+            used, budget, head = 0, PAGE_LINES, 1 if groups is not None else 0
+        chunks[-1].append(i)
+        used += head + n
+    return chunks
 
 
 def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str = "",
-             group_column: str | None = "scenario") -> str:
-    """A booktabs table (needs ``\\usepackage{booktabs,graphicx}``), with a ``\\label``; wide
-    tables become ``table*`` scaled to ``\\textwidth``. Rows are separated by a rule where
-    ``group_column`` changes value, and that value is printed only on its first row."""
-    cols = list(table.columns)
-    wide = len(cols) > WIDE
-    env = "table*" if wide else "table"
-    lines = [r"% cmpbench table: needs \usepackage{booktabs,graphicx}", rf"\begin{{{env}}}[t]", r"\centering", r"\small"]
-    if wide:
-        lines.append(r"\resizebox{\textwidth}{!}{%")
-    lines += [r"\begin{tabular}{" + "l" * min(2, len(cols)) + "r" * max(0, len(cols) - 2) + "}",
-              r"\toprule", " & ".join(tex_escape(c) for c in cols) + r" \\", r"\midrule"]
-    previous = None
-    for row in table.to_dict("records"):
-        values = [str(row[c]) for c in cols]
-        if group_column in row:
-            if previous is not None and row[group_column] != previous:
-                lines.append(r"\midrule")
-            if row[group_column] == previous:
-                values[cols.index(group_column)] = ""
-            previous = row[group_column]
-        lines.append(" & ".join(tex_escape(v) for v in values) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}" + ("}" if wide else "")]
-    text = " ".join(x if x.endswith(".") else x + "." for x in (caption, note) if x)
-    if text:
-        lines.append(r"\caption{" + tex_escape(text) + "}")
-    if label:
-        lines.append(r"\label{" + latex_label(label) + "}")
-    lines.append(rf"\end{{{env}}}")
-    return "\n".join(lines) + "\n"
+             group_column: str | None = "scenario", keys: list[str] | None = None) -> str:
+    """Booktabs tables (need ``\\usepackage{booktabs,graphicx}``) that fit a portrait page at
+    ``\\small``: rows grouped by ``group_column`` (in order of first appearance), each group
+    under a row naming it and one rule; cells longer than :data:`CELL_CHARS` broken into stacked lines; a table wider
+    than the page split into parts side by side in the reading order, each a table of its own
+    repeating the ``keys`` columns (default: the first column besides ``group_column``), and
+    one longer than a page split between groups, so that none is shrunk below readable size.
+    Each part is scaled down to the line width only if it still overflows. The first part
+    carries the caption and the ``\\label``."""
+    grouped = group_column if group_column in table.columns else None
+    if grouped:
+        order = {v: i for i, v in enumerate(dict.fromkeys(table[grouped]))}
+        table = table.iloc[sorted(range(len(table)), key=lambda i: order[table[grouped].iloc[i]])]
+    groups = list(table[grouped]) if grouped else None
+    cols = [c for c in table.columns if c != grouped]
+    keys = keys or cols[:1]
+    values = {c: [str(v) for v in table[c]] for c in cols}
+    text = {c: c in keys or _is_text(values[c]) for c in cols}
+    cells = {c: [_lines(v, CELL_CHARS) for v in values[c]] for c in cols}
+    heads = {c: _lines(c, HEADER_CHARS) for c in cols}
+    widths = {c: max(text_pt(line) for lines in [*cells[c], heads[c]] for line in lines) + COLUMN_SEP_PT for c in cols}
+    body = " ".join(x if x.endswith(".") else x + "." for x in (caption, note) if x)
+    caption_lines = math.ceil(text_pt(body) / LINE_PT) + max((len(h) for h in heads.values()), default=1)
+    chunks = _row_chunks([max((len(cells[c][i]) for c in cols), default=1) for i in range(len(table))], groups,
+                         caption_lines)
+    pieces = [(rows, part) for rows in chunks for part in (_parts(widths, keys) if cols else [cols])]
+    out = []
+    for n, (rows, part) in enumerate(pieces):
+        env = "table*" if len(part) > WIDE else "table"
+        align = "".join("l" if text[c] else "r" for c in part)
+        lines = [r"% cmpbench table: needs \usepackage{booktabs,graphicx}", rf"\begin{{{env}}}[t]", r"\centering",
+                 r"\small", r"\resizebox{\ifdim\width>\linewidth\linewidth\else\width\fi}{!}{%",
+                 rf"\begin{{tabular}}{{{align}}}", r"\toprule",
+                 " & ".join(_stacked(heads[c], "l" if text[c] else "r", "b") for c in part) + r" \\", r"\midrule"]
+        for j, i in enumerate(rows):
+            if groups is not None and (j == 0 or groups[i] != groups[rows[j - 1]]):
+                if j:
+                    lines.append(r"\midrule")
+                more = " (continued)" if i and groups[i - 1] == groups[i] else ""
+                lines.append(rf"\multicolumn{{{len(part)}}}{{@{{}}l}}{{\textit{{{tex_escape(groups[i])}}}{more}}} \\")
+            lines.append(" & ".join(_stacked(cells[c][i], "l" if text[c] else "r") for c in part) + r" \\")
+        lines += [r"\bottomrule", r"\end{tabular}}"]
+        shown = body if n == 0 else f"{caption.rstrip('.')} (continued, part {n + 1} of {len(pieces)})."
+        if shown:
+            lines.append(r"\caption{" + tex_escape(shown) + "}")
+        if label and n == 0:
+            lines.append(r"\label{" + latex_label(label) + "}")
+        lines.append(rf"\end{{{env}}}")
+        out.append("\n".join(lines) + "\n")
+    return "\n".join(out)
 
 
 def latex_label(name: str) -> str:
