@@ -77,6 +77,10 @@ def test_section_files(tmp_path, runs):
     assert "k = 3.00" in md and "dim 12–36" in md
     tex = (tmp_path / "scaling.tex").read_text()
     assert tex.count(r"\begin{table}") == 2 and "table*" not in tex   # fits a portrait column of text
+    # Nothing solved anywhere: still a figure and a table, every exponent n/a.
+    failed = runs.assign(status="timeout")
+    assert any(p.suffix == ".png" for p in write_scaling(tmp_path, failed, tmp_path))
+    assert pd.read_csv(tmp_path / "scaling_exponents.csv")["exponent"].isna().all()
     # One chain length only (L = 5 with its extras): no scaling section.
     assert write_scaling(tmp_path, runs[runs["scenario"].str.startswith("chain-l5")], tmp_path) == []
 

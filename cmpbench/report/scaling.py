@@ -86,7 +86,7 @@ def growth_exponent(table: pd.DataFrame) -> dict:
            "dim_max": int(dims.max()) if len(dims) else None, "exponent": math.nan, "r2": math.nan, "note": ""}
     if len(fit) < MIN_FIT_POINTS:
         rec["note"] = (f"n/a: {len(fit)} dimension(s) with ≥ {FIT_MIN_SUCCESS_PCT:.0f} % success "
-                       f"(of {len(table)} run), {MIN_FIT_POINTS} needed")
+                       f"of {len(table)} run, {MIN_FIT_POINTS} needed")
         return rec
     x, y = np.log(dims), np.log(fit["time_s_median"].to_numpy(float))
     slope, intercept = np.polyfit(x, y, 1)
@@ -114,7 +114,10 @@ def scaling_figure(table: pd.DataFrame, name: str, stem: Path) -> list[Path]:
         bottom.plot(g["dim"], g["success_rate_pct"], color=color, lw=1.2, marker="o", ms=3)
     dims = sorted(table["dim"].unique())
     top.set_xscale("log")
-    top.set_yscale("log")
+    if table["time_s_median"].notna().any():
+        top.set_yscale("log")
+    else:   # nothing to draw on a log axis
+        top.text(0.5, 0.5, "no successful attempt", transform=top.transAxes, ha="center", fontsize=8)
     top.set_ylabel("median time to success (s)")
     top.set_title(f"{name}: planning time against dimension", fontsize=8)
     top.grid(True, which="both", alpha=0.3)
