@@ -217,16 +217,25 @@ def _parameter_types(cls) -> dict[str, Any]:
     return out
 
 
+def parameter_type_error(planner_id: str, cls, name: str, value) -> str | None:
+    """Why ``value`` cannot be ``cls.__init__``'s parameter ``name`` (a string where a number
+    belongs, say), or None where it can (or the type is one a value cannot be checked against)."""
+    kinds = _parameter_types(cls)
+    if name not in kinds or _matches(kinds[name], value) is not False:
+        return None
+    return (f"planner {planner_id!r} takes {_expected(kinds[name])} for {name!r}, got {value!r} "
+            f"({type(value).__name__}); write it as such (a number without quotes, true/false)")
+
+
 def _check_types(planner_id: str, cls, params: dict, grid: dict, where: str) -> None:
     """Every given value must be of the type the planner's ``__init__`` takes, so a string
     where a number belongs is an error now, not a crash row per query later."""
-    kinds = _parameter_types(cls)
     given = [(f"{where}.params.{k}", k, v) for k, v in params.items()]
     given += [(f"{where}.grid.{k}[{i}]", k, v) for k, values in grid.items() for i, v in enumerate(values)]
     for field, name, value in given:
-        if name in kinds and _matches(kinds[name], value) is False:
-            _fail(field, f"planner {planner_id!r} takes {_expected(kinds[name])} for {name!r}, got {value!r} "
-                  f"({type(value).__name__}); write it as such (a number without quotes, true/false)")
+        problem = parameter_type_error(planner_id, cls, name, value)
+        if problem:
+            _fail(field, problem)
 
 
 def _planner_class(planner_id: str) -> type:

@@ -185,3 +185,12 @@ def test_train_to_an_out_that_cannot_be_written(tmp_path, capsys):
     code, _, err = run_cli(capsys, "train", "cntfields", "--scenario", "sphere-v1", "--preset", "tiny",
                            "--out", tmp_path / "f" / "c.pt")
     one_line_error(code, err, f"--out {tmp_path / 'f' / 'c.pt'} cannot be created: {tmp_path / 'f'} is a file")
+
+
+def test_make_planner_checks_parameter_types_too():
+    from cmpbench.registry import make_planner
+
+    with pytest.raises(CmpbenchError, match="bad parameters for planner 'great-circle': planner 'great-circle' takes a "
+                                            r"number \(float\) for 'step', got 'fast'"):
+        make_planner("great-circle", step="fast")
+    assert make_planner("great-circle", step=1).step == 1
