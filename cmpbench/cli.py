@@ -1,7 +1,8 @@
 """Command line: ``cmpbench list | run | report | validate | train | queries | export``.
 
-User errors (bad suite file, unknown id or parameter, existing results, no rows to read) print
-one line and exit with code 2, before anything is written. A run in which a shard failed to set
+User errors (bad suite file, unknown id, parameter or parameter type, existing results, an output
+path that is a file or cannot be created, resuming into another suite's rows, no rows to read)
+print one line and exit with code 2, before anything is written. A run in which a shard failed to set
 up exits with 1 after writing its rows; an interrupted run (Ctrl-C) exits with 130.
 """
 from __future__ import annotations

@@ -22,8 +22,9 @@ of ``groups``, each with its own scenarios and planners::
             repetitions: 3
             budget_s: 10
 
-Everything is checked before anything runs, including every parameter name against the
-planner's ``__init__``; an error names the field (``groups[0].planners[1].grid``).
+Everything is checked before anything runs, including every parameter name and value against
+the planner's ``__init__`` (its annotations, else the type of its default) and every number
+(finite; whole where a count is meant); an error names the field (``groups[0].planners[1].grid``).
 The same checks apply to a suite built on the command line (:func:`inline_suite`).
 """
 from __future__ import annotations
