@@ -242,7 +242,7 @@ class _CertifiedMotionValidator(ob.MotionValidator):
             a, b = vertices[k], vertices[k + 1]
             part = self._proven.get(np.stack([a, b]).tobytes())
             if part is None and (back := self._proven.get(np.stack([b, a]).tobytes())) is not None:
-                part = np.concatenate([back, b[None]])[::-1][:-1]
+                part = np.concatenate([back, a[None]])[::-1][:-1]
             if part is None:
                 part = self._certify(states[k], states[k + 1])
             if part is None:

@@ -114,14 +114,17 @@ def test_conformance(planner):
     check_planner(planner, "sphere-v1", deterministic=not isinstance(planner, OMPLPRM))
 
 
-def test_long_loops_do_not_leak():
-    """Lighter version of benchmarks/ompl_memory.py: RSS after 60 queries is within 2 MiB of
-    RSS after 20 (a space, planner and tree leaked per query would add far more)."""
+@pytest.mark.parametrize("motion_validator, n", [("discrete", 60), ("certified", 40)])
+def test_long_loops_do_not_leak(motion_validator, n):
+    """Lighter version of benchmarks/ompl_memory.py: RSS after ``n`` queries is within 2 MiB of
+    RSS after 20 (a space, planner and tree leaked per query would add far more; the certified
+    validator and the space information hold each other until the problem is done)."""
     spec = importlib.util.spec_from_file_location("ompl_memory", REPO / "benchmarks" / "ompl_memory.py")
     ompl_memory = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ompl_memory)   # a script, not a package: load it from its file
 
-    trace = ompl_memory.rss_trace("sphere-v1", "ompl-rrtconnect", {"space": "projected"}, 60, 5.0, every=20)
+    params = {"space": "projected", "motion_validator": motion_validator}
+    trace = ompl_memory.rss_trace("sphere-v1", "ompl-rrtconnect", params, n, 5.0, every=20)
     assert trace[-1][1] - trace[0][1] < 2.0, trace
 
 
