@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 from pathlib import Path
@@ -139,11 +140,16 @@ def _export(args) -> None:
     from cmpbench.results import check_writable, read_runs
 
     read_runs(args.results)   # one line when there are no finished rows
-    if args.db:
-        check_writable(args.db, "--db", directory=False)
-    if not (Path(args.results) / "manifest.json").is_file():
+    check_writable(args.db or Path(args.results) / "benchmark.db", "--db", directory=False)
+    manifest = Path(args.results) / "manifest.json"
+    if not manifest.is_file():
         raise CmpbenchError(f"no manifest.json in {args.results}: the export needs the run's provenance, which "
                             "`cmpbench run` writes beside runs.csv")
+    try:
+        json.loads(manifest.read_text())["batches"][0]
+    except (ValueError, KeyError, IndexError, TypeError, UnicodeDecodeError):
+        raise CmpbenchError(f"{manifest} is not a cmpbench manifest (no batches of a run); export the directory "
+                            "of a cmpbench run") from None
     print(export_ompl_database(Path(args.results), Path(args.db) if args.db else None))
 
 

@@ -194,3 +194,10 @@ def test_make_planner_checks_parameter_types_too():
                                             r"number \(float\) for 'step', got 'fast'"):
         make_planner("great-circle", step="fast")
     assert make_planner("great-circle", step=1).step == 1
+
+
+def test_export_of_a_directory_whose_manifest_is_not_cmpbench_s(finished, capsys):
+    (finished / "manifest.json").write_text("{not json")
+    code, _, err = run_cli(capsys, "export", finished)
+    one_line_error(code, err, f"{finished / 'manifest.json'} is not a cmpbench manifest")
+    assert not (finished / "benchmark.db").exists()
