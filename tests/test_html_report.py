@@ -10,10 +10,13 @@ import tempfile
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from cmpbench.report import write_report
+from cmpbench.report.html import _projection, _thin
+from cmpbench.results import read_paths, row_key
 from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
 
@@ -48,8 +51,15 @@ def test_the_page_links_its_figures_and_csv_files_and_fetches_nothing(page):
     runs = pd.read_csv(page / "runs.csv", dtype={"query_id": str})
     assert sum(len(v) for v in data["queries"]["sphere-v1"].values()) == len(runs)
     solved = runs[(runs["status"] == "success") & (runs["repetition"] == 0)]
-    drawn = [p for v in data["paths"]["sphere-v1"]["paths"].values() for p in v.values()]
-    assert len(drawn) == len(solved) and all(2 <= len(p) <= 64 for p in drawn)
+    info = data["paths"]["sphere-v1"]
+    drawn = [p for v in info["paths"].values() for p in v.values()]
+    assert len(drawn) == len(solved) and all(len(p) % info["dim"] == 0 and 2 <= len(p) // info["dim"] <= 64 for p in drawn)
+    axes, _ = _projection("sphere-v1")
+    stored = read_paths(page)
+    for r in solved.to_dict("records"):                        # each drawn path within half a step of its path
+        flat = np.array(info["paths"][r["query_id"]][r["config"]]).reshape(-1, info["dim"])
+        decoded = info["origin"] + np.cumsum(flat, axis=0) * info["step"]
+        assert np.abs(decoded - _thin(stored[row_key(r)]) @ axes).max() <= info["step"] / 2 + 1e-12
 
 
 @pytest.fixture()

@@ -1,15 +1,20 @@
 """One HTML page of a results directory: ``report/index.html``.
 
 Nothing is fetched from the network when the page is viewed. The styles, the script and the
-data of the per-query drill-down are inside the file; the figures (``figures/*.png``) and the
-CSV files (``../runs.csv``, ``*.csv``) are linked by relative paths, so the page works from
-``file://`` or any web server as long as it stays in its results directory, and a republished
-report does not carry every figure and table a second time. The page shows every Markdown file the report wrote (``report/*.md``: the results
-tables, the paper comparison and any section added later) with its tables sortable and
-filterable, every figure in ``report/figures/``, all runs, and a drill-down: for one query of
-a scenario, each planner's status, time, length, margin and reason, with its path drawn from
-at most :data:`MAX_POINTS` of its waypoints (point scenarios: projected onto the manifold's two main directions, over samples of the
-manifold; arms: joint angles from start to goal).
+data of the runs are inside the file; the figures (``figures/*.png``) and the CSV files
+(``../runs.csv``, ``*.csv``) are linked by relative paths, so the page works from ``file://``
+or any web server as long as it stays in its results directory, and a republished report does
+not carry every figure and table a second time (the page stays a few MB for thousands of runs).
+
+The page shows every Markdown file the report wrote (``report/*.md``: the results tables, the
+paper comparison and any section added later) with its tables sortable and filterable, every
+figure in ``report/figures/``, all runs (a table the script builds from the embedded data), and
+a drill-down: for one query of a scenario, each planner's status, time, length, margin and
+reason, with its path drawn from at most :data:`MAX_POINTS` of its waypoints (point scenarios:
+projected onto the manifold's two main directions, over samples of the manifold; arms: joint
+angles from start to goal). Drawn coordinates are integers on a grid of 1/:data:`DRAW_STEPS` of
+the scenario's drawing (``origin + k * step``), each path's as differences along it: a tenth of
+the size of decimals, and finer than a pixel.
 """
 from __future__ import annotations
 
@@ -29,7 +34,8 @@ from cmpbench.results import read_runs, row_key
 ASSETS = Path(__file__).resolve().parent / "assets"
 #: Markdown files shown first, in this order; any other ``report/*.md`` follows by name.
 FIRST = ("tables.md", "paper_comparison.md")
-MAX_POINTS = 60       # waypoints kept per drawn path (evenly spaced, start and goal included)
+MAX_POINTS = 48       # waypoints kept per drawn path (evenly spaced, start and goal included)
+DRAW_STEPS = 1000     # drawing grid: steps across the largest extent of a scenario's drawing
 CLOUD_POINTS = 500    # manifold samples under each projected path
 
 
@@ -137,25 +143,16 @@ def _num(v) -> float | None:
     return None if v is None or not math.isfinite(float(v)) else float(f"{float(v):.4g}")
 
 
-RUN_COLUMNS = ["group", "scenario", "config", "query_id", "repetition", "status", "time_s", "length", "margin", "reason"]
+RUN_COLUMNS = ["group", "scenario", "planner", "query_id", "repetition", "status", "time_s", "length", "margin", "reason"]
 
 
-def _runs_table(runs: pd.DataFrame) -> str:
-    """Every run, one row each; a click opens its query in the drill-down."""
-    from cmpbench.report.tables import sig
-
-    head = "".join(f"<th>{'planner' if c == 'config' else c}</th>" for c in RUN_COLUMNS)
-    rows = []
-    for r in runs[RUN_COLUMNS].to_dict("records"):
-        cells = []
-        for c in RUN_COLUMNS:
-            v = r[c]
-            v = sig(v) if c in ("time_s", "length", "margin") else "" if isinstance(v, float) and math.isnan(v) else v
-            cls = f' class="status-{html.escape(str(v))}"' if c == "status" else ""
-            cells.append(f"<td{cls}>{html.escape(str(v))}</td>")
-        rows.append(f'<tr data-scenario="{html.escape(str(r["scenario"]))}" data-query="{html.escape(str(r["query_id"]))}">'
-                    + "".join(cells) + "</tr>")
-    return f'<div class="tablewrap"><table class="data" id="runs-table"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
+def _runs_table() -> str:
+    """The table of every run, filled by the page's script from the drill-down data (each run
+    once, not twice); a click on a row opens its query in the drill-down."""
+    head = "".join(f"<th>{c}</th>" for c in RUN_COLUMNS)
+    return (f'<noscript><p>The table of all runs needs JavaScript; <code>runs.csv</code> beside this page has them.'
+            f'</p></noscript><div class="tablewrap"><table class="data" id="runs-table"><thead><tr>{head}</tr></thead>'
+            f"<tbody></tbody></table></div>")
 
 
 def _thin(path: np.ndarray) -> np.ndarray:
@@ -179,19 +176,27 @@ def _drill_data(directory: Path, runs: pd.DataFrame) -> dict:
         found = [(r, stored[row_key(r)]) for r in rows.to_dict("records") if row_key(r) in stored]
         if not found:
             continue
-        dim = found[0][1].shape[1]
-        info = {"kind": "projected" if dim == 3 else "joints", "paths": {}}
-        project = None
-        if dim == 3:
-            project, info["cloud"] = _projection(scenario_id)
-        for r, p in found:
-            drawn = _thin(p) if project is None else _thin(p) @ project
-            info["paths"].setdefault(str(r["query_id"]), {})[r["config"]] = np.round(drawn, 4).tolist()
+        projected = found[0][1].shape[1] == 3
+        project, cloud = _projection(scenario_id) if projected else (None, np.zeros((0, found[0][1].shape[1])))
+        drawn = [(r, _thin(p) if project is None else _thin(p) @ project) for r, p in found]
+        values = np.concatenate([cloud, *(d for _, d in drawn)])
+        origin = float(values.min())
+        step = max(float(values.max()) - origin, 1e-12) / DRAW_STEPS
+        info = {"kind": "projected" if projected else "joints", "dim": values.shape[1], "origin": origin, "step": step,
+                "cloud": _draw_grid(cloud, origin, step).ravel().tolist(), "paths": {}}
+        for r, d in drawn:
+            k = _draw_grid(d, origin, step)
+            info["paths"].setdefault(str(r["query_id"]), {})[r["config"]] = np.diff(k, axis=0, prepend=0).ravel().tolist()
         paths[scenario_id] = info
     return {"queries": queries, "paths": paths}
 
 
-def _projection(scenario_id: str) -> tuple[np.ndarray, list]:
+def _draw_grid(points: np.ndarray, origin: float, step: float) -> np.ndarray:
+    """Drawn coordinates as integers ``k`` with ``points ≈ origin + k * step``."""
+    return np.rint((np.asarray(points, float) - origin) / step).astype(np.int64)
+
+
+def _projection(scenario_id: str) -> tuple[np.ndarray, np.ndarray]:
     """The manifold's two main directions (PCA of samples on it) and the projected samples."""
     from cmpbench.registry import make_scenario
 
@@ -199,7 +204,7 @@ def _projection(scenario_id: str) -> tuple[np.ndarray, list]:
     centred = cloud - cloud.mean(axis=0)
     axes = np.linalg.svd(centred, full_matrices=False)[2][:2].T       # [3, 2]
     axes *= np.sign(axes[np.abs(axes).argmax(axis=0), [0, 1]])        # a fixed sign: deterministic pictures
-    return axes, np.round(cloud @ axes, 4).tolist()
+    return axes, cloud @ axes
 
 
 def _header(directory: Path, runs: pd.DataFrame) -> str:
@@ -227,7 +232,7 @@ def write_html(directory: Path) -> Path:
                                '<select id="dd-scenario" aria-label="scenario"></select>'
                                '<select id="dd-query" aria-label="query"></select></div>'
                                '<div id="dd-runs"></div><div id="dd-picture" class="panels"></div>'),
-                 ("runs", "<h2>All runs</h2>" + _downloads(directory, report) + _runs_table(runs))]
+                 ("runs", "<h2>All runs</h2>" + _downloads(directory, report) + _runs_table())]
     nav = "".join(f'<a href="#{html.escape(sid)}">{html.escape(sid.replace("_", " "))}</a>' for sid, _ in sections)
     data = json.dumps(_drill_data(directory, runs), separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     page = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'

@@ -103,8 +103,23 @@
     return div;
   }
 
+  // Drawn coordinates are integers k (value = origin + k * step), flat, `dim` per point; a
+  // path's are differences along it.
+  function decode(info, flat, differences) {
+    const points = [], acc = new Array(info.dim).fill(0);
+    for (let i = 0; i + info.dim <= flat.length; i += info.dim) {
+      points.push(acc.map((a, j) => {
+        acc[j] = differences ? a + flat[i + j] : flat[i + j];
+        return info.origin + acc[j] * info.step;
+      }));
+    }
+    return points;
+  }
+
   function projectedPicture(info, paths) {
-    const all = info.cloud.concat(...Object.values(paths));
+    if (!info.cloudPoints) info.cloudPoints = decode(info, info.cloud, false);
+    const cloud = info.cloudPoints;
+    const all = cloud.concat(...Object.values(paths));
     const xs = all.map((p) => p[0]), ys = all.map((p) => p[1]);
     const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
     const size = 210, pad = 8, scale = (size - 2 * pad) / Math.max(x1 - x0, y1 - y0, 1e-9);
@@ -113,7 +128,7 @@
       const color = COLORS[k % COLORS.length];
       const svg = el("svg", {width: size, height: size, viewBox: "0 0 " + size + " " + size, role: "img"},
                      panel(config, color));
-      info.cloud.forEach((p) => el("circle", {cx: X(p), cy: Y(p), r: 0.9, fill: "#c8c8c8"}, svg));
+      cloud.forEach((p) => el("circle", {cx: X(p), cy: Y(p), r: 0.9, fill: "#c8c8c8"}, svg));
       el("polyline", {points: path.map((p) => X(p) + "," + Y(p)).join(" "), fill: "none", stroke: color,
                       "stroke-width": 2}, svg);
       el("circle", {cx: X(path[0]), cy: Y(path[0]), r: 3.5, fill: "#000"}, svg);
@@ -169,7 +184,10 @@
     runsBox.replaceChildren(wrap);
     pictureBox.replaceChildren();
     const info = DATA.paths[scenario];
-    const paths = info ? (info.paths[query] || {}) : {};
+    const paths = {};
+    Object.entries(info ? (info.paths[query] || {}) : {}).forEach(([config, flat]) => {
+      paths[config] = decode(info, flat, true);
+    });
     if (!Object.keys(paths).length) {
       pictureBox.textContent = info ? "No valid path on this query." : "No stored paths (paths.jsonl) for this scenario.";
     } else if (info.kind === "projected") {
@@ -190,6 +208,27 @@
     pickScenario.value = scenario;
     fillQueries(query);
     document.getElementById("drilldown").scrollIntoView();
+  }
+
+  // The table of all runs, from the same data as the drill-down (so the page holds each run once).
+  const allRuns = document.getElementById("runs-table");
+  if (allRuns) {
+    const body = allRuns.tBodies[0];
+    Object.entries(DATA.queries).forEach(([scenario, queries]) => {
+      Object.entries(queries).forEach(([query, runs]) => {
+        runs.forEach(([group, config, rep, status, time, length, margin, reason]) => {
+          const tr = body.insertRow();
+          tr.dataset.scenario = scenario;
+          tr.dataset.query = query;
+          [group, scenario, config, query, rep, status, fmt(time), fmt(length), fmt(margin), reason || ""]
+            .forEach((v, i) => {
+              const td = tr.insertCell();
+              td.textContent = v;
+              if (i === 5) td.className = "status-" + status;
+            });
+        });
+      });
+    });
   }
 
   document.querySelectorAll("table.data").forEach(enhance);
