@@ -45,6 +45,7 @@ derivative. The per-row maxima bound ``‖F‖₂`` along the piece; a piece who
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 import torch
 
@@ -142,6 +143,83 @@ def _cubic_max_abs(values: np.ndarray) -> np.ndarray:
     return best * (1 + 1e-9) + 1e-15
 
 
+# ------------------------------------------------------------ one state (OMPL's callbacks)
+@numba.njit(cache=True)
+def _rows_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar, out):
+    """``F`` of one state into ``out``: the batched rows' arithmetic without numpy's per-call
+    overhead (OMPL calls the constraint once per state)."""
+    v = offset.copy()
+    for k in range(len(nz_row)):
+        for a in range(3):
+            v[nz_row[k], a] += nz_coef[k] * q[3 * nz_ball[k] + a]
+    n_norm = len(norm_c)
+    for r in range(n_norm):
+        out[r] = np.sqrt(v[r, 0] ** 2 + v[r, 1] ** 2 + v[r, 2] ** 2) - norm_c[r]
+    for r in range(linear.shape[0]):
+        out[n_norm + r] = linear[r] @ q
+    base = n_norm + linear.shape[0]
+    for r in range(coplanar.shape[0]):
+        i0, i1, i2, i3 = coplanar[r, 0], coplanar[r, 1], coplanar[r, 2], coplanar[r, 3]
+        ab = q[3 * i1:3 * i1 + 3] - q[3 * i0:3 * i0 + 3]
+        ac = q[3 * i2:3 * i2 + 3] - q[3 * i0:3 * i0 + 3]
+        ad = q[3 * i3:3 * i3 + 3] - q[3 * i0:3 * i0 + 3]
+        out[base + r] = ((ab[1] * ac[2] - ab[2] * ac[1]) * ad[0] + (ab[2] * ac[0] - ab[0] * ac[2]) * ad[1]
+                         + (ab[0] * ac[1] - ab[1] * ac[0]) * ad[2])
+
+
+@numba.njit(cache=True)
+def _jacobian_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar, out):
+    """``∂F/∂q`` of one state into ``out`` (zeroed here)."""
+    out[:] = 0.0
+    v = offset.copy()
+    for k in range(len(nz_row)):
+        for a in range(3):
+            v[nz_row[k], a] += nz_coef[k] * q[3 * nz_ball[k] + a]
+    n_norm = len(norm_c)
+    for k in range(len(nz_row)):
+        r = nz_row[k]
+        length = np.sqrt(v[r, 0] ** 2 + v[r, 1] ** 2 + v[r, 2] ** 2)
+        if length > 0:
+            for a in range(3):
+                out[r, 3 * nz_ball[k] + a] = nz_coef[k] * v[r, a] / length
+    for r in range(linear.shape[0]):
+        out[n_norm + r] = linear[r]
+    base = n_norm + linear.shape[0]
+    for r in range(coplanar.shape[0]):
+        i0, i1, i2, i3 = coplanar[r, 0], coplanar[r, 1], coplanar[r, 2], coplanar[r, 3]
+        ab = q[3 * i1:3 * i1 + 3] - q[3 * i0:3 * i0 + 3]
+        ac = q[3 * i2:3 * i2 + 3] - q[3 * i0:3 * i0 + 3]
+        ad = q[3 * i3:3 * i3 + 3] - q[3 * i0:3 * i0 + 3]
+        gb, gc, gd = np.cross(ac, ad), np.cross(ad, ab), np.cross(ab, ac)
+        for a in range(3):
+            out[base + r, 3 * i1 + a] += gb[a]
+            out[base + r, 3 * i2 + a] += gc[a]
+            out[base + r, 3 * i3 + a] += gd[a]
+            out[base + r, 3 * i0 + a] -= gb[a] + gc[a] + gd[a]
+
+
+@numba.njit(cache=True)
+def _free_one(q, n_balls, walls, wall_shell):
+    """:meth:`BallMechanism.collision_free` of one state (the same tests, in loops)."""
+    for i in range(n_balls):
+        if q[3 * i + 2] < 0:
+            return False
+    for i in range(n_balls - 1):
+        if abs(q[3 * i]) < JOINT_RADIUS and abs(q[3 * i + 1]) < JOINT_RADIUS and abs(q[3 * i + 2]) < JOINT_RADIUS:
+            return False
+        for j in range(i + 1, n_balls):
+            if (abs(q[3 * i] - q[3 * j]) < JOINT_RADIUS and abs(q[3 * i + 1] - q[3 * j + 1]) < JOINT_RADIUS
+                    and abs(q[3 * i + 2] - q[3 * j + 2]) < JOINT_RADIUS):
+                return False
+    for i in range(n_balls):
+        x, y, z = q[3 * i], q[3 * i + 1], q[3 * i + 2]
+        if np.sqrt(x * x + y * y + z * z) >= wall_shell:
+            for w in range(walls.shape[0]):
+                if abs(x - walls[w, 0]) <= walls[w, 1] and not (z <= WALL_WIDTH + JOINT_RADIUS and walls[w, 2] * y < 0):
+                    return False
+    return True
+
+
 class BallMechanism(Scenario):
     """Balls in R³ under implicit equations, as in OMPL's chain and parallel demos.
 
@@ -165,8 +243,13 @@ class BallMechanism(Scenario):
         self.constraint_dim = len(self.norm_c) + len(self.linear) + len(self.coplanar)
         self.tolerance, self.resolution, self.goal_radius = TOLERANCE, RESOLUTION, GOAL_RADIUS
         self._mb = self.norm_m[:, :self.n_balls]
-        self._pairs = np.triu_indices(self.n_balls, 1)
         self._offset = self.norm_m[:, self.n_balls:] @ self.anchors        # [R, 3]
+        self._pairs = np.triu_indices(self.n_balls, 1)
+        rows, balls = np.nonzero(self._mb)
+        self._one = (rows.astype(np.int64), balls.astype(np.int64), self._mb[rows, balls].copy(),
+                     np.ascontiguousarray(self._offset), np.asarray(self.norm_c, dtype=np.float64),
+                     np.ascontiguousarray(self.linear.reshape(-1, self.dim), dtype=np.float64),
+                     np.ascontiguousarray(self.coplanar, dtype=np.int64))
 
     # ------------------------------------------------------------------------ rows
     def _vectors(self, q):
@@ -194,11 +277,19 @@ class BallMechanism(Scenario):
 
     def constraint(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
-        return self._rows(q[None])[0] if q.ndim == 1 else self._rows(as_batch(q, self.dim))
+        if q.ndim == 1:
+            out = np.empty(self.constraint_dim)
+            _rows_one(as_batch(q, self.dim)[0], *self._one, out)
+            return out
+        return self._rows(as_batch(q, self.dim))
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
-        single = q.ndim == 1
+        if q.ndim == 1:
+            out = np.empty((self.constraint_dim, self.dim))
+            _jacobian_one(as_batch(q, self.dim)[0], *self._one, out)
+            return out
+        single = False
         q = as_batch(q, self.dim)
         n, nb = len(q), self.n_balls
         v = self._vectors(q)
@@ -233,6 +324,8 @@ class BallMechanism(Scenario):
         """The demos' test: ground, the origin cube (every ball but the last), ball–ball cubes,
         and the walls for balls on or outside the shell."""
         q = as_batch(q, self.dim)
+        if len(q) <= 4:                 # OMPL's one state per call: loops, not numpy's overhead
+            return np.array([_free_one(x, self.n_balls, self.walls, self.wall_shell) for x in q], dtype=bool)
         out = np.empty(len(q), dtype=bool)
         for s in range(0, len(q), 4096):
             balls = q[s:s + 4096].reshape(-1, self.n_balls, 3)
@@ -590,14 +683,13 @@ def _render(sc: BallMechanism, paths, file, title, labels) -> None:
         u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.linspace(0, np.pi / 2, 12))
         r = sc.radius
         ax.plot_wireframe(r * np.cos(u) * np.sin(v), r * np.sin(u) * np.sin(v), r * np.cos(v), color="0.8", lw=0.4)
-        for centre, half, side in sc.walls:
-            # the closed part of the wall slab on the sphere: above the gap, and the gap's other side
-            for x in (centre - half, centre + half):
-                rho = np.sqrt(max(r**2 - x**2, 0.0))
-                t = np.linspace(0, np.pi, 60)
-                y, z = rho * np.cos(t), rho * np.sin(t)
-                keep = (z > WALL_WIDTH + JOINT_RADIUS) | (side * y >= 0)
-                ax.plot(np.full(keep.sum(), x), y[keep], z[keep], color="C3", lw=1.5)
+        uu, vv = np.meshgrid(np.linspace(0, np.pi, 90), np.linspace(0, np.pi / 2, 30))
+        wx, wy, wz = r * np.cos(uu) * np.sin(vv), -r * np.sin(uu) * np.sin(vv), r * np.cos(vv)
+        wy = np.concatenate([wy, -wy[:, ::-1]], axis=1)
+        wx, wz = np.concatenate([wx, wx[:, ::-1]], axis=1), np.concatenate([wz, wz[:, ::-1]], axis=1)
+        for centre, half, side in sc.walls:      # the closed part of each wall on the sphere
+            closed = (np.abs(wx - centre) <= half) & ((wz > WALL_WIDTH + JOINT_RADIUS) | (side * wy >= 0))
+            ax.plot_surface(np.where(closed, wx, np.nan), wy, wz, color="C3", alpha=0.35, linewidth=0)
     for k, path in enumerate(paths):
         path = np.asarray(path).reshape(len(path), sc.n_balls, 3)
         label = labels[k] if labels else None
@@ -617,5 +709,5 @@ def _render(sc: BallMechanism, paths, file, title, labels) -> None:
     if labels:
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    fig.savefig(file, dpi=90)
+    fig.savefig(file, dpi=80)
     plt.close(fig)
