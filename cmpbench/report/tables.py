@@ -297,6 +297,10 @@ def _row_chunks(lines: list[int], groups: list | None, first: int) -> list[list[
     return chunks
 
 
+def _sentences(*texts: str) -> str:
+    return " ".join(t if t.endswith(".") else t + "." for t in (t.strip() for t in texts) if t)
+
+
 def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str = "",
              group_column: str | None = "scenario", keys: list[str] | None = None) -> str:
     """Booktabs tables (need ``\\usepackage{booktabs,graphicx}``) that fit a portrait page at
@@ -319,7 +323,8 @@ def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str 
     cells = {c: [_lines(v, CELL_CHARS) for v in values[c]] for c in cols}
     heads = {c: _lines(c, HEADER_CHARS) for c in cols}
     widths = {c: max(text_pt(line) for lines in [*cells[c], heads[c]] for line in lines) + COLUMN_SEP_PT for c in cols}
-    body = " ".join(x if x.endswith(".") else x + "." for x in (caption, note) if x)
+    caption = caption.rstrip(".")
+    body = _sentences(caption, note)
     caption_lines = math.ceil(text_pt(body) / LINE_PT) + max((len(h) for h in heads.values()), default=1)
     chunks = _row_chunks([max((len(cells[c][i]) for c in cols), default=1) for i in range(len(table))], groups,
                          caption_lines)
@@ -340,7 +345,9 @@ def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str 
                 lines.append(rf"\multicolumn{{{len(part)}}}{{@{{}}l}}{{\textit{{{tex_escape(groups[i])}}}{more}}} \\")
             lines.append(" & ".join(_stacked(cells[c][i], "l" if text[c] else "r") for c in part) + r" \\")
         lines += [r"\bottomrule", r"\end{tabular}}"]
-        shown = body if n == 0 else f"{caption.rstrip('.')} (continued, part {n + 1} of {len(pieces)})."
+        of = f"part {n + 1} of {len(pieces)}"
+        shown = body if len(pieces) == 1 else _sentences(f"{caption} ({of})", note) if n == 0 else \
+            _sentences(f"{caption} (continued, {of})")
         if shown:
             lines.append(r"\caption{" + tex_escape(shown) + "}")
         if label and n == 0:
