@@ -56,7 +56,8 @@ class Solved:
 
 @dataclasses.dataclass(frozen=True)
 class RowReady:
-    """Worker → parent: the validated row fields of the query and its waypoints."""
+    """Worker → parent: the validated row fields of the query and its waypoints exactly as
+    judged (snapped to the scenario's grid), which the parent stores."""
     fields: dict[str, Any]
     waypoints: np.ndarray | None
 
