@@ -49,11 +49,11 @@ def test_certified_ompl_paths_pass_where_discrete_ones_cut_a_corner(obstacles):
     assert segment["motions_certified"] > 0 and segment["motions_refuted"] > 0   # it refused what discrete took
 
 
-@pytest.mark.parametrize("planner_id, space", [*(("ompl-rrtconnect", space) for space in SPACES),
-                                               ("ompl-prm", "projected")])   # PRM walks edges either way
-def test_every_space_returns_exactly_the_segments_it_certified(planner_id, space):
+@pytest.mark.parametrize("planner_id, space, query_id", [*(("ompl-rrtconnect", space, "test-0") for space in SPACES),
+                                                         ("ompl-prm", "projected", "test-1")])   # PRM walks edges either way
+def test_every_space_returns_exactly_the_segments_it_certified(planner_id, space, query_id):
     sphere = make_scenario("sphere-v1")
-    query = next(q for q in sphere.queries("test") if q.id == "test-1").with_seed(2)
+    query = next(q for q in sphere.queries("test") if q.id == query_id).with_seed(2)
     result, verdict = _plan(planner_id, sphere, query, space=space, motion_validator="certified")
     assert verdict.status == "success", verdict.reason
     wp = result.waypoints
