@@ -93,8 +93,12 @@ def test_bad_command_lines_exit_2_with_one_line_before_anything_is_written(tmp_p
 
 
 def test_a_suite_name_that_does_not_exist_lists_the_shipped_ones(capsys):
+    from cmpbench.suite import SUITE_DIR
+
     code, _, err = run_cli(capsys, "run", "papr")
-    one_line_error(code, err, "no shipped suite of that name (shipped: paper, ")
+    shipped = ", ".join(sorted(p.stem for p in SUITE_DIR.glob("*.yaml")))
+    assert {"paper", "smoke"} <= set(shipped.split(", "))
+    one_line_error(code, err, f"no shipped suite of that name (shipped: {shipped})")
 
 
 @pytest.mark.parametrize("content", [None, b"", b"suite,group,config\n"])
