@@ -224,8 +224,10 @@ def parameter_type_error(planner_id: str, cls, name: str, value) -> str | None:
     kinds = _parameter_types(cls)
     if name not in kinds or _matches(kinds[name], value) is not False:
         return None
-    return (f"planner {planner_id!r} takes {_expected(kinds[name])} for {name!r}, got {value!r} "
-            f"({type(value).__name__}); write it as such (a number without quotes, true/false)")
+    expected = _expected(kinds[name])
+    hint = ("write a number without quotes" if "number" in expected else "write true or false" if "true" in expected
+            else "quote it" if "string" in expected else f"give {expected}")
+    return f"planner {planner_id!r} takes {expected} for {name!r}, got {value!r} ({type(value).__name__}); {hint}"
 
 
 def _check_types(planner_id: str, cls, params: dict, grid: dict, where: str) -> None:
