@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from cmpbench import make_scenario
-from cmpbench.queries import regenerated_bytes
 from cmpbench.scenario import file_sha256
 from cmpbench.scenarios.torus_maze import R_MAJOR, R_MINOR, TWO_PI, generate_maze, torus_angles, torus_point
 from cmpbench.testing import check_scenario, finite_difference_jacobian
@@ -173,9 +172,9 @@ def test_scenario_kit_passes(maze):
     check_scenario(maze)
 
 
-def test_query_files_are_frozen_and_regenerate_byte_for_byte(maze):
+def test_query_files_are_pinned(maze):
+    """(Regenerating them byte for byte from their seeds: tests/test_conformance.py.)"""
     assert file_sha256(maze.query_file) == maze.query_sha256
-    assert regenerated_bytes(maze) == maze.query_file.read_bytes()
 
 
 def test_one_state_fast_paths_agree_with_the_batched_ones(maze):
