@@ -262,6 +262,8 @@ class TorusMazeScenario(Scenario):
                 yield a, b, {"maze_steps": int(steps)}
 
     def hard_candidates(self, rng: np.random.Generator):
+        """The hard split draws its candidates as the other splits do; its rule is the default,
+        *projected chord fails* (:meth:`Scenario.is_hard_query`)."""
         return self.pair_candidates(rng)
 
     def _draw(self, stream, n: int, prefix: str) -> list[dict]:
@@ -294,7 +296,6 @@ class TorusMazeScenario(Scenario):
                 "splits": {"test": test, "train": self._draw(stream, 50, "train"),
                            "warmup": self._draw(stream, 5, "warmup"),
                            "hard": hard_queries(self, self.query_seed)}}
-
 
     # ------------------------------------------------------------------------------ render
     def render(self, paths, file, *, title=None, labels=None) -> None:
