@@ -27,3 +27,7 @@ groups:
       - {id: ompl-rrtconnect, params: {space: atlas}, repetitions: 3}
       - {id: ompl-rrtconnect, params: {space: tangent-bundle}, repetitions: 3}
       - {id: euclid-tangent}
+  - name: imacs-learned
+    scenarios: [torus-maze-n8-v1]
+    planners:
+      - {id: cntfields}
