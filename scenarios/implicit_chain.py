@@ -250,6 +250,11 @@ class BallMechanism(Scenario):
                      np.ascontiguousarray(self._offset), np.asarray(self.norm_c, dtype=np.float64),
                      np.ascontiguousarray(self.linear.reshape(-1, self.dim), dtype=np.float64),
                      np.ascontiguousarray(self.coplanar, dtype=np.int64))
+        # Compile (or load from numba's cache) the one-state kernels now, not inside a planner's budget.
+        probe = np.ones(self.dim)
+        _rows_one(probe, *self._one, np.empty(self.constraint_dim))
+        _jacobian_one(probe, *self._one, np.empty((self.constraint_dim, self.dim)))
+        _free_one(probe, self.n_balls, self.walls, self.wall_shell)
 
     # ------------------------------------------------------------------------ rows
     def _vectors(self, q):
