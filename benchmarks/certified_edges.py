@@ -8,7 +8,7 @@ takes those rows from a results directory's ``runs.csv`` (``status == invalid_pa
 chosen planners, scenarios and splits), plans each exact (query, seed) again with the same
 budget and the planner's certified edge check (OMPL ``motion_validator=certified``,
 ``compnetx`` ``edge_check=certified``), judges the path with the validator and prints how each
-ended. With ``--both`` it first re-runs the published configuration too (which should
+ended (on the runner's waypoint grid, :mod:`cmpbench.grid`). With ``--both`` it first re-runs the published configuration too (which should
 reproduce ``invalid_path``), to show the change comes from the edge check.
 
     python benchmarks/certified_edges.py results/paper --scenarios geometric-obstacles-v1 cup-v1 \\
@@ -28,6 +28,7 @@ import torch
 from tqdm import tqdm
 
 from cmpbench import Budget, make_planner, make_scenario, validate
+from cmpbench.grid import snap
 
 #: The parameter that switches each planner to certified edges, and its published value.
 CERTIFIED = {"ompl-rrtconnect": {"motion_validator": "certified"}, "compnetx": {"edge_check": "certified"}}
@@ -59,7 +60,8 @@ def rerun(rows: list[dict], *, both: bool) -> list[dict]:
             t0 = time.perf_counter()
             result = planners[key].solve(query, Budget(time_s=float(row["budget_s"])))
             time_s = time.perf_counter() - t0
-            verdict = validate(judge, query, result.waypoints, result.claimed_solved)
+            waypoints = snap(result.waypoints, judge.bounds)   # judged as the runner judges it: on the grid
+            verdict = validate(judge, query, waypoints, result.claimed_solved)
             status = verdict.status if time_s <= float(row["budget_s"]) else "timeout"
             out.append({"config": row["config"], "scenario": sid, "split": row["split"], "query_id": row["query_id"],
                         "seed": row["seed"], "published_reason": row["reason"], "variant": name, "status": status,
