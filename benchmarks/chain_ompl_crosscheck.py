@@ -1,5 +1,5 @@
-"""OMPL's RRT-Connect on query ``ompl-0`` of ``chain-l5-w2-e1-v1``, run two ways over the same
-seeds: directly on the formulation of OMPL's ``ConstrainedPlanningImplicitChain`` demo (its
+"""OMPL's RRT-Connect on query ``ompl-0`` (or ``--query``) of ``chain-l5-w2-e1-v1``, run two ways
+over the same seeds: directly on the formulation of OMPL's ``ConstrainedPlanningImplicitChain`` demo (its
 constraint and validity checker ported row by row in ``tests/test_implicit_chain.py``, the
 checker compiled with numba as the scenario's own one-state test is, its
 projected space and settings: delta 0.05, lambda 2, tolerance 1e-4, the demo's bounds), and
@@ -88,9 +88,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--budget", type=float, default=30.0, help="seconds per run")
+    parser.add_argument("--query", default="ompl-0", help="test query id (ompl-0 is the demo's own)")
     args = parser.parse_args()
     sc = make_scenario(SCENARIO)
-    query = next(q for q in sc.queries("test") if q.id == "ompl-0")
+    query = next(q for q in sc.queries("test") if q.id == args.query)
     planner = make_planner("ompl-rrtconnect", space="projected")
     planner.setup(sc, seed=0)
     rows = []
@@ -104,7 +105,7 @@ def main() -> None:
         rows.append((solved, judged, ours, t_direct, t_ours))
     rows = np.array(rows, dtype=float)
     n = len(rows)
-    print(f"{SCENARIO} ompl-0, RRT-Connect on the projected space, {n} seeds, {args.budget:g} s each")
+    print(f"{SCENARIO} {query.id}, RRT-Connect on the projected space, {n} seeds, {args.budget:g} s each")
     print(f"  direct (the demo's formulation, OMPL's own success): {100 * rows[:, 0].mean():.0f} %  "
           f"median {np.median(rows[:, 3]):.1f} s")
     print(f"  direct, paths judged by cmpbench's validator:        {100 * rows[:, 1].mean():.0f} %")
