@@ -48,3 +48,22 @@ def test_cli_list_shows_every_builtin_scenario_and_planner():
     assert done.returncode == 0, done.stderr
     for id in scenarios.ids() + [p for p in planners.ids() if not p.startswith("test-")]:
         assert f"  {id} " in done.stdout and "cannot import" not in done.stdout, id
+
+
+def test_paper_comparison_names_ompl_rows_by_space_and_edge_check():
+    """OMPL run with certified edges stands in its own row, so a reader sees the effect."""
+    import json
+
+    from cmpbench.report.paper import comparison
+
+    rows = pd.concat([_rows(["success"], [1.0]).assign(planner=pid, config=cfg, params=json.dumps(params),
+                                                         scenario="cup-v1", split="test")
+                      for pid, cfg, params in [
+                          ("ompl-rrtconnect", "ompl-rrtconnect[space=projected]", {"space": "projected"}),
+                          ("ompl-rrtconnect", "ompl-rrtconnect[motion_validator=certified,space=projected]",
+                           {"space": "projected", "motion_validator": "certified"})]], ignore_index=True)
+    table = comparison(rows)
+    by_label = dict(zip(table["ours config"], table["planner"]))
+    assert by_label["ompl-rrtconnect[space=projected]"] == "OMPL projected RRT-Connect"
+    assert by_label["ompl-rrtconnect[motion_validator=certified,space=projected]"] == \
+        "OMPL projected RRT-Connect (certified edges)"

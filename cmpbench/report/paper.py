@@ -29,10 +29,15 @@ PLANNERS = {
 #: Rows of ours that are no paper planner but are compared with a paper row: OMPL's constrained
 #: planners, named as what they are, beside the paper's CBiRRT (the closest classical baseline).
 ALSO_COMPARED = {
-    "CBiRRT": {f"OMPL {space} {name}": (lambda pid, params, space=space, ompl_id=ompl_id: pid == ompl_id
-                                         and params.get("space", "projected") == space)
+    "CBiRRT": {f"OMPL {space} {name}{edges_label}": (
+                   lambda pid, params, space=space, ompl_id=ompl_id, edges=edges: pid == ompl_id
+                   and params.get("space", "projected") == space
+                   and params.get("motion_validator", "discrete") == edges)
                for ompl_id, name in (("ompl-rrtconnect", "RRT-Connect"), ("ompl-prm", "PRM"))
-               for space in ("projected", "atlas", "tangent-bundle")},
+               for space in ("projected", "atlas", "tangent-bundle")
+               # OMPL's own discrete motion check, or every edge proven by the scenario's
+               # segment check (the judge's): the rows say which, so a reader sees the effect.
+               for edges, edges_label in (("discrete", ""), ("certified", " (certified edges)"))},
 }
 SINGLE_QUERY = {"geometric-v1", "geometric-obstacles-v1"}
 #: What the reader must know to compare a table's numbers with the paper's.

@@ -220,7 +220,7 @@ OTHER_PT, SMALL = 7.5, 0.9
 
 
 def text_pt(text: str) -> float:
-    """The width of ``text`` set in ``\small`` Computer Modern, in pt (an estimate within a few %)."""
+    r"""The width of ``text`` set in ``\small`` Computer Modern, in pt (an estimate within a few %)."""
     return SMALL * sum(_GLYPH_PT.get(ch, OTHER_PT) for ch in text)
 #: Text cells and headers longer than this many characters are broken into stacked lines.
 CELL_CHARS, HEADER_CHARS = 18, 12
