@@ -69,6 +69,22 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
             _expect(float(getattr(sc, attr)) > 0, f"declare a positive `{attr}`")
         _expect(sc.constraint_dim >= 1, "`constraint_dim` (rows of F) must be ≥ 1")
 
+    def capabilities_match_overrides():
+        # Planners and the generic certifier read the tags, not the methods: an undeclared
+        # "obstacles" would make them skip the scenario's collision test altogether.
+        def overrides(name):
+            return getattr(type(sc), name) is not getattr(Scenario, name)
+
+        has_obstacles = overrides("collision_free") or overrides("clearance")
+        _expect(has_obstacles == ("obstacles" in sc.capabilities),
+                "add 'obstacles' to `capabilities` (it overrides collision_free or clearance)" if has_obstacles
+                else "remove 'obstacles' from `capabilities` or override collision_free and clearance")
+        _expect(overrides("project") == ("own_projection" in sc.capabilities),
+                "add 'own_projection' to `capabilities` (it overrides project)" if overrides("project")
+                else "remove 'own_projection' from `capabilities` or override project")
+        _expect(not overrides("is_valid"), "override collision_free, not is_valid (is_valid is bounds and "
+                "collision_free for every scenario)")
+
     def samples():
         q = sc.sample_on_manifold(n, rng)
         _expect(np.shape(q) == (n, sc.dim), f"sample_on_manifold(n) must return [n, {sc.dim}], got {np.shape(q)}")
@@ -169,7 +185,8 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
             _expect(reason is None, f"test query {q.id}: {reason}")
 
     _run_checks(f"scenario {sc.id!r}", [
-        ("declared attributes", declared), ("on-manifold samples", samples),
+        ("declared attributes", declared), ("declared capabilities", capabilities_match_overrides),
+        ("on-manifold samples", samples),
         ("manifold distance numpy/torch", distance_numpy_torch), ("constraint shapes", constraint_rows),
         ("Jacobian vs finite differences", jacobian_matches_finite_differences), ("projection", projection),
         ("conservative clearance", clearance), ("certified segments", certified_segments),

@@ -25,6 +25,16 @@ def test_the_kit_catches_a_segment_check_that_refuses_or_accepts_everything(cls,
         check_scenario(cls())
 
 
+class UndeclaredObstacles(SphereScenario):
+    """Obstacles without the tag: planners reading the tags would skip its collision test."""
+    capabilities = SphereScenario.capabilities - {"obstacles"}
+
+
+def test_the_kit_catches_obstacles_that_are_not_declared():
+    with pytest.raises(ConformanceError, match="add 'obstacles' to `capabilities`"):
+        check_scenario(UndeclaredObstacles())
+
+
 def test_the_kit_passes_the_real_segment_check():
     check_scenario(SphereScenario())
 
