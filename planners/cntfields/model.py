@@ -11,12 +11,16 @@ for a linear layer all three are multiplied by ``W``; for an elementwise ``σ``
 ``J' = σ'(z) J`` and ``Δ' = σ''(z) ‖∇z‖² + σ'(z) Δz`` — exact, because the Laplacian of a unit
 only needs the sum over input dimensions of the diagonal second derivatives. The CPU probe found
 this the fastest exact Laplacian; training back-propagates through it with ordinary autograd.
-Each layer works on one tensor ``[N, m + 2, H]`` (row 0 value, rows 1..m Jacobian, row m+1
-Laplacian), so a linear layer is a single batched matmul.
+Each layer passes value ``[N, H]``, Jacobian ``[N, m, H]`` and Laplacian ``[N, H]`` as
+separate tensors (:class:`_Dual`). An earlier version packed them into one ``[N, m + 2, H]``
+tensor and sliced it apart in every activation: the backward of each slice writes a zero-filled
+copy of the whole tensor, which took a third of a training step and, at batch 10 000, tensors
+too large for the allocator to reuse (planners/cntfields/RESULTS.md, "Training throughput").
 """
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -24,18 +28,25 @@ from torch import nn
 from cmpbench.planners.cntfields.config import CNTFieldsConfig
 
 
-def _linear(x: torch.Tensor, layer: nn.Linear) -> torch.Tensor:
-    """Forward-mode linear layer: the bias only shifts the value row."""
-    out = x @ layer.weight.T
-    return torch.cat([out[:, :1] + layer.bias, out[:, 1:]], dim=1)
+class _Dual(NamedTuple):
+    """A layer's activations with their derivatives w.r.t. the moving endpoint: value ``[N, H]``,
+    Jacobian ``[N, m, H]`` and Laplacian ``[N, H]``."""
+    v: torch.Tensor
+    j: torch.Tensor
+    l: torch.Tensor
 
 
-def _softplus(x: torch.Tensor, beta: float) -> torch.Tensor:
-    z, jac, lap = x[:, :1], x[:, 1:-1], x[:, -1:]
-    s = torch.sigmoid(beta * z)                     # σ'
+def _linear(x: _Dual, layer: nn.Linear) -> _Dual:
+    """Forward-mode linear layer: all three are multiplied by ``W``; the bias only shifts the value."""
+    w = layer.weight.T
+    return _Dual(torch.addmm(layer.bias, x.v, w), x.j @ w, x.l @ w)
+
+
+def _softplus(x: _Dual, beta: float) -> _Dual:
+    s = torch.sigmoid(beta * x.v)                   # σ'
     d2 = beta * s * (1 - s)                         # σ''
-    value = nn.functional.softplus(z, beta=beta)
-    return torch.cat([value, s * jac, d2 * (jac * jac).sum(1, keepdim=True) + s * lap], dim=1)
+    jac = s[:, None] * x.j
+    return _Dual(nn.functional.softplus(x.v, beta=beta), jac, d2 * (x.j * x.j).sum(1) + s * x.l)
 
 
 class _ResBlock(nn.Module):
@@ -45,8 +56,9 @@ class _ResBlock(nn.Module):
         super().__init__()
         self.fc1, self.fc2, self.beta = nn.Linear(width, width), nn.Linear(width, width), beta
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return _softplus(x + _linear(_softplus(_linear(x, self.fc1), self.beta), self.fc2), self.beta)
+    def forward(self, x: _Dual) -> _Dual:
+        y = _linear(_softplus(_linear(x, self.fc1), self.beta), self.fc2)
+        return _softplus(_Dual(x.v + y.v, x.j + y.j, x.l + y.l), self.beta)
 
 
 class TimeField(nn.Module):
@@ -73,35 +85,38 @@ class TimeField(nn.Module):
     def normalise(self, q: torch.Tensor) -> torch.Tensor:
         return (q - self.center.to(q.dtype)) / self.scale.to(q.dtype)
 
-    def _fourier(self, x: torch.Tensor) -> torch.Tensor:
-        """``[cos 2πZᵀx, sin 2πZᵀx]`` with its Jacobian and Laplacian w.r.t. ``x``."""
+    def _encode(self, x: torch.Tensor) -> _Dual:
+        """Fourier features ``[cos 2πZᵀx, sin 2πZᵀx]`` and the first linear layer in one step.
+
+        The features' Jacobian is ``[−sin ⊙ w_i, cos ⊙ w_i]`` and their Laplacian
+        ``−‖2πZ_f‖² [cos, sin]``, so after ``W`` they are ``[−sin, cos] (w_i ⊙ W)ᵀ`` and
+        ``[cos, sin] (−‖2πZ‖² ⊙ W)ᵀ``: the ``[N, m + 2, 2F]`` feature tensor — the largest of the
+        step, with its copy for the backward pass — is never formed; the multiplications are the same."""
         w = 2 * math.pi * self.fourier.to(x.dtype)                # [m, F]
         phase = x @ w                                             # [N, F]
-        cos, sin = torch.cos(phase)[:, None], torch.sin(phase)[:, None]
-        wsq = (w * w).sum(0)                                      # ‖2πZ_f‖²
-        value = torch.cat([cos, sin], dim=2)
-        jac = torch.cat([-sin * w, cos * w], dim=2)               # [N, m, 2F]
-        lap = torch.cat([-cos * wsq, -sin * wsq], dim=2)
-        return torch.cat([value, jac, lap], dim=1)
-
-    def _encode(self, x: torch.Tensor) -> torch.Tensor:
-        h = _softplus(_linear(self._fourier(x), self.enc_in), self.beta)
+        cos, sin = torch.cos(phase), torch.sin(phase)
+        w2 = torch.cat([w, w], dim=1)                             # [m, 2F]: cos and sin halves
+        weight_t = self.enc_in.weight.T                           # [2F, H]
+        wj = (w2.T[:, :, None] * weight_t[:, None, :]).reshape(len(weight_t), -1)   # [2F, m H]
+        wl = -(w2 * w2).sum(0)[:, None] * weight_t
+        feat = torch.cat([cos, sin], dim=1)
+        jac = (torch.cat([-sin, cos], dim=1) @ wj).reshape(len(x), self.dim, -1)
+        h = _softplus(_Dual(torch.addmm(self.enc_in.bias, feat, weight_t), jac, feat @ wl), self.beta)
         for block in self.enc_blocks:
             h = block(h)
         return h
 
-    def _symmetric(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """``[smax(a, b), smin(a, b)]``; ``a`` is the other endpoint (a constant), ``b`` carries
-        derivatives. Values use logaddexp, which is exactly symmetric in its arguments."""
+    def _symmetric(self, a: torch.Tensor, b: _Dual) -> _Dual:
+        """``[smax(a, b), smin(a, b)]``; ``a`` is the other endpoint's value (a constant), ``b``
+        carries derivatives. Values use logaddexp, which is exactly symmetric in its arguments."""
         k = self.k
-        bv, bj, bl = b[:, :1], b[:, 1:-1], b[:, -1:]
-        smax = torch.logaddexp(k * a, k * bv) / k
-        smin = -torch.logaddexp(-k * a, -k * bv) / k
-        p = torch.sigmoid(k * (bv - a))                           # ∂smax/∂b
-        curv = k * p * (1 - p) * (bj * bj).sum(1, keepdim=True)
-        hi = torch.cat([smax, p * bj, curv + p * bl], dim=1)
-        lo = torch.cat([smin, (1 - p) * bj, (1 - p) * bl - curv], dim=1)
-        return torch.cat([hi, lo], dim=2)
+        smax = torch.logaddexp(k * a, k * b.v) / k
+        smin = -torch.logaddexp(-k * a, -k * b.v) / k
+        p = torch.sigmoid(k * (b.v - a))                          # ∂smax/∂b
+        q = 1 - p
+        curv = k * p * q * (b.j * b.j).sum(1)
+        return _Dual(torch.cat([smax, smin], dim=1), torch.cat([p[:, None] * b.j, q[:, None] * b.j], dim=2),
+                     torch.cat([curv + p * b.l, q * b.l - curv], dim=1))
 
     # ---------------------------------------------------------------------- public API
     def tau(self, q0: torch.Tensor, qT: torch.Tensor) -> torch.Tensor:
@@ -111,15 +126,14 @@ class TimeField(nn.Module):
     def tau_derivatives(self, q0: torch.Tensor, qT: torch.Tensor):
         """``τ [N]``, ``∇_{qT} τ [N, m]`` and ``Δ_{qT} τ [N]``, both w.r.t. the *normalised*
         goal ``x_T``."""
-        a = self._encode(self.normalise(q0))[:, :1]
-        return self._head(a, self._encode(self.normalise(qT)))
+        return self._head(self._encode(self.normalise(q0)).v, self._encode(self.normalise(qT)))
 
-    def _head(self, a: torch.Tensor, b: torch.Tensor):
+    def _head(self, a: torch.Tensor, b: _Dual):
         h = _softplus(_linear(self._symmetric(a, b), self.head_in), self.beta)
         for block in self.head_blocks:
             h = block(h)
-        y = _linear(h, self.head_out)[:, :, 0]                    # [N, m + 2]
-        yv, yj, yl = y[:, 0], y[:, 1:-1], y[:, -1]
+        y = _linear(h, self.head_out)
+        yv, yj, yl = y.v[:, 0], y.j[:, :, 0], y.l[:, 0]
         tau = torch.sigmoid(0.1 * yv)
         d1 = 0.1 * tau * (1 - tau)
         d2 = 0.1 * d1 * (1 - 2 * tau)
@@ -144,8 +158,7 @@ class TimeField(nn.Module):
         n = len(q0)
         x0, xT = self.normalise(q0), self.normalise(qT)
         e = self._encode(torch.cat([x0, xT]))       # one pass: small batches cost per op, not per row
-        e0, eT = e[:n], e[n:]
-        tau, g, lap = self._head(torch.cat([eT[:, :1], e0[:, :1]]), torch.cat([e0, eT]))
+        tau, g, lap = self._head(torch.cat([e.v[n:], e.v[:n]]), e)
         speed, grad_t = self._speed(tau, g, lap, torch.cat([x0 - xT, xT - x0]))
         return speed[:n], speed[n:], grad_t[:n], grad_t[n:], tau[:n]
 

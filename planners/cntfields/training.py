@@ -31,6 +31,9 @@ from cmpbench.planners.cntfields.loop import bidirectional_descent
 from cmpbench.planners.cntfields.model import TimeField
 
 CHECKPOINT_FORMAT = 1
+#: Pairs per forward/backward pass in :func:`train_step` (chosen by
+#: ``benchmarks/cntfields_train_speed.py``: larger chunks were no faster per pair).
+TRAIN_CHUNK = 2000
 log = logging.getLogger(__name__)
 
 
@@ -46,6 +49,28 @@ def beta_schedule(epoch: int, config: CNTFieldsConfig) -> float:
 def isotropic_loss(speed: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """``S*/S + S/S* − 2`` per endpoint (≥ 0, zero iff ``S = S*``)."""
     return target / speed + speed / target - 2
+
+
+def train_step(model: TimeField, opt: torch.optim.Optimizer, batch, beta: float, divisor: float = 1.0,
+               chunk: int = TRAIN_CHUNK) -> float:
+    """One optimiser step on ``batch = (q0, qT, S*(q0), S*(qT))``: the mean loss over the batch
+    (divided by ``divisor``: P-NTFields' normalisation) back-propagated, returned undivided.
+
+    The batch is processed in chunks of at most ``chunk`` pairs whose gradients add up to the
+    batch's (each chunk's loss sum over the batch size): the same gradient to float rounding, but
+    the step's tensors stay the size of one chunk, so pairs per second no longer fall with the
+    batch size (planners/cntfields/RESULTS.md, "Training throughput")."""
+    n = len(batch[0])
+    opt.zero_grad(set_to_none=True)
+    total = 0.0
+    for lo in range(0, n, chunk):
+        q0, q_t, s0_star, st_star = (t[lo:lo + chunk] for t in batch)
+        s0, s_t, _, _, _ = model.both_endpoints(q0, q_t)
+        loss = (isotropic_loss(s0, 1 - beta + beta * s0_star) + isotropic_loss(s_t, 1 - beta + beta * st_star)).sum() / n
+        (loss / divisor).backward()
+        total += loss.item()
+    opt.step()
+    return total
 
 
 def normalisation(scenario: Scenario) -> tuple[np.ndarray, float]:
@@ -136,13 +161,8 @@ def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: b
         losses = []
         for _ in range(config.batches_per_epoch):
             idx = torch.randint(len(data), (config.batch_size,), generator=gen).to(device)
-            q0, q_t, s0_star, st_star = (t[idx] for t in tensors)
-            s0, s_t, _, _, _ = model.both_endpoints(q0, q_t)
-            loss = (isotropic_loss(s0, 1 - beta + beta * s0_star) + isotropic_loss(s_t, 1 - beta + beta * st_star)).mean()
-            opt.zero_grad(set_to_none=True)
-            (loss / previous if config.loss_normalise else loss).backward()
-            opt.step()
-            losses.append(loss.item())
+            losses.append(train_step(model, opt, [t[idx] for t in tensors], beta,
+                                     previous if config.loss_normalise else 1.0))
         value = float(np.mean(losses))
         recent = [h for h in history[-50:]]
         if not math.isfinite(value) or (len(recent) >= 10 and value > config.guard_jump * float(np.median(recent))):
