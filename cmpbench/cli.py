@@ -1,13 +1,15 @@
 """Command line: ``cmpbench list | run | report | validate | train | queries | export``.
 
-User errors (bad suite file, unknown id or parameter, existing results, no rows to read) print
-one line and exit with code 2, before anything is written. A run in which a shard failed to set
+User errors (bad suite file, unknown id, parameter or parameter type, existing results, an output
+path that is a file or cannot be created, resuming into another suite's rows, no rows to read)
+print one line and exit with code 2, before anything is written. A run in which a shard failed to set
 up exits with 1 after writing its rows; an interrupted run (Ctrl-C) exits with 130.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 from pathlib import Path
@@ -76,7 +78,9 @@ def _run(args) -> None:
 
 def _report(args) -> None:
     from cmpbench.report import write_report
+    from cmpbench.results import check_writable, results_directory
 
+    check_writable(results_directory(args.results) / "report", "the report folder")
     for path in write_report(Path(args.results), paper=args.paper, html=args.html):
         print(path)
 
@@ -108,6 +112,10 @@ def _train(args) -> None:
         if args.planner not in ("cntfields", "pntfields"):
             raise CmpbenchError(f"--preset applies to cntfields and pntfields, not {args.planner!r}")
         extra["preset"] = args.preset
+    if args.out:
+        from cmpbench.results import check_writable
+
+        check_writable(args.out, "--out", directory=False)
     for sid in ids:
         print(cls.train(sid, device=args.device, out=Path(args.out) if args.out else None, progress=True, **extra))
 
@@ -129,12 +137,19 @@ def _queries(args) -> None:
 
 def _export(args) -> None:
     from cmpbench.report.ompl_db import export_ompl_database
-    from cmpbench.results import read_runs
+    from cmpbench.results import check_writable, read_runs
 
     read_runs(args.results)   # one line when there are no finished rows
-    if not (Path(args.results) / "manifest.json").is_file():
+    check_writable(args.db or Path(args.results) / "benchmark.db", "--db", directory=False)
+    manifest = Path(args.results) / "manifest.json"
+    if not manifest.is_file():
         raise CmpbenchError(f"no manifest.json in {args.results}: the export needs the run's provenance, which "
                             "`cmpbench run` writes beside runs.csv")
+    try:
+        json.loads(manifest.read_text())["batches"][0]
+    except (ValueError, KeyError, IndexError, TypeError, UnicodeDecodeError):
+        raise CmpbenchError(f"{manifest} is not a cmpbench manifest (no batches of a run); export the directory "
+                            "of a cmpbench run") from None
     print(export_ompl_database(Path(args.results), Path(args.db) if args.db else None))
 
 

@@ -23,6 +23,20 @@ _BUILTIN_SCENARIOS = {
     "geometric-obstacles-v1": "cmpbench.scenarios.geometric:GeometricObstaclesScenario",
     "cup-v1": "cmpbench.scenarios.ur5e:CupScenario",
     "door-v1": "cmpbench.scenarios.ur5e:DoorScenario",
+    "chain-l4-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL4",
+    "chain-l5-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL5",
+    "chain-l5-w2-e2-v1": "cmpbench.scenarios.implicit_chain:ChainL5E2",
+    "chain-l5-w2-e3-v1": "cmpbench.scenarios.implicit_chain:ChainL5E3",
+    "chain-l5-w2-e4-v1": "cmpbench.scenarios.implicit_chain:ChainL5E4",
+    "chain-l6-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL6",
+    "chain-l8-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL8",
+    "chain-l12-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL12",
+    "chain-l16-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL16",
+    "chain-l20-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL20",
+    "parallel-l3-c4-v1": "cmpbench.scenarios.implicit_chain:ParallelL3C4",
+    "torus-maze-n4-v1": "cmpbench.scenarios.torus_maze:TorusMazeN4",
+    "torus-maze-n8-v1": "cmpbench.scenarios.torus_maze:TorusMazeN8",
+    "torus-maze-n16-v1": "cmpbench.scenarios.torus_maze:TorusMazeN16",
 }
 _BUILTIN_PLANNERS = {
     "great-circle": "cmpbench.planners.great_circle:GreatCirclePlanner",
@@ -92,8 +106,15 @@ def make_scenario(id: str, **kwargs: Any):
 
 
 def make_planner(id: str, **params: Any):
-    """Instantiate a registered planner by id with its parameters."""
+    """Instantiate a registered planner by id with its parameters, each checked against the
+    type its ``__init__`` takes (as a suite's are), so a wrong one fails here, not mid-plan."""
+    from cmpbench.suite import parameter_type_error
+
     cls = planners.resolve(id)
+    for name, value in params.items():
+        problem = parameter_type_error(id, cls, name, value)
+        if problem:
+            raise CmpbenchError(f"bad parameters for planner {id!r}: {problem}")
     try:
         return cls(**params)
     except TypeError as err:

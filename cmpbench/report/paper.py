@@ -29,10 +29,15 @@ PLANNERS = {
 #: Rows of ours that are no paper planner but are compared with a paper row: OMPL's constrained
 #: planners, named as what they are, beside the paper's CBiRRT (the closest classical baseline).
 ALSO_COMPARED = {
-    "CBiRRT": {f"OMPL {space} {name}": (lambda pid, params, space=space, ompl_id=ompl_id: pid == ompl_id
-                                         and params.get("space", "projected") == space)
+    "CBiRRT": {f"OMPL {space} {name}{edges_label}": (
+                   lambda pid, params, space=space, ompl_id=ompl_id, edges=edges: pid == ompl_id
+                   and params.get("space", "projected") == space
+                   and params.get("motion_validator", "discrete") == edges)
                for ompl_id, name in (("ompl-rrtconnect", "RRT-Connect"), ("ompl-prm", "PRM"))
-               for space in ("projected", "atlas", "tangent-bundle")},
+               for space in ("projected", "atlas", "tangent-bundle")
+               # OMPL's own discrete motion check, or every edge proven by the scenario's
+               # segment check (the judge's): the rows say which, so a reader sees the effect.
+               for edges, edges_label in (("discrete", ""), ("certified", " (certified edges)"))},
 }
 SINGLE_QUERY = {"geometric-v1", "geometric-obstacles-v1"}
 #: What the reader must know to compare a table's numbers with the paper's.
@@ -159,8 +164,12 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
         md += [f"## {name}", ""] + ([TABLE_NOTES[name], ""] if name in TABLE_NOTES else [])
         flagged = g["n"].astype(str).str.contains(QUERY_FLAG).any()
         md += [to_markdown(g.drop(columns=["table"])), ""] + ([QUERY_FLAG_NOTE, ""] if flagged else [])
-        tex.append(to_latex(g.drop(columns=["table", "paper margin", "ours margin"]), caption=f"{name}: ours vs. the paper",
-                            label=f"tab:paper-{name}",
+        # Rows named by our configuration under "scenario: queries", the paper's planner beside it.
+        shown = g.assign(scenario=g["scenario"] + ": " + g["queries"]).rename(columns={"planner": "paper planner"})
+        shown = shown[["scenario", "ours config", "paper planner",
+                       *(c for c in shown.columns if c not in ("scenario", "ours config", "paper planner", "queries",
+                                                               "table", "paper margin", "ours margin"))]]
+        tex.append(to_latex(shown, caption=f"{name}: ours vs. the paper", label=f"tab:paper-{name}",
                             note=" ".join(filter(None, [TABLE_NOTES.get(name, ""), QUERY_FLAG_NOTE if flagged else ""]))))
     if costs is not None and len(costs):
         md += ["## Data generation and training time", "", to_markdown(costs), ""]

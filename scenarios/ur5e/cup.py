@@ -43,7 +43,7 @@ def upright_pose(position, yaw: float) -> np.ndarray:
 
 class CupScenario(CompiledConstraint, ArmScenario):
     id = "cup-v1"
-    capabilities = frozenset({"implicit_constraint", "arm"})
+    capabilities = frozenset({"implicit_constraint", "arm", "obstacles", "own_projection"})
     query_sha256 = "e30dfc985750f9805d3f01f6f3abef3105a9e8fbcdcdf3daa259286191fdb5b7"
 
     tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
@@ -149,6 +149,13 @@ class CupScenario(CompiledConstraint, ArmScenario):
                 records.append(query_record(f"{prefix}-{len(records)}", portable(qa), portable(qb),
                                             start_slot=list(SLOTS[a]), goal_slot=list(SLOTS[b])))
         return records
+
+    def hard_candidates(self, rng: np.random.Generator):
+        """Slot-to-slot pairs drawn exactly as the other splits draw them (hard rule: the default
+        *projected chord fails*)."""
+        while True:
+            rec = self._pairs(rng, 1, "candidate")[0]
+            yield np.array(rec["start"]), np.array(rec["goal"]), rec["meta"]
 
     def generate_queries(self) -> dict:
         rng = np.random.default_rng(QUERY_SEED)
