@@ -25,7 +25,6 @@ from tqdm import tqdm
 
 from cmpbench import Budget, make_planner, make_scenario, validate
 from cmpbench.scenario import as_batch
-from cmpbench.scenarios.arm.collision import FREE
 
 
 def former_certifier_class(ref: str = "main~0"):
@@ -45,13 +44,12 @@ def former(sc, certifier_class):
     cert = certifier_class(sc)
     saved = getattr(sc, "_motion", None)
     sc.collision_free = sc.collision_free_exact
-    sc.is_valid = lambda q: (lambda b: sc.in_bounds(b) & sc.collision_free_exact(b))(as_batch(q, sc.dim))
     sc.obstacle_distance = lambda q, cap: cert.signed_distances(as_batch(q, sc.dim), cap)
     sc._motion = cert
     try:
         yield
     finally:
-        for name in ("collision_free", "is_valid", "obstacle_distance"):
+        for name in ("collision_free", "obstacle_distance"):
             del sc.__dict__[name]
         sc._motion = saved
 

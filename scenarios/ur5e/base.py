@@ -32,7 +32,6 @@ class ArmScenario(Scenario):
     def __init__(self, bounds: np.ndarray) -> None:
         self.dim = 6
         self.bounds = np.asarray(bounds, dtype=np.float64)
-        self._lo, self._hi = np.ascontiguousarray(self.bounds[:, 0]), np.ascontiguousarray(self.bounds[:, 1])
         self.kin = rb.Kinematics(self.tool)
         self.chain = rb.tcp_chain(self.tool)
         self.boxes = self.cabinet.boxes() + [table_box()]
@@ -109,20 +108,10 @@ class ArmScenario(Scenario):
     def _pose_obstacles(self, q: np.ndarray) -> None:
         """Move configuration-dependent obstacles (the door) before a check."""
 
-    def is_valid(self, q: np.ndarray) -> np.ndarray:
-        """Bounds and collisions, decided by the sphere model where it can (free under the outer
-        spheres, or colliding under the inner ones) and by :meth:`collision_free_exact` in the band
-        between: the same verdict as the exact check, at microseconds per state."""
-        q = as_batch(q, self.dim)
-        codes = self.spheres.classify(q, self._lo, self._hi)
-        out = codes == FREE
-        band = codes == BAND
-        if band.any():
-            out[band] = self.collision_free_exact(q[band])
-        return out
-
     def collision_free(self, q: np.ndarray) -> np.ndarray:
-        """:meth:`collision_free_exact`'s verdict, by the sphere model first (see :meth:`is_valid`)."""
+        """:meth:`collision_free_exact`'s verdict, decided by the sphere model where it can (free
+        under the outer spheres, or colliding under the inner ones) and by the exact check only in
+        the band between: the same verdict at microseconds per state."""
         q = as_batch(q, self.dim)
         codes = self.spheres.classify(q)
         out = codes == FREE
