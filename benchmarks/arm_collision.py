@@ -73,9 +73,10 @@ def verdicts(sc, n, rng):
     d_exact = sc.motion_certifier.signed_distances(q[:m], 0.05)
     d_sph = np.minimum(sc.spheres.distances(q[:m], 0.05).min(axis=1), 0.05)
     free = d_exact > 0
-    slack = (d_exact - d_sph)[free & (d_exact < 0.05)]
-    print(f"  sphere distance above pybullet's on {int((d_sph[free] > d_exact[free] + 1e-12).sum())} of {int(free.sum())} "
-          f"free states (cap 0.05 m; first {m}); median slack {np.median(slack) * 1000:.2f} mm; "
+    below = free & (d_exact < 0.05 - 2e-5)      # pybullet answers cap − 10 µm where boxes are near
+    slack = (d_exact - d_sph)[below]
+    print(f"  sphere distance above pybullet's on {int((d_sph[below] > d_exact[below] + 1e-12).sum())} of {int(below.sum())} "
+          f"free states below the cap (0.05 m; first {m}); median slack {np.median(slack) * 1000:.2f} mm; "
           f"sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
 
 

@@ -202,4 +202,4 @@ def test_arm_state_cache_survives_evicting_this_calls_own_hits(cup, monkeypatch)
     q = np.linspace(_NEAR_A, _NEAR_B, 20)
     certifier.evaluate(q[:8])
     reasons, values = certifier.evaluate(np.concatenate([q[:3], q[10:20]]))   # 3 hits, 10 misses
-    assert len(reasons) == 13 and np.isfinite(values[:, 0]).all()
+    assert len(reasons) == 13 and np.isfinite(values[:, 17]).all()   # the sphere bound (pybullet's is lazy)

@@ -161,6 +161,51 @@ def _separated(rot, pos, link, box, hverts, hstart, dirs, hsup):
 
 
 @numba.njit(cache=True)
+def _pairs_separated(rot, pos, a, b, hverts, hstart, dirs, hsup):
+    """Separating-axis proof that two links' hulls, each grown by ``HULL_PAD``, are apart: along
+    the directions of the link with more hull vertices (its supports), against the vertices of
+    the other."""
+    if hstart[a + 1] - hstart[a] < hstart[b + 1] - hstart[b]:
+        a, b = b, a
+    if hstart[b] == hstart[b + 1] or hsup[a, 0] == -np.inf:
+        return False
+    for d in range(dirs.shape[0]):
+        ux = rot[a, 0, 0] * dirs[d, 0] + rot[a, 0, 1] * dirs[d, 1] + rot[a, 0, 2] * dirs[d, 2]
+        uy = rot[a, 1, 0] * dirs[d, 0] + rot[a, 1, 1] * dirs[d, 1] + rot[a, 1, 2] * dirs[d, 2]
+        uz = rot[a, 2, 0] * dirs[d, 0] + rot[a, 2, 1] * dirs[d, 1] + rot[a, 2, 2] * dirs[d, 2]
+        top = hsup[a, d] + ux * pos[a, 0] + uy * pos[a, 1] + uz * pos[a, 2] + 2.0 * HULL_PAD
+        wx = rot[b, 0, 0] * ux + rot[b, 1, 0] * uy + rot[b, 2, 0] * uz       # u in b's frame
+        wy = rot[b, 0, 1] * ux + rot[b, 1, 1] * uy + rot[b, 2, 1] * uz
+        wz = rot[b, 0, 2] * ux + rot[b, 1, 2] * uy + rot[b, 2, 2] * uz
+        low = 1e300
+        base = ux * pos[b, 0] + uy * pos[b, 1] + uz * pos[b, 2] - top
+        for v in range(hstart[b], hstart[b + 1]):
+            t = wx * hverts[v, 0] + wy * hverts[v, 1] + wz * hverts[v, 2] + base
+            if t < low:
+                low = t
+                if low <= 0.0:
+                    break
+        if low > 0.0:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _vertex_in_balls(rot, pos, a, b, hverts, hstart, ic, isph, istart):
+    """Whether a hull vertex of one link lies ``VERTEX_DEPTH`` deep in an inner sphere of the
+    other (inner centres ``ic`` already posed)."""
+    p = np.empty(3)
+    for first, second in ((a, b), (b, a)):
+        for v in range(hstart[first], hstart[first + 1]):
+            _world(rot, pos, first, hverts[v], p)
+            for s in range(istart[second], istart[second + 1]):
+                if (p[0] - ic[s, 0]) ** 2 + (p[1] - ic[s, 1]) ** 2 + (p[2] - ic[s, 2]) ** 2 \
+                        < (isph[s, 3] - VERTEX_DEPTH) ** 2 and isph[s, 3] > VERTEX_DEPTH:
+                    return True
+    return False
+
+
+@numba.njit(cache=True)
 def _vertex_inside(rot, pos, link, box, hverts, hstart):
     """Whether a hull vertex lies ``VERTEX_DEPTH`` deep inside the box (pybullet's shape holds
     the hull up to the rounding of primitive corners by its margin, which that depth covers)."""
@@ -327,6 +372,8 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
                     best[0] = 0.0
         if mode == 1 or free:
             continue
+        if _pairs_separated(rot, pos, a, b, hverts, hstart, dirs, hsup):
+            continue
         _centres(rot, pos, isph, istart, a, ic, idone)
         _centres(rot, pos, isph, istart, b, ic, idone)
         for s in range(istart[a], istart[a + 1]):
@@ -337,6 +384,8 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph
                     - isph[s, 3] - isph[t, 3]
                 if d < -DEPTH:
                     return COLLIDING
+        if _vertex_in_balls(rot, pos, a, b, hverts, hstart, ic, isph, istart):
+            return COLLIDING
         code = BAND
     out[0], out[1] = best[0], best[1]
     return code
