@@ -20,6 +20,10 @@ def portable(q: np.ndarray) -> np.ndarray:
     return np.round(q, 10)
 
 
+#: Caps (m) above which :meth:`ArmScenario.obstacle_distance` skips the sphere bound: in the
+#: cabinet it is rarely that clear, so the pass would only add its cost.
+SPHERE_CAP_USEFUL = 0.2
+
 GRIPPER = rb.Part("gripper", "box", (0.035, 0.045, 0.05), (0.0, 0.0, 0.05))   # a 2-finger gripper's body, 10 cm long
 
 
@@ -89,6 +93,8 @@ class ArmScenario(Scenario):
         colliding (on cup-v1 a valid reference path reaches a bound of −22 mm). Where the sphere
         model's lower bound already reaches ``cap`` the answer is ``cap`` without pybullet."""
         q = as_batch(q, self.dim)
+        if cap > SPHERE_CAP_USEFUL:          # the bound almost never reaches such a cap: pybullet only
+            return self.motion_certifier.signed_distances(q, cap)
         out = np.minimum(self.spheres.distances(q, cap).min(axis=1), cap)
         near = out < cap          # the sphere bound proves the cap elsewhere
         if near.any():
