@@ -622,56 +622,78 @@ def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 
 # ------------------------------------------------------------------------------ the ids
 class ChainL4(ChainScenario):
+    """OMPL's implicit chain: 4 balls (ambient 12), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l4-w2-e1-v1", 4, 2, 1
     query_sha256 = "a4e46e38b16a502f3a7af8f0d8da5783c743db27e69af40221081c27e2f747f7"
 
 
 class ChainL5(ChainScenario):
+    """OMPL's implicit chain: 5 balls (ambient 15), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l5-w2-e1-v1", 5, 2, 1
     query_sha256 = "66188118bbf14f322f120033b761b78ccd919bc750c482657840f92d711217c4"
 
 
 class ChainL5E2(ChainScenario):
+    """OMPL's implicit chain: 5 balls (ambient 15), 2 walls, 2 extra equations."""
+
     id, links, n_walls, extra = "chain-l5-w2-e2-v1", 5, 2, 2
     query_sha256 = "667ef3376014675d591196805d303369502f7e3e8877ca00bcb111748e81472e"
 
 
 class ChainL5E3(ChainScenario):
+    """OMPL's implicit chain: 5 balls (ambient 15), 2 walls, 3 extra equations."""
+
     id, links, n_walls, extra = "chain-l5-w2-e3-v1", 5, 2, 3
     query_sha256 = "a184d1c53ab55af081bfa055cfaa7e81ef82d9711c090ef97b8b6451995053f5"
 
 
 class ChainL5E4(ChainScenario):
+    """OMPL's implicit chain: 5 balls (ambient 15), 2 walls, 4 extra equations."""
+
     id, links, n_walls, extra = "chain-l5-w2-e4-v1", 5, 2, 4
     query_sha256 = "f5edea8218e138384e9b0021be30e111b3127cf970440b4da6d504f839751f13"
 
 
 class ChainL6(ChainScenario):
+    """OMPL's implicit chain: 6 balls (ambient 18), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l6-w2-e1-v1", 6, 2, 1
     query_sha256 = "5d1e5a6772a3c657073aff1cffef9997be8a384903f343fce0d6024b0a8c0cfb"
 
 
 class ChainL8(ChainScenario):
+    """OMPL's implicit chain: 8 balls (ambient 24), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l8-w2-e1-v1", 8, 2, 1
     query_sha256 = "fd6016afd8b2d4e1d3ea2917e7e2d0f9ff66f2aa26f417287fe1f93ea782babb"
 
 
 class ChainL12(ChainScenario):
+    """OMPL's implicit chain: 12 balls (ambient 36), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l12-w2-e1-v1", 12, 2, 1
     query_sha256 = "b1ac2694985017be1f808b21a361c58b14b02df323e78c18caddf9d7a3a8b878"
 
 
 class ChainL16(ChainScenario):
+    """OMPL's implicit chain: 16 balls (ambient 48), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l16-w2-e1-v1", 16, 2, 1
     query_sha256 = "dd6a20485cd517f084e15495b48c95a22a00bfac394f70d2c9274fad79709851"
 
 
 class ChainL20(ChainScenario):
+    """OMPL's implicit chain: 20 balls (ambient 60), 2 walls, 1 extra equation."""
+
     id, links, n_walls, extra = "chain-l20-w2-e1-v1", 20, 2, 1
     query_sha256 = "778852fa91bd3e0895a4a4d7bc60b40fa4f7506d8aafd5ccdf58023c6be985c6"
 
 
 class ParallelL3C4(ParallelScenario):
+    """OMPL's parallel mechanism: 4 chains of 3 balls (ambient 36) sharing a platform."""
+
     id, links, n_chains = "parallel-l3-c4-v1", 3, 4
     query_sha256 = "aa002955df5e0b5765d92b72d82d456a94078a966ac0ac4006aeca8b58443156"
 
