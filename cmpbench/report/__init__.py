@@ -77,9 +77,10 @@ def path_pictures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
     """Per scenario (its first group), every planner's path on one query — the one the most
     planners solved (first such in query order) — one panel or row per planner, PNG and PDF."""
     from cmpbench.registry import make_scenario
-    from cmpbench.results import read_paths, row_key
+    from cmpbench.rescore import stored_paths
+    from cmpbench.results import row_key
 
-    paths = read_paths(directory)
+    paths = stored_paths(directory)   # a run's paths.jsonl, or a published directory's archive
     written = []
     for name, rows in figure_cells(runs):
         scenario_id = rows["scenario"].iloc[0]

@@ -117,6 +117,10 @@ def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] 
     for k in range(n):
         ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
         background(ax)
+        # The background (thousands of manifold samples or mesh faces) goes into the PDF as an
+        # image, the paths stay vectors: a republished report then weighs a fraction as much.
+        for artist in [*ax.collections, *ax.patches]:
+            artist.set_rasterized(True)
         if paths:
             draw_paths_3d(ax, [paths[k]], axes=axes, first_color=first_color + k)
         if limits is not None:
@@ -136,7 +140,7 @@ def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] 
     if title:  # above the panels' own titles (the tight crop keeps it)
         fig.suptitle(title, fontsize=9, y=1.0 + 0.2 / fig.get_figheight())
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=200, bbox_inches="tight", metadata=reproducible_metadata(file))
+    fig.savefig(file, dpi=150, bbox_inches="tight", metadata=reproducible_metadata(file))
     plt.close(fig)
 
 
