@@ -187,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="tables and figures from a results directory")
     rep.add_argument("results")
     rep.add_argument("--paper", action="store_true", help="add the paper's reported values beside ours")
-    rep.add_argument("--html", action="store_true", help="also write report/index.html, one self-contained page")
+    rep.add_argument("--html", action="store_true", help="also write report/index.html, one page that links the figures and CSV files beside it")
     rep.set_defaults(fn=_report)
     v = sub.add_parser("validate", help="re-score stored paths without planning")
     v.add_argument("results")
