@@ -63,7 +63,8 @@ class CNTFieldsConfig:
     guard_jump: float = 20.0             # a loss above guard_jump × recent median is a jump
     guard_max_retries: int = 8
     loss_normalise: bool = False         # P-NTFields: divide the loss by the previous epoch's
-    threads: int = 1                     # torch threads while training
+    threads: int = 2                     # torch threads while training: both cores of a 2-core CPU
+                                         # (1 when other jobs share it); the count changes only float rounding
     seed: int = 0
     # ---- planning (paper eq. 14)
     alpha: float = 0.02
