@@ -52,11 +52,20 @@ def test_power_law_times_give_their_exponent_exactly(runs):
     assert fit.loc["fading", "exponent"] == pytest.approx(2.0, abs=1e-12)
     assert (fit.loc["fading", "dim_min"], fit.loc["fading", "dim_max"]) == (12, 18)
     assert fit.loc["cntfields", "note"].startswith("n/a: 1 dimension(s)")
+    assert fit.loc["cube", "note"] == "" and fit.loc["fading", "note"] == ""
     # Failures count in the success rate; the skipped row does not.
     cube = table[table["config"] == "cube"]
     assert (cube["n"] == 6).all() and (cube["success_rate_pct"] == 100).all()
     fading = table[(table["config"] == "fading") & (table["links"] == 8)].iloc[0]
     assert fading["success_rate_pct"] == pytest.approx(100 / 6)
+
+
+def test_a_fit_across_failing_dimensions_says_so(runs):
+    gap = runs.copy()
+    gap.loc[(gap["config"] == "cube") & (gap["scenario"] == "chain-l6-w2-e1-v1"), "status"] = "timeout"
+    fit = exponents(per_dimension(chain_rows(gap))).set_index("config")
+    assert fit.loc["cube", "exponent"] == pytest.approx(3.0, abs=1e-12)
+    assert fit.loc["cube", "note"] == "fit skips dim 18 (below 50 % success)"
 
 
 def test_learned_planner_sizes_without_rows_are_named_with_the_recorded_reason(runs):

@@ -93,6 +93,9 @@ def growth_exponent(table: pd.DataFrame) -> dict:
     resid = y - (slope * x + intercept)
     spread = float(((y - y.mean()) ** 2).sum())
     rec.update(exponent=float(slope), r2=1 - float((resid ** 2).sum()) / spread if spread > 0 else 1.0)
+    gaps = sorted(int(d) for d in set(table["dim"]) - set(fit["dim"]) if dims.min() < d < dims.max())
+    if gaps:   # the fit spans dimensions where the planner mostly failed: say so beside the number
+        rec["note"] = f"fit skips dim {', '.join(map(str, gaps))} (below {FIT_MIN_SUCCESS_PCT:.0f} % success)"
     return rec
 
 
@@ -144,10 +147,10 @@ def display(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def _exponent_text(r: dict) -> str:
-    if r["note"]:
+    if math.isnan(r["exponent"]):
         return r["note"]
-    return (f"k = {r['exponent']:.2f} (R² {r['r2']:.2f}) over dim {r['dim_min']}–{r['dim_max']}, "
-            f"{r['points']} dimensions")
+    return (f"k = {r['exponent']:.2f} (R² {r['r2']:.2f}) over dim {int(r['dim_min'])}–{int(r['dim_max'])}, "
+            f"{r['points']} dimensions" + (f"; {r['note']}" if r["note"] else ""))
 
 
 # ----------------------------------------------------------------------------- learned planners
@@ -235,9 +238,10 @@ def write_scaling(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
         tex.append(to_latex(display(table), caption=f"{name}: success and median planning time [IQR] against "
                             f"ambient dimension (budget {budgets} s per query)", label=f"tab:scaling-{name}",
                             group_column="planner"))
-        shown = fit.assign(k=[_exponent_text(r) if r["note"] else f"{r['exponent']:.2f}" for r in fit.to_dict("records")],
-                           dims=[f"{a}–{b}" if a is not None and not pd.isna(a) else "–"
-                                 for a, b in zip(fit["dim_min"], fit["dim_max"])])
+        shown = fit.assign(k=[r["note"] if math.isnan(r["exponent"]) else f"{r['exponent']:.2f}"
+                              for r in fit.to_dict("records")],
+                           dims=["–" if math.isnan(r["exponent"]) else f"{int(r['dim_min'])}–{int(r['dim_max'])}"
+                                 + (" (gaps)" if r["note"] else "") for r in fit.to_dict("records")])
         tex.append(to_latex(shown[["config", "k", "dims"]].rename(columns={"config": "planner", "k": "exponent k",
                                                                            "dims": "dimensions fitted"}),
                             caption=f"{name}: growth exponent k of median time to success, time ∝ dim^k",
