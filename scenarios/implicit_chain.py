@@ -704,6 +704,8 @@ def _render(sc: BallMechanism, paths, file, title, labels) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from cmpbench.report.figures import reproducible_metadata
+
     fig = plt.figure(figsize=(5.5, 4.5))
     ax = fig.add_subplot(projection="3d")
     if isinstance(sc, ChainScenario):
@@ -736,5 +738,5 @@ def _render(sc: BallMechanism, paths, file, title, labels) -> None:
     if labels:
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    fig.savefig(file, dpi=80)
+    fig.savefig(file, dpi=80, metadata=reproducible_metadata(file))   # no date: reports stay byte-stable
     plt.close(fig)
