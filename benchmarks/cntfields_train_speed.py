@@ -1,4 +1,4 @@
-"""Pairs per second of one C-NTFields training step, before and after the forward-mode rewrite.
+"""Pairs per second of one C-NTFields training step, before and after the training-speed rewrite.
 
 One step is what ``cmpbench train cntfields`` runs per batch: forward pass with the field's
 exact input derivatives, the isotropic loss (paper eq. 13), backward pass and AdamW step. It

@@ -31,8 +31,8 @@ from cmpbench.planners.cntfields.loop import bidirectional_descent
 from cmpbench.planners.cntfields.model import TimeField
 
 CHECKPOINT_FORMAT = 1
-#: Pairs per forward/backward pass in :func:`train_step` (chosen by
-#: ``benchmarks/cntfields_train_speed.py``: larger chunks were no faster per pair).
+#: Pairs per forward/backward pass in :func:`train_step`: batch 4000 in chunks of 250 to 4000
+#: trained equally fast per pair; the chunks only bound the step's memory at larger batches.
 TRAIN_CHUNK = 2000
 log = logging.getLogger(__name__)
 
