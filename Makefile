@@ -34,11 +34,7 @@ bench: install
 	$(MAKE) --no-print-directory publish
 
 publish:
-	$(PY) -m cmpbench report $(BENCH_DIR) --paper --html
-	$(PY) -m cmpbench export $(BENCH_DIR)
-	rm -rf results/paper && mkdir -p results/paper
-	cp -r $(addprefix $(BENCH_DIR)/,runs.csv manifest.json benchmark.db report) results/paper/
-	$(PY) -m cmpbench.rescore archive $(BENCH_DIR) results/paper/paths
+	$(MAKE) --no-print-directory publish-suite SUITE=paper FROM=$(BENCH_DIR)
 	$(PY) scripts/readme_tables.py results/paper README.md
 
 # `make bench-all`: every shipped suite (cmpbench/suites/*.yaml but the installation check
@@ -53,13 +49,16 @@ bench-all: install
 	  else $(MAKE) --no-print-directory publish-suite SUITE=$$s || exit 1; fi; \
 	done
 
+# One recipe publishes every suite: build/<suite> (or FROM=dir) -> results/<suite>/ with its
+# report (the paper suite's adds the paper comparison), runs, manifest, database and paths archive.
 SUITE ?= paper
+FROM  ?= build/$(SUITE)
 publish-suite:
-	$(PY) -m cmpbench report build/$(SUITE) --html
-	$(PY) -m cmpbench export build/$(SUITE)
+	$(PY) -m cmpbench report $(FROM) $(if $(filter paper,$(SUITE)),--paper) --html
+	$(PY) -m cmpbench export $(FROM)
 	rm -rf results/$(SUITE) && mkdir -p results/$(SUITE)
-	cp -r $(addprefix build/$(SUITE)/,runs.csv manifest.json benchmark.db report) results/$(SUITE)/
-	$(PY) -m cmpbench.rescore archive build/$(SUITE) results/$(SUITE)/paths
+	cp -r $(addprefix $(FROM)/,runs.csv manifest.json benchmark.db report) results/$(SUITE)/
+	$(PY) -m cmpbench.rescore archive $(FROM) results/$(SUITE)/paths
 
 report: install
 	$(PY) -m cmpbench report results/paper --paper
