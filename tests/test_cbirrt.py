@@ -111,7 +111,15 @@ def test_bad_parameters_are_named(bad):
         make_planner("cbirrt", **bad)
 
 
-@pytest.mark.parametrize("scenario_id", scenarios.ids())
+def _one_per_family(ids):
+    """Every scenario, but one member of each dial family (chain lengths and extras, maze sizes):
+    the dials change a problem's size, not the code a planner runs through, and each id of a
+    family is checked on its own in its scenario tests."""
+    keep = {"chain": "chain-l5-w2-e1-v1", "torus-maze": "torus-maze-n4-v1"}
+    return [sid for sid in ids if not any(sid.startswith(f"{family}-") and sid != rep for family, rep in keep.items())]
+
+
+@pytest.mark.parametrize("scenario_id", _one_per_family(scenarios.ids()))
 def test_conformance_on_every_scenario(scenario_id, one_torch_thread):
     check_planner(make_planner("cbirrt", shortcut_iterations=0), scenario_id, budget_s=5.0)
 

@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Path3DCollection  # noqa: E402
 
 from cmpbench.report.tables import EXCLUDED  # noqa: E402
 
@@ -119,8 +120,10 @@ def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] 
         background(ax)
         # The background (thousands of manifold samples or mesh faces) goes into the PDF as an
         # image, the paths stay vectors: a republished report then weighs a fraction as much.
+        # (matplotlib cannot rasterize 3-D scatter collections; those stay vectors.)
         for artist in [*ax.collections, *ax.patches]:
-            artist.set_rasterized(True)
+            if not isinstance(artist, Path3DCollection):
+                artist.set_rasterized(True)
         if paths:
             draw_paths_3d(ax, [paths[k]], axes=axes, first_color=first_color + k)
         if limits is not None:
