@@ -25,6 +25,9 @@ from cmpbench.types import CmpbenchError
 PREAMBLE = r"""\documentclass[10pt]{article}
 \usepackage{booktabs}
 \usepackage{graphicx}
+% A split table is many floats in a row with no text between them to flush them: let LaTeX hold
+% more than its default 18 (\extrafloats is in the LaTeX kernel since 2015).
+\extrafloats{500}
 \begin{document}
 """
 
