@@ -45,6 +45,13 @@ extension of a few hundred slow projections (door-v1's take milliseconds each) o
 budget by up to 19 s, so past the deadline the callbacks fail at once (validity false, ``F``
 NaN, ``project`` false) and the iteration unwinds.
 
+**Range.** RRT-Connect's longest extension is OMPL's default (``range=0``: 20 % of the
+ambient space's extent) unless given. ``range="rho_s"`` is what OMPL's constrained-planning
+demos (``ConstrainedPlanningCommon.h``) give RRT-Connect on the atlas and tangent-bundle spaces:
+the atlas's sampling radius ``ρ_s = ρ / (1 − exploration)^{1/k}`` (``k`` the manifold's
+dimension), a fraction of a unit; the projected space keeps OMPL's default there. With the
+default, one extension on a 60-dimensional chain may run 37 units of charts and projections.
+
 **Output path and ``delta``.** ``PathGeometric.interpolate()`` on a constrained space returns
 the discrete geodesics that OMPL's motion validator checked: states ``delta`` apart along the
 manifold, each projected and validity-checked. Those states (``[T, m]``) are the waypoints.
@@ -274,7 +281,7 @@ class _OMPLConstrainedPlanner(Planner):
     _max_goals: ClassVar[int | None] = None
 
     def __init__(self, *, space: str = "projected", delta: float | None = None, lambda_: float = 2.0,
-                 tolerance: float | None = None, max_iterations: int = 50, range: float = 0.0,
+                 tolerance: float | None = None, max_iterations: int = 50, range: float | str = 0.0,
                  epsilon: float = 0.05, rho: float = 0.25, exploration: float = 0.75,
                  alpha: float = math.pi / 8, max_charts: int = 200, separated: bool = True,
                  simplify: bool = False, n_transitions: int = 8, projection: str = "scenario",
@@ -286,12 +293,15 @@ class _OMPLConstrainedPlanner(Planner):
         if motion_validator not in MOTION_VALIDATORS:
             raise CmpbenchError(f"unknown motion_validator {motion_validator!r}; use one of "
                                 f"{', '.join(MOTION_VALIDATORS)}")
+        if isinstance(range, str) and range != "rho_s":
+            raise CmpbenchError(f"range {range!r}: give a number (0 for OMPL's default) or 'rho_s' (the atlas's "
+                                "sampling radius, as OMPL's demos set for the atlas and tangent-bundle spaces)")
         self.space = space
         self.delta = delta                  # step of discrete geodesics; None: see module doc
         self.lambda_ = lambda_              # max ratio of geodesic to straight-line length
         self.tolerance = tolerance          # ‖F‖ accepted as on the manifold; None: see module doc
         self.max_iterations = max_iterations  # Newton iterations per projection
-        self.range = range                  # RRT-Connect's max extension; 0 = OMPL's (20 % of the extent)
+        self.range = range                  # RRT-Connect's max extension; 0 = OMPL's (20 % of the extent); "rho_s": the demos
         self.epsilon = epsilon              # atlas: max distance of a chart from the manifold
         self.rho = rho                      # atlas: chart radius
         self.exploration = exploration      # atlas: share of samples that grow the frontier
@@ -323,7 +333,7 @@ class _OMPLConstrainedPlanner(Planner):
         extras: dict[str, Any] = {"space": self.space, "segments": []}
 
         def solve_piece(source, current, goals):
-            path, info = self._plan(source, current, goals[: self._max_goals], deadline)
+            path, info = self._plan(source, current, goals[: self._max_goals], deadline, budget.max_iterations)
             extras["segments"].append(info)
             if path is None:
                 return None, f"OMPL {info['status']}"
@@ -357,9 +367,19 @@ class _OMPLConstrainedPlanner(Planner):
         extras["shortcuts"] = extras.get("shortcuts", 0) + taken
         return path
 
-    def _plan(self, source: Any, start: np.ndarray, goals: np.ndarray, deadline: float):
+    def _range(self, css) -> float:
+        """The planner's range: 0 (OMPL's default), a number, or the atlas's ``ρ_s`` where
+        ``range="rho_s"`` (module doc; OMPL's default on the projected space, as the demos)."""
+        if self.range != "rho_s":
+            return float(self.range)
+        return css.getRho_s() if self.space != "projected" else 0.0
+
+    def _plan(self, source: Any, start: np.ndarray, goals: np.ndarray, deadline: float,
+              max_iterations: int | None = None):
         """One OMPL problem on ``source``'s constraint: ``start`` to any of ``goals``. Returns the
-        interpolated path ``[T, m]`` (or None) and a dict of what happened."""
+        interpolated path ``[T, m]`` (or None) and a dict of what happened. ``max_iterations``
+        (the budget's cap) also ends the search after that many evaluations of the termination
+        condition, which the planners make once per iteration."""
         sc = self.scenario
         own = self.projection == "scenario" and _has_own_project(source)
         constraint_cls = _ClosedFormConstraint if own else _RowsConstraint
@@ -409,12 +429,21 @@ class _OMPLConstrainedPlanner(Planner):
                 css.anchorChart(state)
         ss.setStartState(start_state)
         ss.setGoal(goal_region)
-        ss.setPlanner(self._make_planner(ss, csi))
+        ss.setPlanner(self._make_planner(ss, csi, self._range(css)))
         ss.setup()
         t0 = time.perf_counter()
         self._deadline[0] = deadline
-        status = ss.solve(ob.timedPlannerTerminationCondition(max(0.0, deadline - t0)))
+        ptc = ob.timedPlannerTerminationCondition(max(0.0, deadline - t0))
+        evaluations = [0]
+        if max_iterations is not None:
+            def capped() -> bool:
+                evaluations[0] += 1
+                return evaluations[0] > max_iterations
+            ptc = ob.plannerOrTerminationCondition(ptc, ob.PlannerTerminationCondition(capped))
+        status = ss.solve(ptc)
         info: dict[str, Any] = {"status": status.asString(), "solve_s": time.perf_counter() - t0}
+        if max_iterations is not None:
+            info["iterations"] = evaluations[0]
         path = None
         if ss.haveExactSolutionPath():
             if self.simplify and deadline > time.perf_counter():
@@ -444,10 +473,10 @@ class OMPLRRTConnect(_OMPLConstrainedPlanner):
 
     id = "ompl-rrtconnect"
 
-    def _make_planner(self, ss, csi):
+    def _make_planner(self, ss, csi, range_: float):
         planner = og.RRTConnect(csi)
-        if self.range > 0:
-            planner.setRange(self.range)
+        if range_ > 0:
+            planner.setRange(range_)
         return planner
 
 
@@ -464,7 +493,7 @@ class OMPLPRM(_OMPLConstrainedPlanner):
     id = "ompl-prm"
     _max_goals = 1
 
-    def _make_planner(self, ss, csi):
+    def _make_planner(self, ss, csi, range_: float):
         objective = ob.PathLengthOptimizationObjective(csi)
         objective.setCostThreshold(ob.Cost(math.inf))
         ss.setOptimizationObjective(objective)

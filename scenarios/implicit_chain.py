@@ -199,6 +199,52 @@ def _jacobian_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar,
 
 
 @numba.njit(cache=True)
+def _project_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar, tol, max_iter):
+    """OMPL's ``Constraint::project`` on one state, in place: Newton with minimum-norm steps
+    ``J⁺F = Jᵀ(JJᵀ)⁻¹F`` (its ``jacobiSvd().solve``; ``JJᵀ`` gets ``10⁻¹²·I`` against a
+    rank-deficient ``J``, as :meth:`BallMechanism._newton`) while ``‖F‖ ≥ tol``, at most
+    ``max_iter`` steps; whether ``‖F‖ < tol`` at the end (False once a step leaves the reals).
+    Loops, not LAPACK: at these sizes its call overhead is most of the cost."""
+    k, m = len(norm_c) + linear.shape[0] + coplanar.shape[0], len(q)
+    f, jac, gram, low, y = np.empty(k), np.empty((k, m)), np.empty((k, k)), np.zeros((k, k)), np.empty(k)
+    _rows_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar, f)
+    done = 0
+    while f @ f >= tol * tol and done < max_iter:
+        done += 1
+        _jacobian_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar, jac)
+        for i in range(k):                      # JJᵀ + 1e-12 I, then its Cholesky factor
+            for j in range(i + 1):
+                s = 1e-12 if i == j else 0.0
+                for c in range(m):
+                    s += jac[i, c] * jac[j, c]
+                gram[i, j] = s
+        for i in range(k):
+            for j in range(i + 1):
+                s = gram[i, j]
+                for c in range(j):
+                    s -= low[i, c] * low[j, c]
+                if i == j:
+                    low[i, i] = np.sqrt(s) if s > 0 else np.nan
+                else:
+                    low[i, j] = s / low[j, j]
+        for i in range(k):                      # y = (LLᵀ)⁻¹ f
+            s = f[i]
+            for c in range(i):
+                s -= low[i, c] * y[c]
+            y[i] = s / low[i, i]
+        for i in range(k - 1, -1, -1):
+            s = y[i]
+            for c in range(i + 1, k):
+                s -= low[c, i] * y[c]
+            y[i] = s / low[i, i]
+        for i in range(k):                      # q -= Jᵀ y
+            for c in range(m):
+                q[c] -= y[i] * jac[i, c]
+        _rows_one(q, nz_row, nz_ball, nz_coef, offset, norm_c, linear, coplanar, f)
+    return f @ f < tol * tol
+
+
+@numba.njit(cache=True)
 def _free_one(q, n_balls, walls, wall_shell):
     """:meth:`BallMechanism.collision_free` of one state (the same tests, in loops)."""
     for i in range(n_balls):
@@ -229,7 +275,7 @@ class BallMechanism(Scenario):
     quadruples ``[R₃, 4]``; ``bounds`` and ``walls`` (``[W, 3]``: centre ``x``, half thickness, side
     ``±1``) with ``wall_shell`` (the least ``‖p‖`` at which a ball meets them)."""
 
-    capabilities = frozenset({"implicit_constraint", "obstacles"})
+    capabilities = frozenset({"implicit_constraint", "obstacles", "own_projection"})
     hard_count = 10
     walk_drift = 0.0
 
@@ -251,10 +297,14 @@ class BallMechanism(Scenario):
                      np.ascontiguousarray(self.linear.reshape(-1, self.dim), dtype=np.float64),
                      np.ascontiguousarray(self.coplanar, dtype=np.int64))
         # Compile (or load from numba's cache) the one-state kernels now, not inside a planner's budget.
-        probe = np.ones(self.dim)
-        _rows_one(probe, *self._one, np.empty(self.constraint_dim))
-        _jacobian_one(probe, *self._one, np.empty((self.constraint_dim, self.dim)))
-        _free_one(probe, self.n_balls, self.walls, self.wall_shell)
+        # OMPL hands its callbacks read-only views, a type of their own to numba: both kinds.
+        frozen = np.ones(self.dim)
+        frozen.setflags(write=False)
+        for probe in (np.ones(self.dim), frozen):
+            _rows_one(probe, *self._one, np.empty(self.constraint_dim))
+            _jacobian_one(probe, *self._one, np.empty((self.constraint_dim, self.dim)))
+            _free_one(probe, self.n_balls, self.walls, self.wall_shell)
+        _project_one(np.ones(self.dim), *self._one, 1e-4, 1)
 
     # ------------------------------------------------------------------------ rows
     def _vectors(self, q):
@@ -316,6 +366,14 @@ class BallMechanism(Scenario):
             jac.append(rows.reshape(n, len(self.coplanar), 3 * nb))
         out = np.concatenate(jac, axis=1)
         return out[0] if single else out
+
+    def project(self, q: np.ndarray, *, tol: float | None = None, max_iter: int = 50) -> tuple[np.ndarray, bool]:
+        """The Gauss–Newton projection of :meth:`Scenario.project` (OMPL's), compiled: one call
+        per projection instead of two per Newton step, which is what OMPL's projected space
+        and ``cbirrt`` spend most of their time on."""
+        q = np.array(q, dtype=np.float64).reshape(self.dim)
+        ok = _project_one(q, *self._one, self.tolerance * 1e-3 if tol is None else tol, max_iter)
+        return q, bool(ok)
 
     def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
         """``‖F(q)‖₂``, the residual norm (no closed-form distance exists)."""

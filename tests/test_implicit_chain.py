@@ -277,3 +277,42 @@ def test_certified_segments_pass_a_dense_check(scenario_id):
         dense = a[seg] + t[:, None] * (b[seg] - a[seg])
         bad = ~sc.is_valid(dense) | (sc.manifold_distance(dense) > sc.tolerance)
         assert not bad.any(), f"false accepts: segments {np.unique(seg[bad])}"
+
+
+# ------------------------------------------------------------------------- projection
+@pytest.mark.parametrize("scenario_id", ["chain-l5-w2-e4-v1", "chain-l20-w2-e1-v1", "parallel-l3-c4-v1"])
+def test_compiled_projection_equals_the_generic_gauss_newton(scenario_id):
+    """The compiled ``project`` is :meth:`Scenario.project`'s iteration: from states up to 0.3
+    off the manifold both converge, to the same state (at a tolerance of 1e-10, where the last
+    step's rounding no longer matters); a state that is not a number does not converge."""
+    from cmpbench.scenario import Scenario
+
+    sc = make_scenario(scenario_id)
+    rng = np.random.default_rng(6)
+    q = sc.sample_on_manifold(40, rng)
+    q += rng.uniform(0.0, 0.3, size=(40, 1)) * rng.normal(size=q.shape) / np.sqrt(sc.dim)
+    for x in q:
+        ours, ok = sc.project(x, tol=1e-10)
+        ref, ref_ok = Scenario.project(sc, x, tol=1e-10)
+        assert ok and ref_ok and np.linalg.norm(sc.constraint(ours)) < 1e-10
+        assert np.abs(ours - ref).max() < 1e-8
+    assert not sc.project(np.full(sc.dim, np.nan))[1]
+
+
+def test_ompl_range_rho_s_is_the_atlas_sampling_radius():
+    """``range="rho_s"`` gives RRT-Connect the atlas's ρ_s = ρ / (1 − exploration)^{1/k}, as
+    OMPL's constrained demos do, and OMPL's default (0) on the projected space."""
+    from cmpbench.registry import make_planner
+    from cmpbench.types import CmpbenchError
+
+    sc = make_scenario("chain-l5-w2-e1-v1")
+    k = sc.dim - sc.constraint_dim
+    ambient = ob.RealVectorStateSpace(sc.dim)
+    atlas = ob.AtlasStateSpace(ambient, DemoChain(sc.links, sc.extra))
+    atlas.setRho(0.25)
+    atlas.setExploration(0.75)
+    for space, expected in (("atlas", 0.25 / 0.25 ** (1 / k)), ("projected", 0.0)):
+        assert make_planner("ompl-rrtconnect", space=space, range="rho_s")._range(atlas) == pytest.approx(expected)
+    assert make_planner("ompl-rrtconnect", space="atlas", range=0.7)._range(atlas) == 0.7
+    with pytest.raises(CmpbenchError, match="rho_s"):
+        make_planner("ompl-rrtconnect", space="atlas", range="rho")
