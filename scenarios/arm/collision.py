@@ -31,16 +31,24 @@ import numba
 import numpy as np
 
 FREE, COLLIDING, BAND, OUT_OF_BOUNDS = 0, 1, 2, 3
-#: Outer spheres per cluster: a link's spheres are ordered along its long axis and tested in
-#: runs of this many behind one ball around them.
-GROUP = 12
+#: Coarse balls per link: its outer spheres, ordered along its long axis, in this many runs, each
+#: held by one ball; the first, cheap test of every pair.
+COARSE = 4
 #: Inner-sphere overlap (m) taken as proof of a collision (pybullet's contact test has µm noise).
 DEPTH = 1e-4
-#: Growth of the hulls in the separating-axis test (m): pybullet's collision margin (1 mm) and
-#: rounding, and the 0.04 mm by which a 64-gon misses a cylinder.
+#: Growth of the hulls in the nesting test (m): the shapes' margin (1 mm) and rounding, and the
+#: 0.04 mm by which a 64-gon misses a cylinder.
 HULL_PAD = 0.0015
-#: Depth (m) of a hull vertex inside a box taken as proof of a collision.
-VERTEX_DEPTH = 0.002
+#: Half-width (m) of the undecided band of the exact test around contact: the exact checker's
+#: own rounding near contact is far below it, and only states this close to contact go to it.
+EPS = 2e-5
+#: Subtracted from the exact distance bounds (m): the exact checker's float slack (10 µm) and ours.
+SLACK = 2e-5
+#: Precision (m) to which distances are computed (their lower bound is used).
+DISTANCE_TOL = 1e-6
+#: Bullet's collision margin (m): meshes collide as their hull grown by it; primitives keep
+#: their size, with edges rounded by it (a core shrunk by it, grown by it).
+MARGIN = 0.001
 #: Directions of the links' outer polytopes (link frames): the axes and 64 Fibonacci directions, ±.
 _HALF = np.concatenate([np.eye(3), np.stack([np.sqrt(1 - (1 - (2 * np.arange(64) + 1) / 64) ** 2)
                                              * np.cos(np.pi * (1 + 5 ** 0.5) * (np.arange(64) + 0.5)),
@@ -129,116 +137,8 @@ def _outside_hull(p, rot, pos, link, dirs, hsup):
 
 
 @numba.njit(cache=True)
-def _separated(rot, pos, link, box, hverts, hstart, dirs, hsup):
-    """Separating-axis proof that the link's hull grown by ``HULL_PAD`` misses the box: along the
-    box's axes (hull vertices projected) or the link's directions (precomputed supports)."""
-    if hstart[link] == hstart[link + 1]:
-        return False
-    dx, dy, dz = pos[link, 0] - box[0], pos[link, 1] - box[1], pos[link, 2] - box[2]
-    for k in range(3):
-        bx, by, bz = box[3 + k], box[6 + k], box[9 + k]                  # box axis k (world)
-        ux = rot[link, 0, 0] * bx + rot[link, 1, 0] * by + rot[link, 2, 0] * bz  # in the link frame
-        uy = rot[link, 0, 1] * bx + rot[link, 1, 1] * by + rot[link, 2, 1] * bz
-        uz = rot[link, 0, 2] * bx + rot[link, 1, 2] * by + rot[link, 2, 2] * bz
-        off = bx * dx + by * dy + bz * dz
-        lo, hi = 1e300, -1e300
-        for v in range(hstart[link], hstart[link + 1]):
-            t = ux * hverts[v, 0] + uy * hverts[v, 1] + uz * hverts[v, 2]
-            lo, hi = min(lo, t), max(hi, t)
-        if lo + off > box[12 + k] + HULL_PAD or hi + off < -box[12 + k] - HULL_PAD:
-            return True
-    for d in range(dirs.shape[0]):
-        ux = rot[link, 0, 0] * dirs[d, 0] + rot[link, 0, 1] * dirs[d, 1] + rot[link, 0, 2] * dirs[d, 2]
-        uy = rot[link, 1, 0] * dirs[d, 0] + rot[link, 1, 1] * dirs[d, 1] + rot[link, 1, 2] * dirs[d, 2]
-        uz = rot[link, 2, 0] * dirs[d, 0] + rot[link, 2, 1] * dirs[d, 1] + rot[link, 2, 2] * dirs[d, 2]
-        reach = 0.0                                                       # the box's support along u
-        for k in range(3):
-            reach += box[12 + k] * abs(ux * box[3 + k] + uy * box[6 + k] + uz * box[9 + k])
-        # link ⊂ {u·x ≤ h(g) + u·p}; box ⊂ {u·x ≥ u·c − reach}
-        if hsup[link, d] + ux * dx + uy * dy + uz * dz + HULL_PAD < -reach:
-            return True
-    return False
-
-
-@numba.njit(cache=True)
-def _pairs_separated(rot, pos, a, b, hverts, hstart, dirs, hsup):
-    """Separating-axis proof that two links' hulls, each grown by ``HULL_PAD``, are apart: along
-    the directions of the link with more hull vertices (its supports), against the vertices of
-    the other."""
-    if hstart[a + 1] - hstart[a] < hstart[b + 1] - hstart[b]:
-        a, b = b, a
-    if hstart[b] == hstart[b + 1] or hsup[a, 0] == -np.inf:
-        return False
-    for d in range(dirs.shape[0]):
-        ux = rot[a, 0, 0] * dirs[d, 0] + rot[a, 0, 1] * dirs[d, 1] + rot[a, 0, 2] * dirs[d, 2]
-        uy = rot[a, 1, 0] * dirs[d, 0] + rot[a, 1, 1] * dirs[d, 1] + rot[a, 1, 2] * dirs[d, 2]
-        uz = rot[a, 2, 0] * dirs[d, 0] + rot[a, 2, 1] * dirs[d, 1] + rot[a, 2, 2] * dirs[d, 2]
-        top = hsup[a, d] + ux * pos[a, 0] + uy * pos[a, 1] + uz * pos[a, 2] + 2.0 * HULL_PAD
-        wx = rot[b, 0, 0] * ux + rot[b, 1, 0] * uy + rot[b, 2, 0] * uz       # u in b's frame
-        wy = rot[b, 0, 1] * ux + rot[b, 1, 1] * uy + rot[b, 2, 1] * uz
-        wz = rot[b, 0, 2] * ux + rot[b, 1, 2] * uy + rot[b, 2, 2] * uz
-        low = 1e300
-        base = ux * pos[b, 0] + uy * pos[b, 1] + uz * pos[b, 2] - top
-        for v in range(hstart[b], hstart[b + 1]):
-            t = wx * hverts[v, 0] + wy * hverts[v, 1] + wz * hverts[v, 2] + base
-            if t < low:
-                low = t
-                if low <= 0.0:
-                    break
-        if low > 0.0:
-            return True
-    return False
-
-
-@numba.njit(cache=True)
-def _vertex_in_balls(rot, pos, a, b, hverts, hstart, ic, isph, istart):
-    """Whether a hull vertex of one link lies ``VERTEX_DEPTH`` deep in an inner sphere of the
-    other (inner centres ``ic`` already posed)."""
-    p = np.empty(3)
-    for first, second in ((a, b), (b, a)):
-        for v in range(hstart[first], hstart[first + 1]):
-            _world(rot, pos, first, hverts[v], p)
-            for s in range(istart[second], istart[second + 1]):
-                if (p[0] - ic[s, 0]) ** 2 + (p[1] - ic[s, 1]) ** 2 + (p[2] - ic[s, 2]) ** 2 \
-                        < (isph[s, 3] - VERTEX_DEPTH) ** 2 and isph[s, 3] > VERTEX_DEPTH:
-                    return True
-    return False
-
-
-@numba.njit(cache=True)
-def _vertex_inside(rot, pos, link, box, hverts, hstart):
-    """Whether a hull vertex lies ``VERTEX_DEPTH`` deep inside the box (pybullet's shape holds
-    the hull up to the rounding of primitive corners by its margin, which that depth covers)."""
-    p = np.empty(3)
-    for v in range(hstart[link], hstart[link + 1]):
-        _world(rot, pos, link, hverts[v], p)
-        if _box_sd(p, box) < -VERTEX_DEPTH:
-            return True
-    return False
-
-
-@numba.njit(cache=True)
 def _gap(p, r, q, t):
     return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2) - r - t
-
-
-@numba.njit(cache=True)
-def _clusters(rot, pos, cb, start, link, out, done):
-    """World centres of the link's cluster balls (at each cluster's first index)."""
-    if done[link]:
-        return
-    for g in range(start[link], start[link + 1], GROUP):
-        _world(rot, pos, link, cb[g], out[g])
-    done[link] = True
-
-
-@numba.njit(cache=True)
-def _centres(rot, pos, sph, start, link, out, done):
-    if done[link]:
-        return
-    for s in range(start[link], start[link + 1]):
-        _world(rot, pos, link, sph[s], out[s])
-    done[link] = True
 
 
 @numba.njit(cache=True)
@@ -256,148 +156,294 @@ def _hinged_box(hinged, h, rot, pos, box):
 
 
 @numba.njit(cache=True)
-def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
-           boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, out):
-    """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = outer distance to the static
-    boxes and between the pairs, ``out[1]`` = to the hinged boxes, each capped at ``cap``."""
+def _support_link(rot, pos, link, verts, nstart, nbr, seeds, cube, sharp, start, dx, dy, dz, out):
+    """The vertex of the link's core farthest along the world direction ``d`` (written to
+    ``out``, world), by hill climbing on the hull's edge graph from vertex ``start`` (< 0: from
+    ``seeds``, per octant and main axis of the direction): a linear
+    function on a convex polytope has no local maximum on its graph that is not global, so the
+    walk ends at the maximum. ``sharp``: the core grown by the link's ``cube`` (a box link's
+    margin along its axes: the sharp box). Returns the vertex (the next call's start)."""
+    lx = rot[link, 0, 0] * dx + rot[link, 1, 0] * dy + rot[link, 2, 0] * dz
+    ly = rot[link, 0, 1] * dx + rot[link, 1, 1] * dy + rot[link, 2, 1] * dz
+    lz = rot[link, 0, 2] * dx + rot[link, 1, 2] * dy + rot[link, 2, 2] * dz
+    v = start
+    if v < 0:                  # start at the vertex precomputed for the direction's octant and main axis
+        axis = 0 if abs(lx) >= abs(ly) and abs(lx) >= abs(lz) else (1 if abs(ly) >= abs(lz) else 2)
+        v = seeds[link, (lx < 0.0) * 4 + (ly < 0.0) * 2 + (lz < 0.0), axis]
+    best = lx * verts[v, 0] + ly * verts[v, 1] + lz * verts[v, 2]
+    moved = True
+    while moved:
+        moved = False
+        for k in range(nstart[v], nstart[v + 1]):
+            u = nbr[k]
+            t = lx * verts[u, 0] + ly * verts[u, 1] + lz * verts[u, 2]
+            if t > best:
+                best, v, moved = t, u, True
+    x, y, z = verts[v, 0], verts[v, 1], verts[v, 2]
+    if sharp:
+        for k in range(3):
+            sgn = 1.0 if lx * cube[link, k, 0] + ly * cube[link, k, 1] + lz * cube[link, k, 2] >= 0.0 else -1.0
+            x, y, z = x + sgn * cube[link, k, 0], y + sgn * cube[link, k, 1], z + sgn * cube[link, k, 2]
+    for k in range(3):
+        out[k] = rot[link, k, 0] * x + rot[link, k, 1] * y + rot[link, k, 2] * z + pos[link, k]
+    return v
+
+
+@numba.njit(cache=True)
+def _support_box(box, margin, dx, dy, dz, out):
+    """The corner of the box's core (half extents less ``margin``) farthest along ``d``."""
+    out[0], out[1], out[2] = box[0], box[1], box[2]
+    for k in range(3):
+        ax, ay, az = box[3 + k], box[6 + k], box[9 + k]
+        h = box[12 + k] - margin
+        if ax * dx + ay * dy + az * dz < 0.0:
+            h = -h
+        out[0] += h * ax
+        out[1] += h * ay
+        out[2] += h * az
+
+
+@numba.njit(cache=True)
+def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    return a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+
+
+@numba.njit(cache=True)
+def _closest_on_simplex(w, n, tmp, e):
+    """Reduce the simplex ``w[:n]`` to the smallest face holding its point nearest the origin
+    (every face whose affine nearest point lies strictly inside it is a candidate; single points
+    always are, so the minimum over candidates is the nearest point of the simplex). Returns the
+    new size; the point and its squared norm are left in ``tmp``. ``e`` is scratch."""
+    best, best_mask = 1e300, 1
+    bx, by, bz = 0.0, 0.0, 0.0
+    for mask in range(1, 1 << n):
+        o, k = -1, 0
+        for i in range(n):
+            if mask & (1 << i):
+                if o < 0:
+                    o = i
+                else:
+                    e[k, 0], e[k, 1], e[k, 2] = w[i, 0] - w[o, 0], w[i, 1] - w[o, 1], w[i, 2] - w[o, 2]
+                    k += 1
+        cx, cy, cz = w[o, 0], w[o, 1], w[o, 2]
+        if k > 0:
+            # edges e_j from w[o]; the affine nearest point: (EᵀE) μ = −Eᵀ w[o]
+            g00 = e[0, 0] * e[0, 0] + e[0, 1] * e[0, 1] + e[0, 2] * e[0, 2]
+            r0 = -(e[0, 0] * cx + e[0, 1] * cy + e[0, 2] * cz)
+            m0 = m1 = m2 = 0.0
+            if k == 1:
+                if g00 <= 1e-30:
+                    continue
+                m0 = r0 / g00
+            else:
+                g01 = e[0, 0] * e[1, 0] + e[0, 1] * e[1, 1] + e[0, 2] * e[1, 2]
+                g11 = e[1, 0] * e[1, 0] + e[1, 1] * e[1, 1] + e[1, 2] * e[1, 2]
+                r1 = -(e[1, 0] * cx + e[1, 1] * cy + e[1, 2] * cz)
+                if k == 2:
+                    det = g00 * g11 - g01 * g01
+                    if det <= 1e-14 * g00 * g11 or det <= 1e-60:
+                        continue
+                    m0 = (r0 * g11 - g01 * r1) / det
+                    m1 = (g00 * r1 - g01 * r0) / det
+                else:
+                    g02 = e[0, 0] * e[2, 0] + e[0, 1] * e[2, 1] + e[0, 2] * e[2, 2]
+                    g12 = e[1, 0] * e[2, 0] + e[1, 1] * e[2, 1] + e[1, 2] * e[2, 2]
+                    g22 = e[2, 0] * e[2, 0] + e[2, 1] * e[2, 1] + e[2, 2] * e[2, 2]
+                    r2 = -(e[2, 0] * cx + e[2, 1] * cy + e[2, 2] * cz)
+                    det = _det3(g00, g01, g02, g01, g11, g12, g02, g12, g22)
+                    if det <= 1e-14 * g00 * g11 * g22 or det <= 1e-90:
+                        continue
+                    m0 = _det3(r0, g01, g02, r1, g11, g12, r2, g12, g22) / det
+                    m1 = _det3(g00, r0, g02, g01, r1, g12, g02, r2, g22) / det
+                    m2 = _det3(g00, g01, r0, g01, g11, r1, g02, g12, r2) / det
+            if m0 + m1 + m2 >= 1.0 or m0 <= 0.0 or (k > 1 and m1 <= 0.0) or (k > 2 and m2 <= 0.0):
+                continue
+            cx += m0 * e[0, 0] + m1 * e[1, 0] + m2 * e[2, 0]
+            cy += m0 * e[0, 1] + m1 * e[1, 1] + m2 * e[2, 1]
+            cz += m0 * e[0, 2] + m1 * e[1, 2] + m2 * e[2, 2]
+        nn = cx * cx + cy * cy + cz * cz
+        if nn < best:
+            best, best_mask, bx, by, bz = nn, mask, cx, cy, cz
+    k = 0
+    for i in range(n):
+        if best_mask & (1 << i):
+            w[k, 0], w[k, 1], w[k, 2] = w[i, 0], w[i, 1], w[i, 2]
+            k += 1
+    tmp[0], tmp[1], tmp[2], tmp[3] = bx, by, bz, best
+    return k
+
+
+@numba.njit(cache=True)
+def _gjk(rot, pos, a, b, box, verts, nstart, nbr, seeds, cube, sharp, margin, stop_below, stop_above, tol, scratch):
+    """Gilbert–Johnson–Keerthi distance between link ``a``'s core and link ``b``'s core (``b ≥
+    0``) or the core of ``box`` (``b < 0``): ``(lower, upper)`` bounds on it. ``upper`` is the
+    norm of a point of the Minkowski difference, ``lower`` the support bound ``v·w / ‖v‖`` (no
+    point of the difference is nearer the origin than the plane through its support ``w``
+    normal to ``v``); both are exact up to rounding. Stops once ``upper < stop_below``,
+    ``lower > stop_above`` or ``upper − lower ≤ tol``. ``sharp``: between the sharp boxes (a box
+    link's core grown by its cube, the whole box) instead. ``scratch``: ``[10, 4]``."""
+    w, e, tmp = scratch[0:4], scratch[4:7], scratch[7]
+    pa, pb = scratch[8], scratch[9]
+    # start along the centres' difference
+    cx, cy, cz = pos[a, 0] - (pos[b, 0] if b >= 0 else box[0]), pos[a, 1] - (pos[b, 1] if b >= 0 else box[1]), \
+        pos[a, 2] - (pos[b, 2] if b >= 0 else box[2])
+    if cx * cx + cy * cy + cz * cz < 1e-24:
+        cx = 1.0
+    n = 0
+    vx, vy, vz = cx, cy, cz
+    lower, upper = 0.0, 1e300
+    sa, sb = -1, -1
+    for it in range(128):
+        sa = _support_link(rot, pos, a, verts, nstart, nbr, seeds, cube, sharp, sa, -vx, -vy, -vz, pa)
+        if b >= 0:
+            sb = _support_link(rot, pos, b, verts, nstart, nbr, seeds, cube, sharp, sb, vx, vy, vz, pb)
+        else:
+            _support_box(box, 0.0 if sharp else margin, vx, vy, vz, pb)
+        wx, wy, wz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
+        vv = vx * vx + vy * vy + vz * vz
+        if n > 0:
+            vw = vx * wx + vy * wy + vz * wz
+            norm = math.sqrt(vv)
+            if vw / norm > lower:
+                lower = vw / norm
+            if lower > stop_above or upper - lower <= tol or vv - vw <= 1e-13 * vv:
+                break
+        w[n, 0], w[n, 1], w[n, 2] = wx, wy, wz
+        n = _closest_on_simplex(w, n + 1, tmp, e)
+        if tmp[3] >= vv and n > 0 and it > 0:       # no progress: converged up to rounding
+            break
+        vx, vy, vz = tmp[0], tmp[1], tmp[2]
+        upper = min(upper, math.sqrt(tmp[3]))
+        if n == 4 or tmp[3] < 1e-24:                 # the origin is in the difference: the cores meet
+            return 0.0, 0.0
+        if upper < stop_below or upper - lower <= tol:
+            break
+    return lower, upper
+
+
+@numba.njit(cache=True)
+def _near_box(wc, coarse, link, box):
+    """Lower bound on the distance from the link's surface to the box: its coarse balls'."""
+    d = 1e300
+    for c in range(coarse.shape[1]):
+        d = min(d, _box_sd(wc[link, c], box) - coarse[link, c, 3])
+    return d
+
+
+@numba.njit(cache=True)
+def _near_pair(wc, coarse, a, b):
+    """Lower bound on the distance between two links' surfaces: their coarse balls'."""
+    d = 1e300
+    for c in range(coarse.shape[1]):
+        for e in range(coarse.shape[1]):
+            d = min(d, _gap(wc[a, c], coarse[a, c, 3], wc[b, e], coarse[b, e, 3]))
+    return d
+
+
+@numba.njit(cache=True)
+def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+           boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
+           rot, pos, bc, wc, wd, wcent, allb, gs, out):
+    """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = a lower bound on the exact
+    checker's distance to the static boxes and between the pairs, ``out[1]`` = to the hinged
+    boxes, each capped at ``cap``. The rest are the model's arrays and per-batch scratch."""
     n_l = lparent.shape[0]
-    rot, pos = np.empty((n_l, 3, 3)), np.empty((n_l, 3))
     _poses(q, jparent, jorigin, jaxis, lparent, loffset, rot, pos)
-    bc = np.empty((n_l, 3))
     for link in range(n_l):
         _world(rot, pos, link, lbound[link], bc[link])
-    oc, ic, cc = np.empty((osph.shape[0], 3)), np.empty((isph.shape[0], 3)), np.empty((osph.shape[0], 3))
-    odone, idone, cdone = np.zeros(n_l, np.bool_), np.zeros(n_l, np.bool_), np.zeros(n_l, np.bool_)
+        _world(rot, pos, link, centroid[link], wcent[link])
+        for c in range(coarse.shape[1]):
+            _world(rot, pos, link, coarse[link, c], wc[link, c])
+            _world(rot, pos, link, deep[link, c], wd[link, c])
     n_b, n_h = boxes.shape[0], hinged.shape[0]
-    allb = np.empty((n_b + n_h, 15))
-    allb[:n_b] = boxes
     for h in range(n_h):
         _hinged_box(hinged, h, rot, pos, allb[n_b + h])
     code = FREE
-    best = np.array([cap, cap])
+    best0, best1 = cap, cap
+    contact = 2.0 * margin                   # core distance at which the grown shapes touch
     for link in range(n_l):
-        if ostart[link] == ostart[link + 1]:
+        if hstart[link] == hstart[link + 1]:
             continue
         for b in range(n_b + n_h):
             if (b < n_b and not box_mask[link, b]) or (b >= n_b and not hinged_mask[link, b - n_b]):
                 continue
-            slot = 0 if b < n_b else 1
             box = allb[b]
-            d = _box_sd(bc[link], box) - lbound[link, 3]
-            if mode == 0:
-                if d > 0.0:
-                    continue
-                _clusters(rot, pos, cb, ostart, link, cc, cdone)
-                free = True
-                for g in range(ostart[link], ostart[link + 1], GROUP):
-                    if _box_sd(cc[g], box) - cb[g, 3] > 0.0:
-                        continue
-                    _centres(rot, pos, osph, ostart, link, oc, odone)
-                    for s in range(g, min(g + GROUP, ostart[link + 1])):
-                        if _box_sd(oc[s], box) - osph[s, 3] <= 0.0:
-                            free = False
-                            break
-                    if not free:
-                        break
-                if free and _outside_hull(box, rot, pos, link, dirs, hsup):    # the box is not inside the link
-                    continue
-                if _separated(rot, pos, link, box, hverts, hstart, dirs, hsup):
-                    continue
-                _centres(rot, pos, isph, istart, link, ic, idone)
-                for s in range(istart[link], istart[link + 1]):
-                    if _box_sd(ic[s], box) - isph[s, 3] < -DEPTH:
-                        return COLLIDING
-                if _vertex_inside(rot, pos, link, box, hverts, hstart):
+            limit = 0.0 if mode == 0 else (best0 if b < n_b else best1)
+            if _box_sd(bc[link], box) - lbound[link, 3] > limit:        # the ball holds the whole hull
+                continue
+            if _near_box(wc, coarse, link, box) > limit and _outside_hull(box, rot, pos, link, dirs, hsup):
+                continue                     # the balls hold the surface, and the box is not inside the link
+            if mode == 1:
+                if lbox[link]:           # two boxes: the sharp boxes' distance is the smaller
+                    lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0,
+                                 limit + SLACK, DISTANCE_TOL, gs)
+                    lo += contact
+                else:
+                    lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
+                                 limit + contact + SLACK, DISTANCE_TOL, gs)
+                if b < n_b:
+                    best0 = min(best0, lo - contact - SLACK)
+                else:
+                    best1 = min(best1, lo - contact - SLACK)
+                continue
+            for c in range(deep.shape[1]):              # an inner sphere deep in the box
+                if _box_sd(wd[link, c], box) - deep[link, c, 3] < -DEPTH:
                     return COLLIDING
+            lo, hi = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, contact - EPS, contact + EPS,
+                          0.5 * EPS, gs)
+            if hi < contact - EPS:
+                return COLLIDING
+            if lo <= contact + EPS:
                 code = BAND
-            else:
-                if d >= best[slot]:
-                    continue
-                _clusters(rot, pos, cb, ostart, link, cc, cdone)
-                for g in range(ostart[link], ostart[link + 1], GROUP):
-                    if _box_sd(cc[g], box) - cb[g, 3] >= best[slot]:
-                        continue
-                    _centres(rot, pos, osph, ostart, link, oc, odone)
-                    for s in range(g, min(g + GROUP, ostart[link + 1])):
-                        d = _box_sd(oc[s], box) - osph[s, 3]
-                        if d < best[slot]:
-                            best[slot] = d
-                if best[slot] > 0.0 and not _outside_hull(box, rot, pos, link, dirs, hsup):
-                    best[slot] = 0.0            # nesting not ruled out: no bound
+            elif lbox[link]:             # two boxes: Bullet's contacts take the sharp boxes
+                lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0, EPS, 0.5 * EPS, gs)
+                if lo <= EPS:
+                    code = BAND
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
-        dab = math.sqrt((bc[a, 0] - bc[b, 0]) ** 2 + (bc[a, 1] - bc[b, 1]) ** 2 + (bc[a, 2] - bc[b, 2]) ** 2) \
-            - lbound[a, 3] - lbound[b, 3]
-        if mode == 0:
-            if dab > 0.0:
-                continue
-        elif dab >= best[0]:
+        limit = 0.0 if mode == 0 else best0
+        if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
             continue
-        _clusters(rot, pos, cb, ostart, a, cc, cdone)
-        _clusters(rot, pos, cb, ostart, b, cc, cdone)
-        _centres(rot, pos, osph, ostart, a, oc, odone)
-        _centres(rot, pos, osph, ostart, b, oc, odone)
-        free = True
-        for g in range(ostart[a], ostart[a + 1], GROUP):
-            limit = 0.0 if mode == 0 else best[0]
-            if _gap(cc[g], cb[g, 3], bc[b], lbound[b, 3]) > limit:
-                continue
-            for h in range(ostart[b], ostart[b + 1], GROUP):
-                limit = 0.0 if mode == 0 else best[0]
-                if _gap(cc[g], cb[g, 3], cc[h], cb[h, 3]) > limit:
-                    continue
-                for s in range(g, min(g + GROUP, ostart[a + 1])):
-                    for t in range(h, min(h + GROUP, ostart[b + 1])):
-                        d = _gap(oc[s], osph[s, 3], oc[t], osph[t, 3])
-                        if mode == 0:
-                            if d <= 0.0:
-                                free = False
-                                break
-                        elif d < best[0]:
-                            best[0] = d
-                    if mode == 0 and not free:
-                        break
-                if mode == 0 and not free:
-                    break
-            if mode == 0 and not free:
-                break
-        if free or (mode == 1 and best[0] > 0.0):
-            _centres(rot, pos, isph, istart, a, ic, idone)
-            _centres(rot, pos, isph, istart, b, ic, idone)
-            if not (_outside_hull(ic[istart[a]], rot, pos, b, dirs, hsup)
-                    and _outside_hull(ic[istart[b]], rot, pos, a, dirs, hsup)):
-                if mode == 0:
-                    free = False                 # one link may hold the other: undecided
-                else:
-                    best[0] = 0.0
-        if mode == 1 or free:
+        if _near_pair(wc, coarse, a, b) > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup) \
+                and _outside_hull(wcent[b], rot, pos, a, dirs, hsup):   # neither link holds the other
             continue
-        if _pairs_separated(rot, pos, a, b, hverts, hstart, dirs, hsup):
+        if mode == 1:
+            lo, _ = _gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0, limit + contact + SLACK,
+                         DISTANCE_TOL, gs)
+            best0 = min(best0, lo - contact - SLACK)
             continue
-        _centres(rot, pos, isph, istart, a, ic, idone)
-        _centres(rot, pos, isph, istart, b, ic, idone)
-        for s in range(istart[a], istart[a + 1]):
-            if _gap(ic[s], isph[s, 3], bc[b], lbound[b, 3]) >= -DEPTH:
-                continue
-            for t in range(istart[b], istart[b + 1]):
-                d = math.sqrt((ic[s, 0] - ic[t, 0]) ** 2 + (ic[s, 1] - ic[t, 1]) ** 2 + (ic[s, 2] - ic[t, 2]) ** 2) \
-                    - isph[s, 3] - isph[t, 3]
-                if d < -DEPTH:
+        for c in range(deep.shape[1]):                  # inner spheres overlapping deeply
+            for e in range(deep.shape[1]):
+                if _gap(wd[a, c], deep[a, c, 3], wd[b, e], deep[b, e, 3]) < -DEPTH:
                     return COLLIDING
-        if _vertex_in_balls(rot, pos, a, b, hverts, hstart, ic, isph, istart):
+        lo, hi = _gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, contact - EPS, contact + EPS,
+                      0.5 * EPS, gs)
+        if hi < contact - EPS:
             return COLLIDING
-        code = BAND
-    out[0], out[1] = best[0], best[1]
+        if lo <= contact + EPS:
+            code = BAND
+    out[0], out[1] = best0, best1
     return code
 
 
 @numba.njit(cache=True)
-def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
-                   boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup):
+def _scratch(n_l, n_c, n_b, n_h, boxes):
+    allb = np.empty((max(n_b + n_h, 1), 15))
+    allb[:n_b] = boxes
+    return np.empty((n_l, 3, 3)), np.empty((n_l, 3)), np.empty((n_l, 3)), np.empty((n_l, n_c, 3)), np.empty((n_l, n_c, 3)), \
+        np.empty((n_l, 3)), \
+        allb, np.empty((10, 4))
+
+
+@numba.njit(cache=True)
+def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+                   boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin):
     """``[N] int8``: FREE, COLLIDING, BAND or OUT_OF_BOUNDS per state of ``qs [N, J]``."""
     n = qs.shape[0]
     codes = np.empty(n, np.int8)
     out = np.empty(2)
+    rot, pos, bc, wc, wd, wcent, allb, gs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0], hinged.shape[0],
+                                                 boxes)
     for i in range(n):
         inside = True
         for j in range(qs.shape[1]):
@@ -406,21 +452,25 @@ def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound
         if not inside:
             codes[i] = OUT_OF_BOUNDS
             continue
-        codes[i] = _state(qs[i], 0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph,
-                          istart, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, out)
+        codes[i] = _state(qs[i], 0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse,
+                          deep, centroid, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
+                          rot, pos, bc, wc, wd, wcent, allb, gs, out)
     return codes
 
 
 @numba.njit(cache=True)
-def distances_batch(qs, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
-                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup):
-    """``[N, 2]``: the outer model's distance to the static boxes and link pairs, and to the hinged
-    boxes, capped at ``cap``."""
+def distances_batch(qs, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin):
+    """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
+    pairs, and to the hinged boxes, capped at ``cap``."""
     n = qs.shape[0]
     res = np.empty((n, 2))
+    rot, pos, bc, wc, wd, wcent, allb, gs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0], hinged.shape[0],
+                                                 boxes)
     for i in range(n):
-        _state(qs[i], 1, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, osph, cb, ostart, isph, istart,
-               boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, dirs, hsup, res[i])
+        _state(qs[i], 1, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+               boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
+               rot, pos, bc, wc, wd, wcent, allb, gs, res[i])
     return res
 
 
@@ -432,9 +482,16 @@ class SphereModel:
     frame only); ``boxes``: static ``(centre [3], rotation [3, 3], half [3])``; ``static_links``:
     the links tested against them; ``hinged``: ``(hinge [2], φ₀, θ_max, centre at θ = 0 relative
     to the hinge [2], centre z, half [3], tcp link name)`` per hinged box, tested against every
-    link; ``pairs``: the self-collision pairs (link names)."""
+    link; ``pairs``: the self-collision pairs (link names); ``hulls``: ``{name: [V, 3]}``, each
+    link's *core* as the exact checker collides it (the hull's vertices for a mesh; for a box the
+    corners of the box shrunk by ``margin``), which it grows by ``margin``; obstacle boxes are
+    given at full size and collide as their core shrunk by ``margin``, grown by it (Bullet's
+    convention). ``box_links``: ``{name: rotation [3, 3]}`` of the links whose shape is a box
+    (columns: its axes in the link frame): Bullet's contacts between two boxes take them sharp."""
 
-    def __init__(self, chain, links: dict, boxes, static_links, hinged, pairs, hulls: dict) -> None:
+    def __init__(self, chain, links: dict, boxes, static_links, hinged, pairs, hulls: dict,
+                 margin: float = MARGIN, box_links: dict | None = None) -> None:
+        self.margin = float(margin)
         self.names = list(links)
         index = {n: i for i, n in enumerate(self.names)}
         frames = [chain.frame(n) for n in self.names]
@@ -448,18 +505,26 @@ class SphereModel:
             return np.ascontiguousarray(np.concatenate(sph)), start
 
         self.osph, self.ostart = pack(0)
-        self.cb = np.zeros_like(self.osph)       # cluster balls, at each run's first index
+        self.coarse = np.zeros((len(self.names), COARSE, 4))
         for i in range(len(self.names)):
-            lo, hi = self.ostart[i], self.ostart[i + 1]
-            o = self.osph[lo:hi]
+            o = self.osph[self.ostart[i]:self.ostart[i + 1]]
             if len(o) > 1:                        # order along the principal axis
-                axis = np.linalg.svd(o[:, :3] - o[:, :3].mean(0))[2][0]
-                self.osph[lo:hi] = o[np.argsort(o[:, :3] @ axis)]
-            for g in range(lo, hi, GROUP):
-                run = self.osph[g:min(g + GROUP, hi)]
-                c = (run[:, :3].min(0) + run[:, :3].max(0)) / 2
-                self.cb[g] = (*c, (np.linalg.norm(run[:, :3] - c, axis=1) + run[:, 3]).max() + 1e-9)
+                o = o[np.argsort(o[:, :3] @ np.linalg.svd(o[:, :3] - o[:, :3].mean(0))[2][0])]
+            runs = [r for r in np.array_split(o, COARSE) if len(r)]
+            for c in range(COARSE if runs else 0):
+                run = runs[min(c, len(runs) - 1)]
+                centre = (run[:, :3].min(0) + run[:, :3].max(0)) / 2
+                self.coarse[i, c] = (*centre, (np.linalg.norm(run[:, :3] - centre, axis=1) + run[:, 3]).max() + 1e-9)
         self.isph, self.istart = pack(1)
+        self.deep = np.zeros((len(self.names), COARSE, 4))   # the largest inner sphere of each run
+        for i in range(len(self.names)):
+            inner = self.isph[self.istart[i]:self.istart[i + 1]]
+            if len(inner) > 1:
+                inner = inner[np.argsort(inner[:, :3] @ np.linalg.svd(inner[:, :3] - inner[:, :3].mean(0))[2][0])]
+            runs = [r for r in np.array_split(inner, COARSE) if len(r)]
+            for c in range(COARSE if runs else 0):
+                run = runs[min(c, len(runs) - 1)]
+                self.deep[i, c] = run[np.argmax(run[:, 3])]
         bound = np.zeros((len(self.names), 4))
         for i in range(len(self.names)):          # a ball around each link's outer spheres
             o = self.osph[self.ostart[i]:self.ostart[i + 1]]
@@ -475,27 +540,72 @@ class SphereModel:
                                dtype=np.float64).reshape(-1, 11)
         self.hinged_mask = np.ones((len(self.names), len(self.hinged)), dtype=np.bool_)
         self.pairs = np.array([[index[a], index[b]] for a, b in pairs], dtype=np.int64).reshape(-1, 2)
-        verts = [np.asarray(hulls[n], float).reshape(-1, 3) if n in hulls else np.zeros((0, 3)) for n in self.names]
+        verts, graphs = [], []
+        for n in self.names:
+            v, nbrs = _hull_graph(np.asarray(hulls[n], float).reshape(-1, 3) if n in hulls else np.zeros((0, 3)))
+            graphs.append([np.asarray(x, np.int64) + sum(len(w) for w in verts) for x in nbrs])
+            verts.append(v)
         self.hverts = np.ascontiguousarray(np.concatenate(verts))
         self.hstart = np.concatenate([[0], np.cumsum([len(v) for v in verts])]).astype(np.int64)
+        flat = [x for g in graphs for x in g]
+        self.nstart = np.concatenate([[0], np.cumsum([len(x) for x in flat])]).astype(np.int64)
+        self.nbr = np.concatenate(flat + [np.zeros(0, np.int64)]).astype(np.int64)
+        self.seeds = np.zeros((len(self.names), 8, 3), np.int64)   # hill-climbing starts
+        for i in range(len(self.names)):
+            v = self.hverts[self.hstart[i]:self.hstart[i + 1]]
+            for o in range(8) if len(v) else ():
+                signs = np.array([-1.0 if o & 4 else 1.0, -1.0 if o & 2 else 1.0, -1.0 if o & 1 else 1.0])
+                for axis in range(3):
+                    self.seeds[i, o, axis] = self.hstart[i] + np.argmax(v @ (signs * (1.0 + np.eye(3)[axis])))
+        self.lbox = np.array([n in (box_links or {}) for n in self.names], dtype=np.bool_)
+        self.cube = np.zeros((len(self.names), 3, 3))         # rows: a box link's axes times the margin
+        for i, n in enumerate(self.names):
+            if self.lbox[i]:
+                self.cube[i] = self.margin * np.asarray(box_links[n], float).T
         self.dirs = DIRECTIONS
         self.hsup = np.stack([(v @ DIRECTIONS.T).max(0) if len(v) else np.full(len(DIRECTIONS), -np.inf)
                               for v in verts])
-        self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.osph,
-                      self.cb, self.ostart, self.isph, self.istart, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
-                      self.pairs, self.hverts, self.hstart, self.dirs, self.hsup)
+        self.centroid = np.stack([v.mean(0) if len(v) else np.zeros(3) for v in verts])   # inside each core
+        self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.coarse,
+                      self.deep, self.centroid, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
+                      self.pairs, self.hverts, self.hstart, self.nstart, self.nbr, self.seeds, self.cube, self.lbox, self.dirs, self.hsup, self.margin)
+        #: how far the shapes whose distance :meth:`distances` bounds reach beyond the cores
+        self.reach = self.margin
         self._free_lo, self._free_hi = np.full(chain.parent.shape[0], -np.inf), np.full(chain.parent.shape[0], np.inf)
         q = np.zeros((2, chain.parent.shape[0]))
-        frozen = q.copy()
-        frozen.flags.writeable = False              # OMPL hands states over read-only: compile both now
-        for x in (q, frozen):
-            self.classify(x)
-            self.distances(x, 1.0)
+        self.classify(q)                            # compile now (cached on disk)
+        self.distances(q, 1.0)
 
     def classify(self, q: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> np.ndarray:
         """``[N] int8`` codes (FREE, COLLIDING, BAND, OUT_OF_BOUNDS) for ``q [N, J]``."""
-        return classify_batch(q, self._free_lo if lo is None else lo, self._free_hi if hi is None else hi, *self._args)
+        return classify_batch(_writable(q), self._free_lo if lo is None else lo, self._free_hi if hi is None else hi, *self._args)
 
     def distances(self, q: np.ndarray, cap: float) -> np.ndarray:
-        """``[N, 2]``: outer-model distance to the static boxes and link pairs, and to the hinged boxes."""
-        return distances_batch(q, float(cap), *self._args)
+        """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
+        pairs, and to the hinged boxes, capped at ``cap`` (≤ 0 where the shapes touch)."""
+        return distances_batch(_writable(q), float(cap), *self._args)
+
+
+def _hull_graph(points: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The extreme points of ``points`` and each one's neighbours on the hull's edge graph (the
+    support of a convex set is attained at its extreme points)."""
+    from scipy.spatial import ConvexHull
+
+    if len(points) < 4:
+        return points, [np.delete(np.arange(len(points)), i) for i in range(len(points))]
+    hull = ConvexHull(points)
+    keep = hull.vertices
+    new = np.full(len(points), -1)
+    new[keep] = np.arange(len(keep))
+    edges = {(int(new[a]), int(new[b])) for tri in hull.simplices for a in tri for b in tri if a != b}
+    nbrs = [[] for _ in keep]
+    for a, b in edges:
+        nbrs[a].append(b)
+    return points[keep], [np.array(sorted(x), np.int64) for x in nbrs]
+
+
+def _writable(q: np.ndarray) -> np.ndarray:
+    """``q`` as a C-contiguous float array numba has compiled for (OMPL hands states over
+    read-only, which would be a second specialisation and its compile time)."""
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    return q if q.flags.writeable else q.copy()

@@ -55,7 +55,7 @@ class ArmScenario(Scenario):
         import pybullet as p
 
         from cmpbench.scenarios.arm.chain import Chain
-        from cmpbench.scenarios.arm.collision import SphereModel
+        from cmpbench.scenarios.arm.collision import MARGIN, SphereModel
         from cmpbench.scenarios.ur5e import spheres
 
         fitted = spheres.load()
@@ -66,11 +66,9 @@ class ArmScenario(Scenario):
             if p.getClosestPoints(self.scene.robot, body, 0.0, base, -1, physicsClientId=self.scene.client):
                 raise CmpbenchError(f"{self.id}: the robot's base touches obstacle {self.scene.obstacles[body]}")
         boxes = [(c, np.eye(3), h) for _, c, h in self.boxes]
-        from cmpbench.scenarios.ur5e.clearance import _link_hulls
-
-        hulls = {n: h.vertices for n, h in _link_hulls(self.tool).items() if n in links}
+        hulls, box_links = spheres.bullet_cores(self.scene, names, MARGIN)
         return SphereModel(Chain(rb.urdf_text(self.tool), rb.JOINTS), links, boxes, names[1:], self._hinged(),
-                           self.scene.self_pairs, hulls)
+                           self.scene.self_pairs, hulls, MARGIN, box_links)
 
     @property
     def motion_certifier(self):
