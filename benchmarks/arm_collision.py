@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from cmpbench import Budget, make_planner, make_scenario, validate
-from cmpbench.scenario import as_batch
+from cmpbench.scenario import Scenario, as_batch
 
 
 def former_certifier_class(ref: str = "main~0"):
@@ -44,12 +44,13 @@ def former(sc, certifier_class):
     cert = certifier_class(sc)
     saved = getattr(sc, "_motion", None)
     sc.collision_free = sc.collision_free_exact
+    sc.is_valid = types.MethodType(Scenario.is_valid, sc)          # bounds in numpy, then pybullet
     sc.obstacle_distance = lambda q, cap: cert.signed_distances(as_batch(q, sc.dim), cap)
     sc._motion = cert
     try:
         yield
     finally:
-        for name in ("collision_free", "obstacle_distance"):
+        for name in ("collision_free", "is_valid", "obstacle_distance"):
             del sc.__dict__[name]
         sc._motion = saved
 
@@ -76,7 +77,8 @@ def verdicts(sc, n, rng):
     below = free & (d_exact < 0.05 - 2e-5)      # pybullet answers cap − 10 µm where boxes are near
     slack = (d_exact - d_sph)[below]
     print(f"  sphere distance above pybullet's on {int((d_sph[below] > d_exact[below] + 1e-12).sum())} of {int(below.sum())} "
-          f"free states below the cap (0.05 m; first {m}); median slack {np.median(slack) * 1000:.2f} mm; "
+          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack) * 1000:.3f} mm, "
+          f"pybullet above it by at most {slack.max() * 1000:.3f} mm; "
           f"sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
 
 

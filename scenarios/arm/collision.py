@@ -569,8 +569,9 @@ class SphereModel:
         self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.coarse,
                       self.deep, self.centroid, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
                       self.pairs, self.hverts, self.hstart, self.nstart, self.nbr, self.seeds, self.cube, self.lbox, self.dirs, self.hsup, self.margin)
-        #: how far the shapes whose distance :meth:`distances` bounds reach beyond the cores
-        self.reach = self.margin
+        #: how far the shapes whose distance :meth:`distances` bounds reach beyond the cores' vertices
+        #: (a sharp box's corner lies √3 margins out; 10 µm for the cores' float rounding)
+        self.reach = math.sqrt(3.0) * self.margin + 1e-5
         self._free_lo, self._free_hi = np.full(chain.parent.shape[0], -np.inf), np.full(chain.parent.shape[0], np.inf)
         q = np.zeros((2, chain.parent.shape[0]))
         self.classify(q)                            # compile now (cached on disk)
@@ -578,7 +579,9 @@ class SphereModel:
 
     def classify(self, q: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> np.ndarray:
         """``[N] int8`` codes (FREE, COLLIDING, BAND, OUT_OF_BOUNDS) for ``q [N, J]``."""
-        return classify_batch(_writable(q), self._free_lo if lo is None else lo, self._free_hi if hi is None else hi, *self._args)
+        lo = self._free_lo if lo is None else np.ascontiguousarray(lo, dtype=np.float64)
+        hi = self._free_hi if hi is None else np.ascontiguousarray(hi, dtype=np.float64)
+        return classify_batch(_writable(q), lo, hi, *self._args)
 
     def distances(self, q: np.ndarray, cap: float) -> np.ndarray:
         """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link

@@ -49,6 +49,9 @@ CACHE_SIZE = 4096
 GJK_SLACK = 1e-5
 #: The sphere model's distances are computed up to this (m); beyond, this is the bound.
 SPHERE_CAP = 1.0
+#: How far pybullet's distance bound can lie above the sphere model's (m): both bound the
+#: distance between the same shapes, the model's 10 µm lower (``SLACK``), with rounding.
+PYBULLET_ABOVE = 1e-4
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
 #: Links carrying geometry, with the index of the last joint that moves them (-1: static).
@@ -110,15 +113,8 @@ class MotionCertifier:
             _, _, half = scenario.door.panel(0.0)      # the panel spans [0, 2h₀] × [0, 2h₁] from the hinge
             self.panel_radius = float(np.hypot(2 * half[0], 2 * half[1]))
             self.lever = LEVER
-        #: how far the sphere model's points reach beyond each moving link's farthest hull vertex
-        sph = scenario.spheres
-        excess = [0.0]
-        for i, name in enumerate(sph.names):
-            o = sph.osph[sph.ostart[i]:sph.ostart[i + 1]]
-            if len(o) and name in link_joint and link_joint[name] >= 0:
-                excess.append(float((np.linalg.norm(o[:, :3], axis=1) + o[:, 3]).max()
-                                    - np.linalg.norm(hulls[name].vertices, axis=1).max()))
-        self.sphere_excess = max(excess)
+        #: how far the shapes whose distance the sphere model bounds reach beyond the hulls' vertices
+        self.sphere_excess = scenario.spheres.reach
         self._cache: OrderedDict[bytes, tuple[str, np.ndarray]] = OrderedDict()
 
     def forget(self) -> None:
@@ -268,7 +264,11 @@ class MotionCertifier:
         (computed only for such pieces) exactly as without the sphere model, so everything
         proven before still is."""
         ok = self._proven(qa, qb, va, vb, True)
-        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb))
+        # pybullet's bounds exceed the sphere model's exact ones by at most PYBULLET_ABOVE, so it
+        # is asked only where that much more could prove the piece
+        hope_a, hope_b = va.copy(), vb.copy()
+        hope_a[:, :2], hope_b[:, :2] = va[:, 17:] + PYBULLET_ABOVE, vb[:, 17:] + PYBULLET_ABOVE
+        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb) & self._proven(qa, qb, hope_a, hope_b, False))
         if len(todo):
             va, vb = va[todo].copy(), vb[todo].copy()
             self._exact_bounds(qa[todo], va)
