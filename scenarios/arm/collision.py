@@ -341,12 +341,12 @@ def _near_pair(wc, coarse, a, b):
 
 
 @numba.njit(cache=True)
-def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
            boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
            rot, pos, bc, wc, wd, wcent, allb, gs, out):
     """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = a lower bound on the exact
-    checker's distance to the static boxes and between the pairs, ``out[1]`` = to the hinged
-    boxes, each capped at ``cap``. The rest are the model's arrays and per-batch scratch."""
+    checker's distance to the static boxes and between the pairs (capped at ``cap``), ``out[1]``
+    = to the hinged boxes (capped at ``cap_hinged``). The rest are the model's arrays and per-batch scratch."""
     n_l = lparent.shape[0]
     _poses(q, jparent, jorigin, jaxis, lparent, loffset, rot, pos)
     for link in range(n_l):
@@ -359,7 +359,7 @@ def _state(q, mode, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coar
     for h in range(n_h):
         _hinged_box(hinged, h, rot, pos, allb[n_b + h])
     code = FREE
-    best0, best1 = cap, cap
+    best0, best1 = cap, cap_hinged
     contact = 2.0 * margin                   # core distance at which the grown shapes touch
     for link in range(n_l):
         if hstart[link] == hstart[link + 1]:
@@ -452,23 +452,23 @@ def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound
         if not inside:
             codes[i] = OUT_OF_BOUNDS
             continue
-        codes[i] = _state(qs[i], 0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse,
+        codes[i] = _state(qs[i], 0, 0.0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse,
                           deep, centroid, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
                           rot, pos, bc, wc, wd, wcent, allb, gs, out)
     return codes
 
 
 @numba.njit(cache=True)
-def distances_batch(qs, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+def distances_batch(qs, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
                     boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin):
     """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
-    pairs, and to the hinged boxes, capped at ``cap``."""
+    pairs, capped at ``cap``, and to the hinged boxes, capped at ``cap_hinged``."""
     n = qs.shape[0]
     res = np.empty((n, 2))
     rot, pos, bc, wc, wd, wcent, allb, gs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0], hinged.shape[0],
                                                  boxes)
     for i in range(n):
-        _state(qs[i], 1, cap, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
+        _state(qs[i], 1, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
                boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
                rot, pos, bc, wc, wd, wcent, allb, gs, res[i])
     return res
@@ -583,10 +583,11 @@ class SphereModel:
         hi = self._free_hi if hi is None else np.ascontiguousarray(hi, dtype=np.float64)
         return classify_batch(_writable(q), lo, hi, *self._args)
 
-    def distances(self, q: np.ndarray, cap: float) -> np.ndarray:
+    def distances(self, q: np.ndarray, cap: float, cap_hinged: float | None = None) -> np.ndarray:
         """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
-        pairs, and to the hinged boxes, capped at ``cap`` (≤ 0 where the shapes touch)."""
-        return distances_batch(_writable(q), float(cap), *self._args)
+        pairs, capped at ``cap``, and to the hinged boxes, capped at ``cap_hinged`` (default
+        ``cap``); ≤ 0 where the shapes touch."""
+        return distances_batch(_writable(q), float(cap), float(cap if cap_hinged is None else cap_hinged), *self._args)
 
 
 def _hull_graph(points: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -47,8 +47,12 @@ CACHE_SIZE = 4096
 #: Subtracted from every pybullet distance: room for its float rounding (10 µm; planners'
 #: shortcut paths touch boards at tens of µm, which is free by the judge's own test).
 GJK_SLACK = 1e-5
-#: The sphere model's distances are computed up to this (m); beyond, this is the bound.
-SPHERE_CAP = 1.0
+#: The sphere model's distances to the static obstacles and between links are computed up to
+#: this (m); beyond, this is the bound. A piece moves at most ~1.9·PROBE (the first step; the
+#: margin's growth adds < 1 mm), so two ends this clear prove it and more would prove nothing.
+SPHERE_CAP = 2 * PROBE
+#: The same for the door, which moves farther than the arm (by the panel's radius times its swing).
+SPHERE_CAP_DOOR = 1.0
 #: How far pybullet's distance bound can lie above the sphere model's (m): both bound the
 #: distance between the same shapes, the model's 10 µm lower (``SLACK``), with rounding.
 PYBULLET_ABOVE = 1e-4
@@ -204,7 +208,7 @@ class MotionCertifier:
         values = np.zeros((len(q), 19))
         values[:, 2], values[:, 5:17] = d_m, self._radii(origins, tcp)
         values[:, :2] = np.nan                         # pybullet's bounds: computed when a piece needs them
-        values[:, 17:] = sc.spheres.distances(q, SPHERE_CAP)
+        values[:, 17:] = sc.spheres.distances(q, SPHERE_CAP, SPHERE_CAP_DOOR)
         if self.door_body is not None:
             values[:, 3] = np.linalg.norm(tcp[:, :2] - sc.door.hinge, axis=1)
             values[:, 4] = sc.door_angle(tcp)
@@ -267,7 +271,9 @@ class MotionCertifier:
         # pybullet's bounds exceed the sphere model's exact ones by at most PYBULLET_ABOVE, so it
         # is asked only where that much more could prove the piece
         hope_a, hope_b = va.copy(), vb.copy()
-        hope_a[:, :2], hope_b[:, :2] = va[:, 17:] + PYBULLET_ABOVE, vb[:, 17:] + PYBULLET_ABOVE
+        caps = np.array([SPHERE_CAP, SPHERE_CAP_DOOR])
+        hope_a[:, :2] = np.where(va[:, 17:] >= caps, np.inf, va[:, 17:] + PYBULLET_ABOVE)     # capped: unknown
+        hope_b[:, :2] = np.where(vb[:, 17:] >= caps, np.inf, vb[:, 17:] + PYBULLET_ABOVE)
         todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb) & self._proven(qa, qb, hope_a, hope_b, False))
         if len(todo):
             va, vb = va[todo].copy(), vb[todo].copy()
