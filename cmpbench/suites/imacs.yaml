@@ -10,6 +10,8 @@
 # Every applicable planner, as in the scaling suite; sampling planners 3 repetitions of 2 test
 # queries, deterministic ones once, one budget of 10 s per query everywhere: about 15 minutes
 # with --jobs 2 on a 2-core CPU. The learned planners run where a checkpoint is committed.
+# The atlas and tangent-bundle rows use the range OMPL's constrained demos give RRT-Connect on
+# those spaces (range: rho_s, the atlas's sampling radius); the projected rows keep OMPL's default.
 name: imacs
 split: test
 base_seed: 0
@@ -24,8 +26,8 @@ groups:
       - {id: cbirrt, repetitions: 3}
       - {id: cbirrt, params: {shortcut_iterations: 0}, repetitions: 3}
       - {id: ompl-rrtconnect, params: {space: projected}, repetitions: 3}
-      - {id: ompl-rrtconnect, params: {space: atlas}, repetitions: 3}
-      - {id: ompl-rrtconnect, params: {space: tangent-bundle}, repetitions: 3}
+      - {id: ompl-rrtconnect, params: {space: atlas, range: rho_s}, repetitions: 3}
+      - {id: ompl-rrtconnect, params: {space: tangent-bundle, range: rho_s}, repetitions: 3}
       - {id: euclid-tangent}
   - name: imacs-learned
     scenarios: [torus-maze-n8-v1]

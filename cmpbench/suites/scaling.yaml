@@ -10,6 +10,8 @@
 # bounds the suite's time (a failure costs the full budget). The learned planners run only on
 # the lengths with a committed checkpoint (trained on the CPU; the report names the lengths
 # without one and why).
+# The atlas and tangent-bundle rows use the range OMPL's constrained demos give RRT-Connect on
+# those spaces (range: rho_s, the atlas's sampling radius); the projected rows keep OMPL's default.
 name: scaling
 split: test
 base_seed: 0
@@ -24,8 +26,8 @@ groups:
       - {id: cbirrt, repetitions: 5}
       - {id: cbirrt, params: {shortcut_iterations: 0}, repetitions: 5}
       - {id: ompl-rrtconnect, params: {space: projected}, repetitions: 5}
-      - {id: ompl-rrtconnect, params: {space: atlas}, repetitions: 5}
-      - {id: ompl-rrtconnect, params: {space: tangent-bundle}, repetitions: 5}
+      - {id: ompl-rrtconnect, params: {space: atlas, range: rho_s}, repetitions: 5}
+      - {id: ompl-rrtconnect, params: {space: tangent-bundle, range: rho_s}, repetitions: 5}
       - {id: euclid-tangent}
   - name: chain-learned
     scenarios: [chain-l4-w2-e1-v1]
