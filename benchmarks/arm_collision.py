@@ -27,10 +27,12 @@ from cmpbench import Budget, make_planner, make_scenario, validate
 from cmpbench.scenario import Scenario, as_batch
 
 
-def former_certifier_class(ref: str = "main~0"):
-    """``MotionCertifier`` as of the commit before the sphere model (``git show``)."""
-    base = subprocess.run(["git", "merge-base", "HEAD", ref], capture_output=True, text=True).stdout.strip() or ref
-    src = subprocess.run(["git", "show", f"{base}:scenarios/ur5e/motion.py"], capture_output=True, text=True,
+def former_certifier_class():
+    """``MotionCertifier`` as of the commit before the sphere model (the parent of the commit that
+    added ``scenarios/arm/collision.py``; ``git show``): pybullet for every bound."""
+    first = subprocess.run(["git", "log", "--diff-filter=A", "--format=%H", "--", "scenarios/arm/collision.py"],
+                           capture_output=True, text=True, check=True).stdout.split()[-1]
+    src = subprocess.run(["git", "show", f"{first}~1:scenarios/ur5e/motion.py"], capture_output=True, text=True,
                          check=True).stdout
     module = types.ModuleType("former_motion")
     exec(compile(src, "former_motion.py", "exec"), module.__dict__)

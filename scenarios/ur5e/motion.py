@@ -54,8 +54,10 @@ SPHERE_CAP = 2 * PROBE
 #: The same for the door, which moves farther than the arm (by the panel's radius times its swing).
 SPHERE_CAP_DOOR = 1.0
 #: How far pybullet's distance bound can lie above the sphere model's (m): both bound the
-#: distance between the same shapes, the model's 10 µm lower (``SLACK``), with rounding.
-PYBULLET_ABOVE = 1e-4
+#: distance between the same shapes, the model's 10 µm lower, with rounding; but between two
+#: boxes pybullet's distance rounds their edges by its margin (1 mm) where its contact test
+#: takes them sharp, as the model's bound does, up to 2(√3 − 1) mm apart.
+PYBULLET_ABOVE = 2 * (3 ** 0.5 - 1) * 0.001 + 1e-4
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
 #: Links carrying geometry, with the index of the last joint that moves them (-1: static).
