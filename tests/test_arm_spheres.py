@@ -1,5 +1,6 @@
 """The compiled sphere model of the arm scenarios: outer spheres hold every hull, inner spheres
-lie inside it, and the fast paths give the exact checker's verdicts."""
+lie inside it, and the fast paths (balls, then the exact compiled test on pybullet's own cores)
+give the exact checker's verdicts and a lower bound of its distance."""
 import numpy as np
 import pytest
 import trimesh
@@ -49,6 +50,7 @@ def test_fast_verdicts_equal_the_exact_ones(arm):
     codes = arm.spheres.classify(q)
     assert exact[codes == FREE].all() and not exact[codes == COLLIDING].any()
     assert (codes == FREE).sum() > 0.2 * exact.sum() and (codes == COLLIDING).sum() > 0.2 * (~exact).sum()
+    assert (codes == BAND).mean() < 0.01, "the exact compiled test should leave almost no state to pybullet"
     assert (arm.is_valid(q) == exact).all()
     assert (arm.is_valid(q[:1]) == exact[:1]).all()
     outside = q[:5].copy()
@@ -66,4 +68,5 @@ def test_sphere_distance_is_below_pybullets(arm):
     below = free & (exact < 0.05 - 2e-5)
     assert np.all(bound[below] <= exact[below] + 1e-9), f"the sphere bound exceeds pybullet's distance {(bound - exact)[below].max()}"
     assert np.all(bound[~free] <= 1e-9)
+    assert np.median((exact - bound)[below]) < 1e-4, "the bound should be pybullet's distance less its slack"
     assert np.allclose(arm.obstacle_distance(q, 0.05), np.where(bound >= 0.05, 0.05, exact), atol=2e-5)
