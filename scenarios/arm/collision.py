@@ -1,27 +1,29 @@
-"""A compiled, conservative sphere model of an arm and its scene, the fast path of every
-collision query (numba; a state costs about a microsecond).
+"""A compiled, conservative model of an arm and its scene, the fast path of every collision
+query (numba; a few microseconds per state).
 
-Each geometry link carries *outer* spheres whose union contains its collision shape as pybullet
-collides it, and *inner* spheres inside the shape (:mod:`cmpbench.scenarios.arm.spheres` proves
-both). Obstacles are boxes, exactly: static ones, and *hinged* ones (a door panel) whose angle
-about a vertical hinge is the polar angle of the tool centre point about it, clamped to
-``[0, θ_max]``. Forward kinematics of the link frames runs in the same kernel
-(:class:`cmpbench.scenarios.arm.chain.Chain`).
+Each geometry link carries *outer* spheres whose union contains the surface of its collision
+shape as pybullet collides it, and *inner* spheres inside it (:mod:`cmpbench.scenarios.arm.spheres`
+proves both), and its *core*: the vertices pybullet itself collides (a mesh's hull, a box shrunk
+by Bullet's margin), which Bullet grows by its collision margin. Obstacles are boxes, exactly:
+static ones, and *hinged* ones (a door panel) whose angle about a vertical hinge is the polar
+angle of the tool centre point about it, clamped to ``[0, θ_max]``. Forward kinematics of the
+link frames runs in the same kernel (:class:`cmpbench.scenarios.arm.chain.Chain`).
 
 Per state and per checked pair (a link and an obstacle, or one of the self-collision pairs the
 exact checker tests):
 
-* no outer sphere meets the other side ⇒ the pair is free;
-* an inner sphere overlaps it by more than ``DEPTH`` ⇒ the pair collides (pybullet reports any
-  real penetration of this depth);
-* otherwise the pair is in the *band* and the state is left to the exact checker.
+* the link's bounding ball, then its ``COARSE`` balls (each holding a run of outer spheres),
+  miss the other side, and neither holds the other ⇒ the pair is free;
+* one of its largest inner spheres overlaps the other side by more than ``DEPTH`` ⇒ it collides;
+* otherwise an exact test decides: Gilbert–Johnson–Keerthi on the cores (Gilbert, Johnson &
+  Keerthi, IEEE J. Robotics and Automation 1988) brackets their distance; pybullet's shapes
+  touch when it is at most twice the margin, and between two boxes Bullet's contact test takes
+  the boxes sharp, so there the sharp boxes' distance decides freedom. A pair within ``EPS`` of
+  contact is in the *band* and the state is left to the exact checker.
 
-So ``classify`` never contradicts the exact checker; only band states need it. ``distances``
-is the outer model's distance, a lower bound of the exact one wherever the exact one is ≥ 0
-(the union holds the shape; ≤ 0 where the shapes touch).
-
-Every per-link test first compares the link's bounding sphere, so links far from an obstacle
-cost one sphere–box test.
+So ``classify`` never contradicts the exact checker, and hardly any state needs it.
+``distances`` is the exact test's lower bound less ``SLACK``: below the exact checker's distance
+wherever that is ≥ 0, ≤ 0 where the shapes touch.
 """
 from __future__ import annotations
 
