@@ -8,7 +8,8 @@ from cmpbench.scenarios.arm import spheres as sp
 from cmpbench.scenarios.arm.collision import BAND, COLLIDING, FREE
 from cmpbench.scenarios.ur5e import CupScenario, DoorScenario
 from cmpbench.scenarios.ur5e import spheres as ur5e_spheres
-from cmpbench.scenarios.ur5e.clearance import _link_hulls
+from cmpbench.scenarios.arm.urdf import link_hulls
+from cmpbench.scenarios.ur5e.robot import urdf_text
 
 
 @pytest.fixture(scope="module", params=["cup", "door"])
@@ -18,7 +19,7 @@ def arm(request):
 
 def test_outer_spheres_hold_the_hulls_and_inner_spheres_lie_inside():
     fitted = ur5e_spheres.load()
-    for name, hull in _link_hulls(CupScenario.tool).items():
+    for name, hull in link_hulls(urdf_text(CupScenario.tool)).items():
         outer, inner = fitted[name]
         points = np.concatenate([hull.vertices, trimesh.sample.sample_surface(hull, 3000, seed=1)[0]])
         assert sp.contained(outer, points).all(), f"{name}: a hull point outside the outer spheres"

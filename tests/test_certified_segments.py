@@ -195,11 +195,11 @@ def test_arm_verdicts_do_not_depend_on_the_states_checked_before(cup):
 
 
 def test_arm_state_cache_survives_evicting_this_calls_own_hits(cup, monkeypatch):
-    import cmpbench.scenarios.ur5e.motion as motion
+    import cmpbench.scenarios.arm.motion as motion
 
     monkeypatch.setattr(motion, "CACHE_SIZE", 8)
     certifier = motion.MotionCertifier(cup)
     q = np.linspace(_NEAR_A, _NEAR_B, 20)
     certifier.evaluate(q[:8])
     reasons, values = certifier.evaluate(np.concatenate([q[:3], q[10:20]]))   # 3 hits, 10 misses
-    assert len(reasons) == 13 and np.isfinite(values[:, 17]).all()   # the sphere bound (pybullet's is lazy)
+    assert len(reasons) == 13 and np.isfinite(values[:, certifier.sphere]).all()   # the sphere bound (pybullet's is lazy)

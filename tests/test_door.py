@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from cmpbench.testing import finite_difference_jacobian
 from cmpbench.scenarios.ur5e import DoorScenario
-from cmpbench.scenarios.ur5e import robot as rb
+from cmpbench.scenarios.arm.kinematics import solve_ik
 from test_cup import _conservative, check_obstacle_distance
 
 
@@ -24,7 +24,7 @@ def test_every_query_endpoint_valid_on_the_arc_and_on_the_kept_branch(door):
         for q in qs:
             for x, theta in ((q.start, q.meta["start_theta"]), (q.goal, q.meta["goal_theta"])):
                 assert door.manifold_distance(x[None])[0] <= 1e-6 and door.is_valid(x[None])[0]
-                assert door.door_angle(door.tcp(x)[:, :3, 3])[0] == pytest.approx(theta, abs=1e-6)
+                assert door.door_angle(x[None])[0] == pytest.approx(theta, abs=1e-6)
                 assert np.abs(x - door.at_angle(theta)).max() < 1e-4   # the branch's configuration (θ stored to 1e-6)
             assert q.meta["start_theta"] <= 0.5 and q.meta["goal_theta"] >= 1.2
 
@@ -38,10 +38,10 @@ def test_kept_branch_is_connected_and_collision_free(door):
 
 def test_distance_is_the_radial_offset_off_the_arc(door):
     for theta, delta in ((0.3, 0.004), (1.0, 0.02), (1.4, -0.01)):
-        target = door.door.handle_pose(theta)
+        target = door.task.frames(theta)
         radial = np.append(target[:2, 3] - door.door.hinge, 0.0)
         target[:3, 3] += delta * radial / np.linalg.norm(radial)
-        q, ok = rb.solve_ik(door.kin, target, door.at_angle(theta), door.bounds)
+        q, ok = solve_ik(door.kin, target, door.at_angle(theta), door.bounds)
         assert ok
         assert door.manifold_distance(q[None])[0] == pytest.approx(abs(delta), abs=1e-9)
         assert door.constraint(q)[0] == pytest.approx(delta, abs=1e-9)
@@ -49,9 +49,9 @@ def test_distance_is_the_radial_offset_off_the_arc(door):
 
 def test_orientation_error_enters_with_the_lever(door):
     theta, angle = 0.8, 0.05
-    target = door.door.handle_pose(theta)
+    target = door.task.frames(theta)
     target[:3, :3] = target[:3, :3] @ Rotation.from_rotvec([angle, 0, 0]).as_matrix()   # about the bar axis
-    q, ok = rb.solve_ik(door.kin, target, door.at_angle(theta), door.bounds)
+    q, ok = solve_ik(door.kin, target, door.at_angle(theta), door.bounds)
     assert ok
     d = door.manifold_distance(q[None])[0]
     assert 0 < d <= 0.1 * angle + 1e-9                       # the nearest pose on the arc is at most this far
@@ -74,11 +74,11 @@ def test_door_panel_follows_the_handle(door):
     q = door.queries("test")[0]
     door.collision_free_exact(q.goal[None])       # the exact check poses the panel (is_valid may not need it)
     import pybullet as p
-    pos, _ = p.getBasePositionAndOrientation(door.panel_body, physicsClientId=door.scene.client)
-    assert np.allclose(pos, door.door.panel(q.meta["goal_theta"])[0], atol=1e-6)
+    pos, _ = p.getBasePositionAndOrientation(door.panel.body, physicsClientId=door.scene.client)
+    assert np.allclose(pos, door.panel.box(q.meta["goal_theta"])[0], atol=1e-6)
     # the closed door's panel is in the way of the open-door arm pose seen through a closed door
-    centre, rot, _ = door.door.panel(0.0)
-    door.scene.move(door.panel_body, centre, Rotation.from_matrix(rot).as_quat())
+    centre, rot, _ = door.panel.box(0.0)
+    door.scene.move(door.panel.body, centre, Rotation.from_matrix(rot).as_quat())
     assert door.scene.colliding(door.at_angle(0.05)) is False
 
 

@@ -1,4 +1,4 @@
-"""The UR5e model: URDF resolution, FK agreement (numpy, pytorch-kinematics, pybullet),
+"""The UR5e model: URDF resolution, FK agreement (compiled, torch, pybullet),
 Jacobians, independent pybullet worlds, and the self-collision pairs left out."""
 import os
 
@@ -7,6 +7,7 @@ import pybullet as p
 import pytest
 import torch
 
+from cmpbench.scenarios.arm.kinematics import solve_ik
 from cmpbench.scenarios.ur5e import robot as rb
 from cmpbench.scenarios.ur5e.cup import BOUNDS as CUP_BOUNDS, CupScenario
 from cmpbench.scenarios.ur5e.door import BOUNDS as DOOR_BOUNDS, DoorScenario
@@ -25,7 +26,7 @@ def test_resolved_urdf_points_at_existing_meshes():
     assert len(meshes) == 14 and all(os.path.exists(m) and m.endswith(".stl") for m in meshes)
 
 
-def test_tool_frame_pytorch_kinematics_matches_pybullet_and_numpy(cup):
+def test_tool_frame_torch_matches_pybullet_and_compiled(cup):
     q = np.random.default_rng(0).uniform(-np.pi, np.pi, (100, 6))
     t_pk = cup.tcp_torch(torch.tensor(q)).numpy()
     t_np = cup.tcp(q)
@@ -34,13 +35,13 @@ def test_tool_frame_pytorch_kinematics_matches_pybullet_and_numpy(cup):
         pos, rot = cup.scene.link_pose("tcp")
         assert np.abs(t[:3, 3] - pos).max() < 1e-6 and np.abs(t[:3, :3] - rot).max() < 1e-6
     assert np.abs(t_pk - t_np).max() < 1e-6
-    single = np.stack([cup.tcp(x[None])[0] for x in q])         # the per-state (OMPL) code path
+    single = np.stack([cup.tcp(x[None])[0] for x in q])         # one state at a time
     assert np.abs(single - t_np).max() < 1e-12
 
 
 def test_geometric_jacobian_matches_finite_differences(cup):
     q = np.random.default_rng(1).uniform(-np.pi, np.pi, (5, 6))
-    t, jac = cup.kin.tcp_and_jacobian(q)
+    t, jac = cup.kin.tip_and_jacobian(q)
     h = 1e-6
     for i in range(6):
         e = np.zeros(6)
@@ -64,7 +65,7 @@ def test_two_instances_have_independent_worlds(cup):
 def test_ik_reaches_a_pose(cup):
     q0 = cup.queries("test")[0].start
     target = cup.tcp(q0 + 0.05)[0]
-    q, ok = rb.solve_ik(cup.kin, target, q0, CUP_BOUNDS)
+    q, ok = solve_ik(cup.kin, target, q0, CUP_BOUNDS)
     assert ok and np.abs(cup.tcp(q)[0] - target).max() < 1e-9
 
 

@@ -1,7 +1,8 @@
 """A robot's kinematic tree read from its URDF: revolute joints with arbitrary axes, fixed
 joints folded into the transforms, and every link's frame as (moving joint, fixed offset).
 
-This is what the compiled kernels of :mod:`cmpbench.scenarios.arm.collision` take: joint ``j``
+This is what the kinematics (:mod:`cmpbench.scenarios.arm.kinematics`) and the compiled kernels of
+:mod:`cmpbench.scenarios.arm.collision` take: joint ``j``
 has a parent joint ``parent[j]`` (−1: the root), a fixed transform ``origin[j]`` from the
 parent joint's child frame to joint ``j``'s frame, and an axis; its child frame is
 ``T_parent · origin_j · Rot(axis_j, q_j)`` (URDF convention). A serial arm, a tree (two arms on
@@ -85,28 +86,11 @@ class Chain:
             raise CmpbenchError(f"the URDF has no link {link!r}")
         return self._frames[link]
 
-    def forward(self, q: np.ndarray) -> np.ndarray:
-        """Child frames of every joint ``[N, J, 4, 4]`` (numpy; the compiled kernels have their own)."""
-        q = np.atleast_2d(q)
-        out = np.empty(q.shape + (4, 4))
+    def lineage(self) -> np.ndarray:
+        """``[J, J]`` bool: ``[i, k]`` where joint ``i`` is joint ``k`` or one of its ancestors,
+        i.e. where turning joint ``i`` moves joint ``k``'s child frame (a tree, not a chain)."""
+        out = np.eye(len(self.names), dtype=bool)
         for k in range(len(self.names)):
-            base = out[:, self.parent[k]] if self.parent[k] >= 0 else np.eye(4)
-            out[:, k] = base @ self.origin[k] @ axis_rotation(self.axis[k], q[:, k])
+            if self.parent[k] >= 0:
+                out[:, k] |= out[:, self.parent[k]]
         return out
-
-    def link_pose(self, q: np.ndarray, link: str) -> np.ndarray:
-        """``[N, 4, 4]`` world pose of ``link`` at configurations ``q [N, J]``."""
-        k, off = self.frame(link)
-        q = np.atleast_2d(q)
-        return (self.forward(q)[:, k] if k >= 0 else np.eye(4)[None].repeat(len(q), 0)) @ off
-
-
-def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """``[N, 4, 4]`` rotations by ``angle [N]`` about the unit ``axis`` (Rodrigues)."""
-    c, s = np.cos(angle), np.sin(angle)
-    x, y, z = axis
-    k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
-    out = np.zeros(np.shape(angle) + (4, 4))
-    out[..., :3, :3] = np.eye(3) + s[..., None, None] * k + (1 - c)[..., None, None] * (k @ k)
-    out[..., 3, 3] = 1.0
-    return out

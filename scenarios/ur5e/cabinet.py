@@ -8,7 +8,7 @@ All values are metres in the world frame (the robot's ``base_link``); the cabine
 faces the robot (−x).
 
 A box is ``(name, centre[3], half_extents[3])`` and axis aligned; the door panel is the only
-rotated box (:class:`Door`).
+rotated box, a moving obstacle (:meth:`Door.obstacle`).
 """
 from __future__ import annotations
 
@@ -16,6 +16,9 @@ import dataclasses
 from functools import cached_property
 
 import numpy as np
+
+from cmpbench.scenarios.arm.arc import PoseOnArc
+from cmpbench.scenarios.arm.obstacles import HingedPanel
 
 BOARD = 0.018           # chipboard thickness
 DIVIDER = 0.010         # thin divider thickness
@@ -68,11 +71,6 @@ def table_box(x_range=(-0.6, 1.2), y_range=(-1.0, 1.0), thickness=0.05) -> tuple
     return "table", np.asarray(c, float), np.asarray(h, float)
 
 
-def rot_z(theta) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 @dataclasses.dataclass(frozen=True)
 class Door:
     """A door covering the cabinet front, hinged on its right edge (−y, seen from the robot),
@@ -105,10 +103,6 @@ class Door:
         return np.array([-self.handle_standoff - self.bar_radius, WIDTH - self.handle_inset])
 
     @cached_property
-    def radius(self) -> float:
-        return float(np.linalg.norm(self.handle_offset))
-
-    @cached_property
     def phi0(self) -> float:
         """Polar angle of the handle about the hinge at θ = 0."""
         return float(np.arctan2(self.handle_offset[1], self.handle_offset[0]))
@@ -116,16 +110,16 @@ class Door:
     #: handle-frame orientation at θ = 0 (columns: x down, y = z × x, z into the panel = +x).
     R0 = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
-    def handle_pose(self, theta: float) -> np.ndarray:
-        """``[4, 4]`` handle frame at door angle ``theta``."""
-        t = np.eye(4)
-        t[:2, 3] = self.hinge + rot_z(theta)[:2, :2] @ self.handle_offset
-        t[2, 3] = self.handle_z
-        t[:3, :3] = rot_z(theta) @ self.R0
-        return t
+    def arc(self, tip: str, lever: float) -> PoseOnArc:
+        """The task constraint of holding the handle: ``tip`` at the handle frame at some θ."""
+        return PoseOnArc(tip, self.hinge, self.handle_offset, self.handle_z, self.R0, self.theta_max, lever)
 
-    def panel(self, theta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Door panel as ``(centre, rotation, half_extents)`` at ``theta``."""
-        local = np.array([self.thickness / 2, WIDTH / 2])
-        centre = np.append(self.hinge + rot_z(theta)[:2, :2] @ local, self.cabinet.floor + HEIGHT / 2)
-        return centre, rot_z(theta), np.array([self.thickness / 2, WIDTH / 2, HEIGHT / 2])
+    def obstacle(self) -> HingedPanel:
+        """The panel as a moving obstacle (its angle follows the hand that holds the handle), with
+        the handle bar drawn but not collided: the gripper holds it."""
+        import pybullet as p
+
+        bar = (p.GEOM_CYLINDER, {"radius": self.bar_radius, "length": 2 * self.bar_half_length,
+                                 "rgbaColor": [0.85, 0.85, 0.9, 1]}, self.handle_offset, self.handle_z)
+        return HingedPanel("door", self.hinge, self.phi0, self.theta_max, (self.thickness / 2, WIDTH / 2),
+                           self.cabinet.floor + HEIGHT / 2, (self.thickness / 2, WIDTH / 2, HEIGHT / 2), visuals=(bar,))

@@ -2,24 +2,26 @@
 
 The gripper holds a cup (a 330 ml can: radius 35 mm, height 120 mm) by its side; the cup's
 axis is the tool's x axis and its centre is the tool centre point, 14 cm along tool0's z.
-Upright means the cup axis ``a(q) = R_tcp(q) e_x`` is world-vertical: the constraint rows are
-its two horizontal components ``F(q) = (a_x, a_y)`` (yaw about the vertical stays free: a 4-D
-manifold in the 6-D joint space) and ``d_M(q)`` is the tilt angle ``atan2(‖a_xy‖, a_z)`` in rad
-(so the upside-down roots of ``F`` are at d_M = π, not 0).
+Upright means the cup axis ``a(q) = R_tcp(q) e_x`` is world-vertical
+(:class:`cmpbench.scenarios.arm.upright.UprightAxis`): the constraint rows are its two
+horizontal components ``F(q) = (a_x, a_y)`` (yaw about the vertical stays free: a 4-D manifold
+in the 6-D joint space) and ``d_M(q)`` is the tilt angle ``atan2(‖a_xy‖, a_z)`` in rad (so the
+upside-down roots of ``F`` are at d_M = π, not 0).
 """
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from cmpbench.queries import query_record
-from cmpbench.scenarios.ur5e import robot as rb
-from cmpbench.scenarios.ur5e.base import GRIPPER, ArmScenario, portable
-from cmpbench.scenarios.ur5e._compiled import CUP_UPRIGHT, CompiledConstraint, CompiledRows
+from cmpbench.scenarios.arm.kinematics import solve_ik
+from cmpbench.scenarios.arm.upright import UprightAxis
+from cmpbench.scenarios.arm.urdf import Part, Tool
 from cmpbench.scenarios.hard_splits import hard_queries
+from cmpbench.scenarios.ur5e.base import CabinetScenario, portable
 from cmpbench.scenarios.ur5e.cabinet import Cabinet
+from cmpbench.scenarios.ur5e.robot import GRIPPER
 
-CUP = rb.Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0), (0.8, 0.1, 0.1, 1.0))
+CUP = Part("cup", "cylinder", (0.035, 0.06), (0.0, 0.0, 0.14), (0.0, np.pi / 2, 0.0), (0.8, 0.1, 0.1, 1.0))
 QUERY_SEED = 20261214
 #: Joint limits (rad): pan ±π/2, upper arm above the shoulder (lift ∈ [−π, 0]), one elbow and
 #: one wrist branch (elbow, wrist 2 ∈ [0, π]); wrists 1 and 3 ±π. These keep one IK branch
@@ -41,43 +43,20 @@ def upright_pose(position, yaw: float) -> np.ndarray:
     return t
 
 
-class CupScenario(CompiledConstraint, ArmScenario):
+class CupScenario(CabinetScenario):
     id = "cup-v1"
     capabilities = frozenset({"implicit_constraint", "arm", "obstacles", "own_projection"})
     query_sha256 = "e30dfc985750f9805d3f01f6f3abef3105a9e8fbcdcdf3daa259286191fdb5b7"
 
-    tool = rb.Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
+    tool = Tool(parts=(GRIPPER, CUP), tcp_z=0.14)
     cabinet = Cabinet(front=0.50, centre_y=0.15)
 
     def __init__(self) -> None:
-        super().__init__(BOUNDS)
-        self.constraint_dim = 2
+        super().__init__(UprightAxis("tcp", axis=(1.0, 0.0, 0.0)), BOUNDS)
         # 5.7°: a cup filled to 8 mm below the rim (r 35 mm) spills statically at ~13°; half that leaves room for sloshing
         self.tolerance = 0.1
         self.resolution = 0.02     # rad; ≤ 2 cm of motion at the 0.9 m reach
         self.goal_radius = 0.02
-        self.compiled = CompiledRows(CUP_UPRIGHT, self.kin, 2, self.bounds)   # F, ∂F/∂q, project
-
-    # ----------------------------------------------------------------- manifold
-    def manifold_distance_torch(self, q: torch.Tensor) -> torch.Tensor:
-        axis = self.tcp_torch(q)[:, :3, 0]
-        horizontal = torch.sqrt(axis[:, 0] ** 2 + axis[:, 1] ** 2 + 1e-30)
-        return torch.atan2(horizontal, axis[:, 2]).to(q.dtype)
-
-    def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
-        axis = self.tcp(q)[:, :3, 0]
-        return np.arctan2(np.hypot(axis[:, 0], axis[:, 1]), axis[:, 2])
-
-    def _rows(self, qb: np.ndarray, with_jacobian: bool):
-        """``F = (a_x, a_y)``; ``∂a/∂q_i = ω_i × a`` for the joint axes ``ω_i``."""
-        _, axes, t = self.kin.forward(qb)
-        f = t[:, :2, 0]
-        if not with_jacobian:
-            return f
-        return f, rb.cross(axes, t[:, None, :3, 0]).transpose(0, 2, 1)[:, :2]
-
-    def _true_root(self, q: np.ndarray) -> bool:
-        return bool(self.tcp(q[None])[0, 2, 0] > 0)        # upright, not upside down
 
     # ------------------------------------------------------------------ sampling
     def slot_configuration(self, slot: int, rng: np.random.Generator) -> np.ndarray | None:
@@ -91,7 +70,7 @@ class CupScenario(CompiledConstraint, ArmScenario):
         yaw = rng.uniform(-0.3, 0.3)
         lift, elbow, w1 = _SEEDS[comp]
         pan, w2 = _PAN[side]
-        q, ok = rb.solve_ik(self.kin, upright_pose(pos, yaw), np.array([pan, lift, elbow, w1, w2, np.pi / 2]), self.bounds)
+        q, ok = solve_ik(self.kin, upright_pose(pos, yaw), np.array([pan, lift, elbow, w1, w2, np.pi / 2]), self.bounds)
         if not ok or not self.is_valid(q[None])[0]:
             return None
         return q
@@ -131,7 +110,7 @@ class CupScenario(CompiledConstraint, ArmScenario):
         for (pa, ya), (pb, yb) in zip(keys[:-1], keys[1:]):
             n = max(1, int(np.ceil(max(np.linalg.norm(pb - pa), 0.3 * abs(yb - ya)) / step)))
             for a in np.arange(1, n + 1) / n:
-                q_next, ok = rb.solve_ik(self.kin, upright_pose(pa + a * (pb - pa), ya + a * (yb - ya)), q, self.bounds)
+                q_next, ok = solve_ik(self.kin, upright_pose(pa + a * (pb - pa), ya + a * (yb - ya)), q, self.bounds)
                 if not ok or np.abs(q_next - q).max() > 0.1 or not self.is_valid(q_next[None])[0]:
                     return None
                 path.append(q_next)

@@ -25,10 +25,11 @@ def _write() -> None:
     from tqdm import tqdm
 
     from cmpbench.scenarios.arm.spheres import fit
-    from cmpbench.scenarios.ur5e.clearance import _link_hulls
+    from cmpbench.scenarios.arm.urdf import link_hulls
     from cmpbench.scenarios.ur5e.cup import CupScenario
+    from cmpbench.scenarios.ur5e.robot import urdf_text
 
-    hulls = _link_hulls(CupScenario.tool)           # arm links, gripper and cup (door-v1 has no cup)
+    hulls = link_hulls(urdf_text(CupScenario.tool))           # arm links, gripper and cup (door-v1 has no cup)
     out = {}
     for name, hull in tqdm(hulls.items(), desc="fitting spheres"):
         outer, inner = fit(hull.vertices, slack=SLACK)

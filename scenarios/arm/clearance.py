@@ -26,38 +26,10 @@ import trimesh
 from scipy.cluster.vq import kmeans2
 from scipy.spatial import ConvexHull, HalfspaceIntersection, cKDTree
 
-from cmpbench.scenarios.ur5e import robot as rb
-SPHERES_PER_LINK = {"base_link_inertia": 4, "shoulder_link": 8, "upper_arm_link": 16, "forearm_link": 16,
-                    "wrist_1_link": 8, "wrist_2_link": 8, "wrist_3_link": 6}
-PART_SPHERES = {"box": 8, "cylinder": 6}
 #: Subtracted from every bound: pybullet's convex hulls and collision margins put its surfaces up
 #: to ~1–2 mm off the exact hulls (measured), and a lower bound must hold against pybullet.
 MARGIN = 0.005
 _SEED = 7
-
-
-def _link_hulls(tool: rb.Tool) -> dict[str, trimesh.Trimesh]:
-    """Collision geometry of each link, in its URDF link frame (hulls for meshes)."""
-    import xml.etree.ElementTree as ET
-
-    robot = ET.fromstring(rb.urdf_text(tool))
-    out = {}
-    for link in robot.findall("link"):
-        col = link.find("collision")
-        if col is None:
-            continue
-        geom, origin = col.find("geometry"), rb._origin(col)
-        if geom.find("mesh") is not None:
-            shape = trimesh.load(geom.find("mesh").get("filename"), force="mesh").convex_hull
-        elif geom.find("box") is not None:
-            shape = trimesh.creation.box(extents=[float(v) for v in geom.find("box").get("size").split()])
-        else:
-            cyl = geom.find("cylinder")
-            shape = trimesh.creation.cylinder(radius=float(cyl.get("radius")), height=float(cyl.get("length")),
-                                              sections=64)
-        shape.apply_transform(origin)
-        out[link.get("name")] = shape
-    return out
 
 
 def cover_spheres(shape: trimesh.Trimesh, k: int, seed: int = _SEED) -> np.ndarray:
@@ -101,15 +73,17 @@ def outer_polytope(shape: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ArmGeometry:
-    """Outer models of every geometry link, posed in batch with pytorch-kinematics."""
+    """Outer models of the geometry links ``spheres`` names (``{link: spheres to fit}``, taken in
+    the order of ``hulls``: ``{link: hull in its frame}``), posed in batch by ``poses``
+    (``(q, links) -> [N, L, 4, 4]``, torch); ``moving``: the links that can meet obstacles (a
+    fixed base stands clear of everything); ``self_pairs``: the checked link pairs."""
 
-    def __init__(self, tool: rb.Tool, self_pairs: list[tuple[str, str]]) -> None:
-        hulls = _link_hulls(tool)
-        counts = dict(SPHERES_PER_LINK, **{part.name: PART_SPHERES[part.kind] for part in tool.parts})
-        self.links = [name for name in hulls if name in counts]
-        spheres = [cover_spheres(hulls[name], counts[name]) for name in self.links]
-        self.link_of = torch.tensor(np.concatenate([[i] * len(s) for i, s in enumerate(spheres)]))
-        sph = torch.tensor(np.concatenate(spheres))
+    def __init__(self, hulls: dict, spheres: dict[str, int], moving: set[str], poses,
+                 self_pairs: list[tuple[str, str]]) -> None:
+        self.links = [name for name in hulls if name in spheres]
+        fitted = [cover_spheres(hulls[name], spheres[name]) for name in self.links]
+        self.link_of = torch.tensor(np.concatenate([[i] * len(s) for i, s in enumerate(fitted)]))
+        sph = torch.tensor(np.concatenate(fitted))
         self.centres, self.radii = sph[:, :3], sph[:, 3]
         polys = [outer_polytope(hulls[name]) for name in self.links]
         n_v = max(len(v) for v, _ in polys)   # pad with repeats so links batch as [L, V, 3]
@@ -118,17 +92,15 @@ class ArmGeometry:
         self.directions = torch.tensor(DIRECTIONS)                                 # [D, 3]
         d = len(DIRECTIONS)
         self.anti = torch.tensor((np.arange(d) + d // 2) % d)
-        # the base never moves and stands clear of everything, so only moving links meet obstacles
-        self.moving = torch.tensor([n != "base_link_inertia" for n in self.links])
-        self.chain = rb.full_chain(tool)
+        self.moving = torch.tensor([n in moving for n in self.links])
+        self._poses = poses
         members = [torch.nonzero(self.link_of == i)[:, 0] for i in range(len(self.links))]
         self.pairs = [(self.links.index(a), self.links.index(b), members[self.links.index(a)], members[self.links.index(b)])
                       for a, b in self_pairs]
 
     def poses(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Link rotations ``[N, L, 3, 3]`` and positions ``[N, L, 3]`` (world)."""
-        frames = self.chain.forward_kinematics(q.to(torch.float64))
-        mats = torch.stack([frames[name].get_matrix() for name in self.links], dim=1)
+        mats = self._poses(q, tuple(self.links))
         return mats[..., :3, :3], mats[..., :3, 3]
 
     def world_vertices(self, rot: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
@@ -164,7 +136,7 @@ class ArmGeometry:
 
     def posed_box_clearance(self, rot, pos, verts, centre, box_rot, half) -> torch.Tensor:
         """``[N]`` bound against one rotated box per configuration (``centre [N, 3]``,
-        ``box_rot [N, 3, 3]``, ``half [3]``), e.g. the door panel at θ(q)."""
+        ``box_rot [N, 3, 3]``, ``half [3]``): a moving obstacle where it is at each configuration."""
         m = self.moving
         rot, pos, verts = rot[:, m], pos[:, m], verts[:, m]
         local = box_rot.transpose(1, 2)[:, None] @ (verts - centre[:, None, :, None])   # [N, L, 3, V]

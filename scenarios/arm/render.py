@@ -1,4 +1,4 @@
-"""Offscreen pybullet (TinyRenderer) snapshots of the arm along paths: a few key frames per
+"""Offscreen pybullet (TinyRenderer) snapshots of an arm scenario along paths: a few key frames per
 planner, as one figure a paper column wide (PNG or PDF)."""
 from __future__ import annotations
 
@@ -11,12 +11,11 @@ WIDTH, HEIGHT = 480, 400
 
 
 def _snapshot(scenario, q: np.ndarray) -> np.ndarray:
-    scenario._pose_obstacles(q)
+    scenario.place_obstacles(q)
     scenario.scene.set_joints(q)
     client = scenario.scene.client
-    # from behind the robot's left shoulder, looking into the cabinet
-    target = [scenario.cabinet.front * 0.7, scenario.cabinet.centre_y * 0.6, 0.3]
-    view = p.computeViewMatrixFromYawPitchRoll(target, 1.5, -120.0, -28.0, 0.0, 2, physicsClientId=client)
+    # from behind the robot's left shoulder, looking at the scenario's target
+    view = p.computeViewMatrixFromYawPitchRoll(list(scenario.camera_target), 1.5, -120.0, -28.0, 0.0, 2, physicsClientId=client)
     proj = p.computeProjectionMatrixFOV(45.0, WIDTH / HEIGHT, 0.05, 5.0, physicsClientId=client)
     img = p.getCameraImage(WIDTH, HEIGHT, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client)
     return np.reshape(img[2], (HEIGHT, WIDTH, 4))[:, :, :3]

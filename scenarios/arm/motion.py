@@ -1,0 +1,327 @@
+"""Certified motion check of an arm scenario: a joint-space segment is proven collision-free and
+within the tolerance of the task manifold along its whole length, in the manner of Schwarzer, Saha
+& Latombe ("Adaptive dynamic collision checking for single and multiple articulated robots",
+IEEE T-RO 2005), with the bisection engine of :mod:`cmpbench.certify`. It reads only the chain,
+the scene (static boxes, :class:`~cmpbench.scenarios.arm.obstacles.MovingObstacle` s, the sphere
+model) and the :class:`~cmpbench.scenarios.arm.task.TaskConstraint`, so every arm gets it.
+
+**Motion bound.** Joint ``i`` rotates everything distal to it about its axis, so along
+``q → q + Δq`` no point of the robot moves farther than ``δ(Δq) = Σ_i R_i |Δq_i|``, where
+``R_i`` bounds the distance of any point of the links distal to joint ``i`` from joint ``i``'s
+origin (hence from its axis) over all configurations: by the triangle inequality along the
+tree, the lengths of the fixed offsets between joint ``i`` and a link, plus the farthest vertex
+of that link's collision hull from its joint. The same ``δ`` bounds how much the distance
+between two links (self-collision) or a link and an obstacle can shrink. On a piece, ``R_i`` is
+sharpened to the smaller end value of the distance plus how far the distal joints can move
+that point (``Σ_{j distal to i} R_j |Δq_j|``); likewise for the tips, ``r_i``.
+
+**Collisions.** At each sample ``q`` a lower bound ``d(q)`` on the distance between the robot
+and every obstacle and between every checked link pair: first the sphere model's (a lower bound
+of the hulls' distance; its points reach at most ``sphere_excess`` beyond the hulls, which the
+motion bound adds), and only for pieces that does not prove, pybullet's own geometry (the
+judge's: ``getClosestPoints`` within ``PROBE`` m, or the gap between the pair's axis-aligned
+bounding boxes where that is larger, minus ``GJK_SLACK``). A piece ``q_a → q_b`` is free when
+``d(q_a) + d(q_b) > δ(q_b − q_a)``: every intermediate configuration is within ``δ·s`` of
+``q_a``'s motion or ``δ·(1 − s)`` of ``q_b``'s. A moving obstacle's distance must also exceed
+its own motion bound on the piece (:meth:`MovingObstacle.motion`, from how far the tips move).
+
+**Manifold.** A tip turns by at most ``Σ |Δq_i|`` over the joints that move it (each rotates the
+distal frames by ``|Δq_i|``; angles of rotations are subadditive) and its origin moves at most
+``Σ r_i |Δq_i|``; the constraint turns these into a bound ``L`` on the change of ``d_M``
+(:meth:`TaskConstraint.motion_bound`), and on a piece with end values ``d_a, d_b`` the maximum
+is ``≤ (d_a + d_b + L) / 2``.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+import pybullet as p
+
+from cmpbench.certify import certify_by_bisection
+
+#: Distances up to this are computed by pybullet; beyond it, the lower bound is this (or the
+#: boxes' gap). Pieces with both ends this clear are proven when they move at most 2·PROBE.
+PROBE = 0.03
+#: Configurations whose bounds are kept (a validated path's chunk fits, with its bisections).
+CACHE_SIZE = 4096
+#: Subtracted from every pybullet distance: room for its float rounding (10 µm; planners'
+#: shortcut paths touch boards at tens of µm, which is free by the judge's own test).
+GJK_SLACK = 1e-5
+#: The sphere model's distances are computed up to this (m); beyond, this is the bound.
+SPHERE_CAP = 1.0
+#: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
+MAX_PIECES = 256
+
+
+def _gaps(a: np.ndarray, b: np.ndarray, paired: bool = False) -> np.ndarray:
+    """Distances between axis-aligned boxes ``[A, 2, 3]`` and ``[B, 2, 3]`` (lower, upper
+    corner): ``[A, B]``, or ``[A]`` pairwise when ``paired``. A lower bound on the distance
+    between anything inside them."""
+    if not paired:
+        a, b = a[:, None], b[None]
+    gap = np.maximum(np.maximum(b[..., 0, :] - a[..., 1, :], a[..., 0, :] - b[..., 1, :]), 0.0)
+    return np.sqrt((gap ** 2).sum(-1))
+
+
+class MotionCertifier:
+    """Certified segments of an :class:`cmpbench.scenarios.arm.scenario.ArmScenario`.
+
+    Per configuration it keeps one row of values, in the column ranges named by the attributes
+    ``exact`` (pybullet's distance bounds: static obstacles and link pairs, then each moving
+    obstacle; NaN until a piece needs them), ``d_m``, ``radii`` (per joint, the farthest robot
+    point from it), ``tip_radii`` (per tip and joint, the tip's distance from it), ``states``
+    (the moving obstacles' :meth:`~MovingObstacle.state` s) and ``sphere`` (the sphere model's
+    distances: static and pairs, moving)."""
+
+    def __init__(self, scenario) -> None:
+        self.sc = scenario
+        scene, chain, kin = scenario.scene, scenario.chain, scenario.kin
+        self.client, self.robot, self.joints = scene.client, scene.robot, scene.joints
+        hulls = scenario.hulls
+        n_j, n_t = kin.dof, len(kin.tips)
+        lineage = chain.lineage()
+        offset = np.linalg.norm(chain.origin[:, :3, 3], axis=1)          # joint parent → joint j
+
+        def path(i, k):
+            """Σ of the fixed offsets on the way from joint i (exclusive) down to joint k."""
+            return sum(offset[m] for m in range(n_j) if lineage[m, k] and lineage[i, m] and m != i)
+
+        links = list(scenario.arm.links)
+        joint = {n: chain.frame(n)[0] for n in links}
+        reach = {n: float(np.linalg.norm(chain.frame(n)[1][:3, 3])) + float(np.linalg.norm(hulls[n].vertices, axis=1).max())
+                 for n in links}
+        #: R_i: farthest robot point distal to joint i from joint i's origin (any configuration)
+        self.radius = np.array([max(path(i, joint[n]) + reach[n] for n in links if joint[n] >= 0 and lineage[i, joint[n]])
+                                for i in range(n_j)])
+        tips = [chain.frame(t) for t in kin.tips]
+        #: r_{t,i}: tip t's distance from joint i's origin (0 for joints that do not move it)
+        self.tip_radius = np.array([[path(i, k) + float(np.linalg.norm(off[:3, 3])) if k >= 0 and lineage[i, k] else 0.0
+                                     for i in range(n_j)] for k, off in tips])
+        self.moves_tip = kin.moves_tip.astype(float)
+        names = links
+        self.all_links = [scene.link_index[n] for n in names]
+        self.moving = np.array([joint[n] >= 0 for n in names])
+        self.links = [link for link, m in zip(self.all_links, self.moving) if m]     # what can meet obstacles
+        moving_names = [n for n in names if joint[n] >= 0]
+        self.link_joint = np.array([joint[n] for n in moving_names])
+        self.link_reach = np.array([reach[n] for n in moving_names])
+        self.distal = lineage[:, self.link_joint]                            # [J, K]
+        self.after = (lineage & ~np.eye(n_j, dtype=bool)).astype(float)      # [i, j]: joint j is distal to i
+        self.self_pairs = [(scene.link_index[a], scene.link_index[b]) for a, b in scene.self_pairs]
+        self.pair_a = np.array([names.index(a) for a, _ in scene.self_pairs])
+        self.pair_b = np.array([names.index(b) for _, b in scene.self_pairs])
+        self.movers = list(scenario.moving_obstacles)
+        mover_bodies = {m.body for m in self.movers}
+        self.static = [b for b in scene.obstacles if b not in mover_bodies]
+        self.static_boxes = np.array([p.getAABB(b, physicsClientId=self.client) for b in self.static])
+        #: how far the sphere model's points reach beyond each moving link's farthest hull vertex
+        sph = scenario.spheres
+        excess = [0.0]
+        for i, name in enumerate(sph.names):
+            o = sph.osph[sph.ostart[i]:sph.ostart[i + 1]]
+            if len(o) and name in joint and joint[name] >= 0:
+                excess.append(float((np.linalg.norm(o[:, :3], axis=1) + o[:, 3]).max()
+                                    - np.linalg.norm(hulls[name].vertices, axis=1).max()))
+        self.sphere_excess = max(excess)
+        # the value columns
+        widths = [("exact", 1 + len(self.movers)), ("d_m", 1), ("radii", n_j), ("tip_radii", n_t * n_j)]
+        widths += [("states", sum(m.state_width for m in self.movers)), ("sphere", 2)]
+        start = 0
+        for name, width in widths:
+            setattr(self, name, slice(start, start + width))
+            start += width
+        self.width = start
+        self._cache: OrderedDict[bytes, tuple[str, np.ndarray]] = OrderedDict()
+
+    def forget(self) -> None:
+        """Drop the cached per-configuration values (they are keyed by the exact state, so a
+        planner's consecutive edges share their common end; benchmarks reset between runs)."""
+        self._cache.clear()
+
+    # ------------------------------------------------------------------ bounds
+    def motion(self, dq: np.ndarray) -> np.ndarray:
+        """``δ``: the most any robot point moves along ``Δq [P, J]`` (m)."""
+        return np.abs(dq) @ self.radius
+
+    def _distances(self, q: np.ndarray, probe: float = PROBE) -> np.ndarray:
+        """At one configuration (moving obstacles posed): lower bounds on the distance to the
+        static obstacles and between link pairs, then to each moving obstacle; distances up to
+        ``probe`` are pybullet's (negative: penetration depth)."""
+        cid, robot = self.client, self.robot
+        p.resetJointStatesMultiDof(robot, self.joints, [[float(v)] for v in q], physicsClientId=cid)
+        p.performCollisionDetection(physicsClientId=cid)       # updates the links' bounding boxes
+        boxes = np.array([p.getAABB(robot, link, physicsClientId=cid) for link in self.all_links])   # [L, 2, 3]
+        gaps = _gaps(boxes[self.moving], self.static_boxes)                       # [moving, static]
+        self_gaps = _gaps(boxes[self.pair_a], boxes[self.pair_b], paired=True)
+        n_s = len(self.static)
+        out = [min(self._bound(gaps.ravel(), lambda k: self._closest(self.static[k % n_s], self.links[k // n_s], probe=probe),
+                               probe),
+                   self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe))]
+        for mover in self.movers:
+            box = np.array(p.getAABB(mover.body, physicsClientId=cid))[None]
+            near = _gaps(boxes, box)[:, 0]           # the base too: a moving obstacle may come to it
+            out.append(self._bound(near, lambda k: self._closest(mover.body, self.all_links[k], probe=probe), probe))
+        return np.array(out)
+
+    @staticmethod
+    def _bound(gaps: np.ndarray, closest, probe: float = PROBE) -> float:
+        """Lower bound over pairs: a pair's box gap where it is ≥ ``probe``, else pybullet's distance."""
+        near = gaps < probe
+        far = gaps[~near].min() if (~near).any() else np.inf
+        return min([far] + [closest(k) for k in np.flatnonzero(near)])
+
+    def _closest(self, body: int, link_a: int, link_b: int = -1, probe: float = PROBE) -> float:
+        """pybullet's distance (≤ ``probe``) between ``link_a`` of the robot and ``link_b`` of ``body``."""
+        pts = p.getClosestPoints(self.robot, body, probe, link_a, link_b, physicsClientId=self.client)
+        return min((c[8] for c in pts), default=probe) - GJK_SLACK
+
+    def signed_distances(self, q: np.ndarray, cap: float) -> np.ndarray:
+        """Signed distance ``[N]`` (m) between the robot and the obstacles and between its
+        checked link pairs, on pybullet's geometry (the judge's), capped at ``cap``; negative:
+        the deepest penetration. Not cached: training labels are each computed once."""
+        tips = self.sc.kin.frames(q)[2] if self.movers else None
+        out = np.empty(len(q))
+        for i, x in enumerate(q):
+            for mover in self.movers:
+                mover.place(self.sc.scene, tips[i])
+            out[i] = min(self._distances(x, probe=cap).min(), cap)
+        return out
+
+    def evaluate(self, q: np.ndarray) -> tuple[list[str], np.ndarray]:
+        """Per state: why it is invalid ('' if valid) and its row of values (see the class);
+        states seen recently come from a cache (a path's consecutive segments, and a planner's
+        consecutive edges, share their ends)."""
+        keys = [x.tobytes() for x in q]
+        # Read the hits before computing the misses: computing evicts the oldest entries, which
+        # may be hits of this very call.
+        found = {}
+        for k in keys:
+            if k in self._cache:
+                self._cache.move_to_end(k)
+                found[k] = self._cache[k]
+        todo = list(dict.fromkeys(k for k in keys if k not in found))
+        if todo:
+            found.update(self._compute(np.array([np.frombuffer(k) for k in todo]), todo))
+        values = np.empty((len(q), self.width))
+        for i, k in enumerate(keys):
+            values[i] = found[k][1]
+        return [found[k][0] for k in keys], values
+
+    def _compute(self, q: np.ndarray, keys: list[bytes]) -> dict[bytes, tuple[str, np.ndarray]]:
+        sc = self.sc
+        origins, _, tips = sc.kin.frames(q)
+        d_m = sc.task.certified_distance(tips, sc.task.batch(q, False)[0], sc.tolerance)
+        values = np.zeros((len(q), self.width))
+        values[:, self.d_m.start], values[:, self.radii], values[:, self.tip_radii] = d_m, *self._radii(origins, tips)
+        values[:, self.exact] = np.nan                 # pybullet's bounds: computed when a piece needs them
+        values[:, self.sphere] = sc.spheres.distances(q, SPHERE_CAP)
+        if self.movers:
+            values[:, self.states] = np.concatenate([m.state(tips) for m in self.movers], axis=1)
+        in_bounds = sc.in_bounds(q)
+        free = np.zeros(len(q), dtype=bool)
+        if in_bounds.any():
+            free[in_bounds] = sc.collision_free(q[in_bounds])     # the judge's verdict (sphere model first)
+        computed = {}
+        for i, (x, key) in enumerate(zip(q, keys)):
+            if not in_bounds[i]:
+                reason, values[i, self.exact], values[i, self.sphere] = "out of bounds", -np.inf, -np.inf
+            else:
+                reason = "" if free[i] else "in collision"
+            if not reason and d_m[i] > sc.tolerance:
+                reason = f"leaves the manifold: d_M {d_m[i]:.3g} > tolerance {sc.tolerance:.3g}"
+            computed[key] = self._cache[key] = (reason, values[i])
+        while len(self._cache) > CACHE_SIZE:
+            self._cache.popitem(last=False)
+        return computed
+
+    def _radii(self, origins: np.ndarray, tips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``[N, J]``: per joint the farthest robot point from its origin, and ``[N, T·J]``: each
+        tip's distance from it (joint origins ``[N, J, 3]``, tips ``[N, T, 4, 4]``)."""
+        frame = origins[:, self.link_joint]                                  # the moving links' joint origins
+        span = np.linalg.norm(frame[:, None, :, :] - origins[:, :, None, :], axis=3) + self.link_reach  # [N, J, K]
+        span = np.where(self.distal[None], span, 0.0).max(axis=2)
+        tip = np.linalg.norm(tips[:, :, None, :3, 3] - origins[:, None], axis=3) * self.moves_tip   # [N, T, J]
+        return span, tip.reshape(len(origins), -1)
+
+    def _piece_radii(self, dq, va, vb, grow: float = 0.0):
+        """Per joint, bounds over the piece of the robot's distance from the joint (its points
+        grown by ``grow``) and of the tips': the smaller end value plus how far the distal joints
+        can move that point (``Σ_{j distal to i} R_j |Δq_j|``), and never above the
+        configuration-free bound. Robot ``[P, J]``, tips ``[P, T, J]``."""
+        after = dq[:, None, :] * self.after[None]
+        distal = after @ self.radius                                           # [P, J]
+        reach = self.radius + grow
+        robot = np.minimum(np.minimum(va[:, self.radii], vb[:, self.radii]) + grow + (after @ reach if grow else distal),
+                           reach)
+        ends = np.minimum(va[:, self.tip_radii], vb[:, self.tip_radii]).reshape(len(dq), len(self.tip_radius), -1)
+        return robot, np.minimum(ends + distal[:, None], self.tip_radius) * self.moves_tip
+
+    def _tip_motion(self, dq, tip_r):
+        """``(turn, move)`` ``[P, T]``: bounds on each tip's rotation angle and displacement."""
+        return (dq[:, None, :] * self.moves_tip[None]).sum(-1), (dq[:, None, :] * tip_r).sum(-1)
+
+    def proven(self, qa, qb, va, vb) -> np.ndarray:
+        """A piece is proven by the sphere model's distances, or failing that by pybullet's
+        (computed only for such pieces) exactly as without the sphere model, so everything
+        proven before still is."""
+        ok = self._proven(qa, qb, va, vb, True)
+        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb))
+        if len(todo):
+            va, vb = va[todo].copy(), vb[todo].copy()
+            self._exact_bounds(qa[todo], va)
+            self._exact_bounds(qb[todo], vb)
+            ok[todo] = self._proven(qa[todo], qb[todo], va, vb, False)
+        return ok
+
+    def _exact_bounds(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Fill pybullet's distance bounds where they are not computed yet, and keep them in the cache."""
+        col = self.exact
+        for i in np.flatnonzero(np.isnan(v[:, col.start])):
+            key = q[i].tobytes()
+            if key in self._cache and not np.isnan(self._cache[key][1][col.start]):
+                v[i, col] = self._cache[key][1][col]
+                continue
+            if self.movers:
+                tips = self.sc.kin.frames(q[i][None])[2][0]
+                for mover in self.movers:
+                    mover.place(self.sc.scene, tips)
+            v[i, col] = self._distances(q[i])
+            if key in self._cache:
+                self._cache[key][1][col] = v[i, col]
+
+    def _manifold(self, dq, va, vb, tip_r) -> np.ndarray:
+        turn, move = self._tip_motion(dq, tip_r)
+        return (va[:, self.d_m.start] + vb[:, self.d_m.start] + self.sc.task.motion_bound(turn, move)) / 2 \
+            <= self.sc.tolerance
+
+    def _manifold_ok(self, qa, qb, va, vb) -> np.ndarray:
+        dq = np.abs(qb - qa)
+        return self._manifold(dq, va, vb, self._piece_radii(dq, va, vb)[1])
+
+    def _proven(self, qa, qb, va, vb, spheres: bool) -> np.ndarray:
+        """The proof on the sphere model's distances (their points reach at most
+        ``sphere_excess`` beyond the hulls' farthest vertices, which the motion bound adds) or
+        on pybullet's."""
+        dq = np.abs(qb - qa)
+        robot_r, tip_r = self._piece_radii(dq, va, vb, self.sphere_excess if spheres else 0.0)
+        col = self.sphere.start if spheres else self.exact.start
+        delta = (dq * robot_r).sum(axis=1)
+        free = va[:, col] + vb[:, col] > delta
+        if self.movers:
+            _, move = self._tip_motion(dq, tip_r)
+            s, motions = self.states.start, []
+            for mover in self.movers:
+                width = mover.state_width
+                motions.append(mover.motion(va[:, s:s + width], vb[:, s:s + width], move))
+                s += width
+            if spheres:      # the sphere model's second column is the nearest of all moving obstacles
+                free &= va[:, col + 1] + vb[:, col + 1] > delta + np.max(motions, axis=0)
+            else:
+                for k, m in enumerate(motions):
+                    free &= va[:, col + 1 + k] + vb[:, col + 1 + k] > delta + m
+        return free & self._manifold(dq, va, vb, tip_r)
+
+    def certify(self, a: np.ndarray, b: np.ndarray) -> list[str]:
+        return certify_by_bisection(a, b, self.evaluate, self.proven, initial_step=1.9 * PROBE, max_pieces=MAX_PIECES,
+                                    step_norm=lambda d: np.abs(d) @ self.radius)

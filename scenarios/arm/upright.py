@@ -1,0 +1,94 @@
+"""An *upright axis* constraint: a direction ``u`` fixed in a tip frame (a held cup's axis) stays
+world-vertical, yaw about the vertical free.
+
+``a(q) = R_tip(q) u``; the rows are its horizontal components ``F = (a_x, a_y)`` and
+``∂a/∂q_i = ω_i × a`` for the axes ``ω_i`` of the joints that move the tip. ``d_M`` is the tilt
+``atan2(‖a_xy‖, a_z)`` in rad, so the upside-down roots of ``F`` (``a_z < 0``) lie at ``d_M = π``
+and are not true roots. The tilt is the angle between ``a`` and the vertical, so it changes by
+at most the angle the tip turns: 1-Lipschitz in that angle.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+import torch
+
+from cmpbench.scenarios.arm.kinematics import frames
+from cmpbench.scenarios.arm.task import TaskConstraint, newton_step
+
+
+@numba.njit(cache=True)
+def _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, with_jacobian):
+    """``F`` into ``f [2]`` and, if ``with_jacobian``, ``∂F/∂q`` into ``jac [2, J]``; returns
+    whether a root here is a true one (the axis up, not down)."""
+    n_j = jparent.shape[0]
+    origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((lparent.shape[0] - n_j, 4, 4))
+    frames(q, jparent, jorigin, jaxis, lparent, loffset, origins, axes, tips)
+    t = tips[0]
+    a0 = t[0, 0] * params[0] + t[0, 1] * params[1] + t[0, 2] * params[2]
+    a1 = t[1, 0] * params[0] + t[1, 1] * params[1] + t[1, 2] * params[2]
+    a2 = t[2, 0] * params[0] + t[2, 1] * params[1] + t[2, 2] * params[2]
+    f[0], f[1] = a0, a1
+    if with_jacobian:
+        for i in range(n_j):
+            if moves[0, i]:
+                w = axes[i]
+                jac[0, i] = w[1] * a2 - w[2] * a1
+                jac[1, i] = w[2] * a0 - w[0] * a2
+            else:
+                jac[0, i] = jac[1, i] = 0.0
+    return a2 > 0.0
+
+
+@numba.njit(cache=True)
+def _one(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, k, with_jacobian):
+    f, jac = np.empty(k), np.zeros((k, jparent.shape[0]))
+    _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, with_jacobian)
+    return f, jac
+
+
+@numba.njit(cache=True)
+def _batch(params, jparent, jorigin, jaxis, lparent, loffset, moves, qs, k, with_jacobian):
+    n = qs.shape[0]
+    f, jac = np.empty((n, k)), np.zeros((n, k, jparent.shape[0]))
+    for i in range(n):
+        _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, qs[i], f[i], jac[i], with_jacobian)
+    return f, jac
+
+
+@numba.njit(cache=True)
+def _project(params, jparent, jorigin, jaxis, lparent, loffset, moves, q0, lo, hi, k, tol, max_iter):
+    q = np.minimum(np.maximum(q0.copy(), lo), hi)
+    f, jac = np.empty(k), np.empty((k, jparent.shape[0]))
+    for _ in range(max_iter):
+        true_root = _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, True)
+        if f @ f < tol * tol:
+            return q, true_root
+        newton_step(q, f, jac, lo, hi)
+    true_root = _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, False)
+    return q, (f @ f < tol * tol) and true_root
+
+
+class UprightAxis(TaskConstraint):
+    """The unit direction ``axis`` of tip ``tip``'s frame kept world-vertical (2 rows)."""
+
+    rows = 2
+    _one, _batch, _project = staticmethod(_one), staticmethod(_batch), staticmethod(_project)
+
+    def __init__(self, tip: str, axis=(1.0, 0.0, 0.0)) -> None:
+        self.tips = (tip,)
+        self.params = np.asarray(axis, dtype=np.float64)
+
+    def _axis(self, tips):
+        return tips[:, 0, :3, :3] @ self.params
+
+    def distance(self, tips: np.ndarray) -> np.ndarray:
+        a = self._axis(tips)
+        return np.arctan2(np.hypot(a[:, 0], a[:, 1]), a[:, 2])
+
+    def distance_torch(self, tips: torch.Tensor) -> torch.Tensor:
+        a = tips[:, 0, :3, :3] @ torch.as_tensor(self.params)
+        return torch.atan2(torch.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2 + 1e-30), a[:, 2])
+
+    def motion_bound(self, turn: np.ndarray, move: np.ndarray) -> np.ndarray:
+        return turn[:, 0]
