@@ -99,18 +99,17 @@ class MotionCertifier:
         self.tip_radius = np.array([[path(i, k) + float(np.linalg.norm(off[:3, 3])) if k >= 0 and lineage[i, k] else 0.0
                                      for i in range(n_j)] for k, off in tips])
         self.moves_tip = kin.moves_tip.astype(float)
-        names = links
-        self.all_links = [scene.link_index[n] for n in names]
-        self.moving = np.array([joint[n] >= 0 for n in names])
+        self.all_links = [scene.link_index[n] for n in links]
+        self.moving = np.array([joint[n] >= 0 for n in links])
         self.links = [link for link, m in zip(self.all_links, self.moving) if m]     # what can meet obstacles
-        moving_names = [n for n in names if joint[n] >= 0]
+        moving_names = [n for n in links if joint[n] >= 0]
         self.link_joint = np.array([joint[n] for n in moving_names])
         self.link_reach = np.array([reach[n] for n in moving_names])
         self.distal = lineage[:, self.link_joint]                            # [J, K]
         self.after = (lineage & ~np.eye(n_j, dtype=bool)).astype(float)      # [i, j]: joint j is distal to i
         self.self_pairs = [(scene.link_index[a], scene.link_index[b]) for a, b in scene.self_pairs]
-        self.pair_a = np.array([names.index(a) for a, _ in scene.self_pairs])
-        self.pair_b = np.array([names.index(b) for _, b in scene.self_pairs])
+        self.pair_a = np.array([links.index(a) for a, _ in scene.self_pairs])
+        self.pair_b = np.array([links.index(b) for _, b in scene.self_pairs])
         self.movers = list(scenario.moving_obstacles)
         mover_bodies = {m.body for m in self.movers}
         self.static = [b for b in scene.obstacles if b not in mover_bodies]
