@@ -25,20 +25,20 @@ import numpy as np
 import torch
 
 from cmpbench.scenarios.arm import so3
-from cmpbench.scenarios.arm.kinematics import frames
+from cmpbench.scenarios.arm.kinematics import frames, moves
 from cmpbench.scenarios.arm.task import TaskConstraint, newton_step
 
 _TWO_PI = 2.0 * math.pi
 
 
 @numba.njit(cache=True)
-def _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, with_jacobian):
+def _rows(params, chain, q, f, jac, with_jacobian):
     """``F`` into ``f [5]`` and, if ``with_jacobian``, ``∂F/∂q`` into ``jac [5, J]``; returns
     whether a root here is a true one (``θ(q)`` within ``[0, θ_max]``). ``params``:
     ``[hinge_x, hinge_y, φ₀, radius, z, θ_max, R₀ (9, row-major)]``."""
-    n_j = jparent.shape[0]
-    origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((lparent.shape[0] - n_j, 4, 4))
-    frames(q, jparent, jorigin, jaxis, lparent, loffset, origins, axes, tips)
+    n_j = q.shape[0]
+    origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((chain.shape[0] - n_j, 4, 4))
+    frames(q, chain, origins, axes, tips)
     t = tips[0]
     dx, dy = t[0, 3] - params[0], t[1, 3] - params[1]
     rho = math.hypot(dx, dy)
@@ -53,9 +53,10 @@ def _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, w
     f[0], f[1] = rho - params[3], t[2, 3] - params[4]
     f[2], f[3], f[4] = e[0], e[1], e[2]
     if with_jacobian:
+        moved = moves(chain, n_j, 0)
         jv, jw = np.zeros((3, n_j)), np.zeros((3, n_j))
         for i in range(n_j):
-            if not moves[0, i]:
+            if not moved[i]:
                 continue
             w, o = axes[i], origins[i]
             rx, ry, rz_ = t[0, 3] - o[0], t[1, 3] - o[1], t[2, 3] - o[2]
@@ -74,31 +75,31 @@ def _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, w
 
 
 @numba.njit(cache=True)
-def _one(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, k, with_jacobian):
-    f, jac = np.empty(k), np.zeros((k, jparent.shape[0]))
-    _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, with_jacobian)
+def _one(params, chain, q, k, with_jacobian):
+    f, jac = np.empty(k), np.zeros((k, q.shape[0]))
+    _rows(params, chain, q, f, jac, with_jacobian)
     return f, jac
 
 
 @numba.njit(cache=True)
-def _batch(params, jparent, jorigin, jaxis, lparent, loffset, moves, qs, k, with_jacobian):
+def _batch(params, chain, qs, k, with_jacobian):
     n = qs.shape[0]
-    f, jac = np.empty((n, k)), np.zeros((n, k, jparent.shape[0]))
+    f, jac = np.empty((n, k)), np.zeros((n, k, qs.shape[1]))
     for i in range(n):
-        _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, qs[i], f[i], jac[i], with_jacobian)
+        _rows(params, chain, qs[i], f[i], jac[i], with_jacobian)
     return f, jac
 
 
 @numba.njit(cache=True)
-def _project(params, jparent, jorigin, jaxis, lparent, loffset, moves, q0, lo, hi, k, tol, max_iter):
+def _project(params, chain, q0, lo, hi, k, tol, max_iter):
     q = np.minimum(np.maximum(q0.copy(), lo), hi)
-    f, jac = np.empty(k), np.empty((k, jparent.shape[0]))
+    f, jac = np.empty(k), np.empty((k, q.shape[0]))
     for _ in range(max_iter):
-        true_root = _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, True)
+        true_root = _rows(params, chain, q, f, jac, True)
         if f @ f < tol * tol:
             return q, true_root
         newton_step(q, f, jac, lo, hi)
-    true_root = _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, False)
+    true_root = _rows(params, chain, q, f, jac, False)
     return q, (f @ f < tol * tol) and true_root
 
 

@@ -7,12 +7,13 @@ caller and every compiled constraint kernel uses — sampling planners ask for o
 time, where numpy's per-call overhead on 4×4 products dominated — and a torch one
 (:meth:`Kinematics.poses_torch`) for the batched, differentiable readers (``d_M`` in torch, the
 torch clearance). Both follow the chain's convention (child frame ``T_parent · origin_j ·
-Rot(axis_j, q_j)``), and the compiled one is the sphere model's own link-pose kernel
-(:func:`cmpbench.scenarios.arm.collision._poses`), so the collision model and the constraints
-see the same frames. numba's cache does not notice edits to a kernel defined in another module:
-after changing ``_poses`` remove the ``__pycache__`` folders.
+Rot(axis_j, q_j)``). numba's cache does not notice edits to a kernel defined in another module,
+so after changing :func:`frames` remove the ``__pycache__`` folders (the constraint kernels
+compile it in).
 """
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -20,51 +21,92 @@ import torch
 
 from cmpbench.scenarios.arm import so3
 from cmpbench.scenarios.arm.chain import Chain
-from cmpbench.scenarios.arm.collision import _poses
 
 
 @numba.njit(cache=True)
-def frames(q, jparent, jorigin, jaxis, lparent, loffset, origins, axes, tips):
-    """One state: joint origins ``[J, 3]`` and axes ``[J, 3]`` (world) and the tip frames
-    ``[T, 4, 4]`` into the output arrays. A joint's child frame has the joint's origin and
-    keeps its axis (a rotation fixes its axis), so both come from the child frames."""
-    n_j, n_l = jparent.shape[0], lparent.shape[0]
-    rot, pos = np.empty((n_l, 3, 3)), np.empty((n_l, 3))
-    _poses(q, jparent, jorigin, jaxis, lparent, loffset, rot, pos)
+def frames(q, chain, origins, axes, tips):
+    """One state ``q [J]``: joint origins ``[J, 3]`` and axes ``[J, 3]`` (world) and the tip
+    frames ``[T, 4, 4]`` into the output arrays. ``chain`` is :attr:`Kinematics.packed`. Frames
+    are kept as their top three rows (affine), and a joint about its frame's z axis (most URDFs)
+    only mixes two columns: this runs inside every Newton iteration of a projection."""
+    n_j = q.shape[0]
+    t = np.empty((n_j, 3, 4))                    # child frames
     for j in range(n_j):
-        for k in range(3):
-            origins[j, k] = pos[j, k]
-            axes[j, k] = rot[j, k, 0] * jaxis[j, 0] + rot[j, k, 1] * jaxis[j, 1] + rot[j, k, 2] * jaxis[j, 2]
-    for t in range(n_l - n_j):
+        p, m, o = int(chain[j, 0]), t[j], chain[j]
         for r in range(3):
-            for c in range(3):
-                tips[t, r, c] = rot[n_j + t, r, c]
-            tips[t, r, 3] = pos[n_j + t, r]
-            tips[t, 3, r] = 0.0
-        tips[t, 3, 3] = 1.0
+            for c in range(4):
+                if p >= 0:
+                    v = t[p, r, 0] * o[1 + c] + t[p, r, 1] * o[5 + c] + t[p, r, 2] * o[9 + c]
+                    m[r, c] = v + t[p, r, 3] if c == 3 else v
+                else:
+                    m[r, c] = o[1 + 4 * r + c]
+        x, y, z = o[13], o[14], o[15]
+        for k in range(3):
+            origins[j, k] = m[k, 3]
+            axes[j, k] = m[k, 2] if z == 1.0 else m[k, 0] * x + m[k, 1] * y + m[k, 2] * z
+        cs, sn = math.cos(q[j]), math.sin(q[j])
+        if z == 1.0:                                             # · Rz(q): columns 0 and 1 mix
+            for k in range(3):
+                a, b = m[k, 0], m[k, 1]
+                m[k, 0] = cs * a + sn * b
+                m[k, 1] = cs * b - sn * a
+        else:                                                    # · Rot(axis, q) (Rodrigues)
+            v = 1.0 - cs
+            rot = ((cs + x * x * v, x * y * v - z * sn, x * z * v + y * sn),
+                   (y * x * v + z * sn, cs + y * y * v, y * z * v - x * sn),
+                   (z * x * v - y * sn, z * y * v + x * sn, cs + z * z * v))
+            for k in range(3):
+                a, b, c_ = m[k, 0], m[k, 1], m[k, 2]
+                for c in range(3):
+                    m[k, c] = a * rot[0][c] + b * rot[1][c] + c_ * rot[2][c]
+    for i in range(tips.shape[0]):
+        p, off = int(chain[n_j + i, 0]), chain[n_j + i]
+        for r in range(3):
+            for c in range(4):
+                if p >= 0:
+                    v = t[p, r, 0] * off[1 + c] + t[p, r, 1] * off[5 + c] + t[p, r, 2] * off[9 + c]
+                    tips[i, r, c] = v + t[p, r, 3] if c == 3 else v
+                else:
+                    tips[i, r, c] = off[1 + 4 * r + c]
+        tips[i, 3, 0], tips[i, 3, 1], tips[i, 3, 2], tips[i, 3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
 @numba.njit(cache=True)
-def frames_batch(qs, jparent, jorigin, jaxis, lparent, loffset):
+def moves(chain, n_j, tip):
+    """``[J]`` bool: which joints move tip ``tip`` (its joint and that joint's ancestors)."""
+    out = np.zeros(n_j, np.bool_)
+    j = int(chain[n_j + tip, 0])
+    while j >= 0:
+        out[j] = True
+        j = int(chain[j, 0])
+    return out
+
+
+@numba.njit(cache=True)
+def frames_batch(qs, chain):
     """:func:`frames` for ``qs [N, J]``: ``[N, J, 3]``, ``[N, J, 3]``, ``[N, T, 4, 4]``."""
-    n, n_j, n_t = qs.shape[0], jparent.shape[0], lparent.shape[0] - jparent.shape[0]
+    n, n_j = qs.shape[0], qs.shape[1]
+    n_t = chain.shape[0] - n_j
     origins, axes, tips = np.empty((n, n_j, 3)), np.empty((n, n_j, 3)), np.empty((n, n_t, 4, 4))
     for i in range(n):
-        frames(qs[i], jparent, jorigin, jaxis, lparent, loffset, origins[i], axes[i], tips[i])
+        frames(qs[i], chain, origins[i], axes[i], tips[i])
     return origins, axes, tips
 
 
 class Kinematics:
-    """The chain with its tip links ``tips`` (names). ``args`` are the arrays the compiled
-    kernels take: ``(jparent, jorigin, jaxis, lparent, loffset)``, the joints' child frames
-    first, then the tips."""
+    """The chain with its tip links ``tips`` (names).
+
+    ``packed`` is what the compiled kernels take, one array ``[J + T, 16]`` (a single argument
+    keeps numba's per-call dispatch as cheap as for a hand-written 6-joint kernel): per joint
+    ``(parent, origin's top three rows (12), axis (3))``, then per tip ``(joint, offset's top
+    three rows (12), 0, 0, 0)``."""
 
     def __init__(self, chain: Chain, tips: tuple[str, ...]) -> None:
         self.chain, self.tips, self.dof = chain, tuple(tips), len(chain.names)
-        frames_ = [(j, np.eye(4)) for j in range(self.dof)] + [chain.frame(t) for t in self.tips]
-        self.args = (chain.parent.copy(), np.ascontiguousarray(chain.origin), np.ascontiguousarray(chain.axis),
-                     np.array([k for k, _ in frames_], dtype=np.int64),
-                     np.ascontiguousarray(np.stack([off for _, off in frames_])))
+        rows = [np.concatenate([[chain.parent[j]], chain.origin[j, :3].reshape(12), chain.axis[j]]) for j in range(self.dof)]
+        for k, off in (chain.frame(t) for t in self.tips):
+            rows.append(np.concatenate([[k], off[:3].reshape(12), np.zeros(3)]))
+        self.packed = np.ascontiguousarray(np.array(rows, dtype=np.float64))
         lineage = chain.lineage()
         #: ``[T, J]``: joint ``j`` moves tip ``t``
         self.moves_tip = np.array([lineage[:, k] if k >= 0 else np.zeros(self.dof, bool)
@@ -72,7 +114,7 @@ class Kinematics:
 
     def frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint origins ``[N, J, 3]``, joint axes ``[N, J, 3]`` (world), tip frames ``[N, T, 4, 4]``."""
-        return frames_batch(np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64), *self.args)
+        return frames_batch(np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64), self.packed)
 
     def tip(self, q: np.ndarray, tip: int = 0) -> np.ndarray:
         """``[N, 4, 4]`` world frame of tip ``tip``."""

@@ -42,6 +42,7 @@ class ArmScenario(Scenario):
         self.arm, self.task, self.boxes, self.moving_obstacles = arm, task, list(boxes), tuple(moving)
         self.bounds = np.asarray(bounds, dtype=np.float64)
         self.dim = len(arm.joints)
+        self._one_shape = (self.dim,)
         self.constraint_dim = task.rows
         self.chain = arm.chain
         self.kin = Kinematics(self.chain, task.tips)
@@ -83,9 +84,13 @@ class ArmScenario(Scenario):
 
     # ------------------------------------------------------------------- constraint
     def constraint(self, q: np.ndarray) -> np.ndarray:
+        if type(q) is np.ndarray and q.shape == self._one_shape and q.dtype == np.float64 and q.flags.c_contiguous:
+            return self.task.one(q, False)[0]       # a sampler's per-state call: nothing else on the way
         return self.task.residual(self._checked(q))
 
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        if type(q) is np.ndarray and q.shape == self._one_shape and q.dtype == np.float64 and q.flags.c_contiguous:
+            return self.task.one(q, True)[1]
         return self.task.jacobian(self._checked(q))
 
     def project(self, q, *, tol=None, max_iter=50):
@@ -100,8 +105,6 @@ class ArmScenario(Scenario):
         return self.task.distance_torch(self.kin.poses_torch(q, self.task.tips)).to(q.dtype)
 
     def _checked(self, q) -> np.ndarray:
-        if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (self.dim,) and q.flags.c_contiguous:
-            return q              # a sampler's per-state call: no further bookkeeping
         q = np.asarray(q, dtype=np.float64)
         if q.shape[-1] != self.dim or q.ndim not in (1, 2):
             raise CmpbenchError(f"{self.id}: expected configurations of shape [{self.dim}] or [N, {self.dim}], "

@@ -22,6 +22,7 @@ compiled again in every process (tens of seconds).
 from __future__ import annotations
 
 import abc
+import functools
 import math
 
 import numba
@@ -73,7 +74,7 @@ class TaskConstraint(abc.ABC):
     """A constraint on the tip frames ``tips`` of an arm's kinematics, bound to them by
     :meth:`bind`. Subclasses give ``rows``, ``params`` (the compiled kernels' parameters) and
     their module's kernels as ``_one``, ``_batch`` and ``_project``, each taking
-    ``(params, *kinematics.args, moves_tip, ...)``."""
+    ``(params, kinematics.packed, ...)``."""
 
     rows: int
     tips: tuple[str, ...]
@@ -83,7 +84,9 @@ class TaskConstraint(abc.ABC):
         """Attach the kinematics (whose tips are :attr:`tips`) and joint limits, and load (or,
         on the first run, compile) every kernel now, outside any timed solve."""
         self.kin = kin
-        self._args = (self.params, *kin.args, kin.moves_tip)
+        args = (self.params, kin.packed)
+        self._args = args
+        self._one_call = functools.partial(type(self)._one, *args)   # per-state calls: no argument rebuilding
         self._lo, self._hi = (np.ascontiguousarray(bounds[:, i], dtype=np.float64) for i in (0, 1))
         q = (self._lo + self._hi) / 2
         self.batch(np.stack([q, q]), True)
@@ -99,7 +102,7 @@ class TaskConstraint(abc.ABC):
     # ------------------------------------------------------------------ compiled
     def one(self, q: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         """``F [k]`` and ``∂F/∂q [k, J]`` (zeros unless ``with_jacobian``) at one state."""
-        return type(self)._one(*self._args, q, self.rows, with_jacobian)
+        return self._one_call(q, self.rows, with_jacobian)
 
     def batch(self, qs: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         """``F [N, k]`` and ``∂F/∂q [N, k, J]`` (zeros unless ``with_jacobian``)."""

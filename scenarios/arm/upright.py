@@ -13,25 +13,26 @@ import numba
 import numpy as np
 import torch
 
-from cmpbench.scenarios.arm.kinematics import frames
+from cmpbench.scenarios.arm.kinematics import frames, moves
 from cmpbench.scenarios.arm.task import TaskConstraint, newton_step
 
 
 @numba.njit(cache=True)
-def _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, with_jacobian):
+def _rows(params, chain, q, f, jac, with_jacobian):
     """``F`` into ``f [2]`` and, if ``with_jacobian``, ``∂F/∂q`` into ``jac [2, J]``; returns
     whether a root here is a true one (the axis up, not down)."""
-    n_j = jparent.shape[0]
-    origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((lparent.shape[0] - n_j, 4, 4))
-    frames(q, jparent, jorigin, jaxis, lparent, loffset, origins, axes, tips)
+    n_j = q.shape[0]
+    origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((chain.shape[0] - n_j, 4, 4))
+    frames(q, chain, origins, axes, tips)
     t = tips[0]
     a0 = t[0, 0] * params[0] + t[0, 1] * params[1] + t[0, 2] * params[2]
     a1 = t[1, 0] * params[0] + t[1, 1] * params[1] + t[1, 2] * params[2]
     a2 = t[2, 0] * params[0] + t[2, 1] * params[1] + t[2, 2] * params[2]
     f[0], f[1] = a0, a1
     if with_jacobian:
+        moved = moves(chain, n_j, 0)
         for i in range(n_j):
-            if moves[0, i]:
+            if moved[i]:
                 w = axes[i]
                 jac[0, i] = w[1] * a2 - w[2] * a1
                 jac[1, i] = w[2] * a0 - w[0] * a2
@@ -41,31 +42,31 @@ def _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, w
 
 
 @numba.njit(cache=True)
-def _one(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, k, with_jacobian):
-    f, jac = np.empty(k), np.zeros((k, jparent.shape[0]))
-    _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, with_jacobian)
+def _one(params, chain, q, k, with_jacobian):
+    f, jac = np.empty(k), np.zeros((k, q.shape[0]))
+    _rows(params, chain, q, f, jac, with_jacobian)
     return f, jac
 
 
 @numba.njit(cache=True)
-def _batch(params, jparent, jorigin, jaxis, lparent, loffset, moves, qs, k, with_jacobian):
+def _batch(params, chain, qs, k, with_jacobian):
     n = qs.shape[0]
-    f, jac = np.empty((n, k)), np.zeros((n, k, jparent.shape[0]))
+    f, jac = np.empty((n, k)), np.zeros((n, k, qs.shape[1]))
     for i in range(n):
-        _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, qs[i], f[i], jac[i], with_jacobian)
+        _rows(params, chain, qs[i], f[i], jac[i], with_jacobian)
     return f, jac
 
 
 @numba.njit(cache=True)
-def _project(params, jparent, jorigin, jaxis, lparent, loffset, moves, q0, lo, hi, k, tol, max_iter):
+def _project(params, chain, q0, lo, hi, k, tol, max_iter):
     q = np.minimum(np.maximum(q0.copy(), lo), hi)
-    f, jac = np.empty(k), np.empty((k, jparent.shape[0]))
+    f, jac = np.empty(k), np.empty((k, q.shape[0]))
     for _ in range(max_iter):
-        true_root = _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, True)
+        true_root = _rows(params, chain, q, f, jac, True)
         if f @ f < tol * tol:
             return q, true_root
         newton_step(q, f, jac, lo, hi)
-    true_root = _rows(params, jparent, jorigin, jaxis, lparent, loffset, moves, q, f, jac, False)
+    true_root = _rows(params, chain, q, f, jac, False)
     return q, (f @ f < tol * tol) and true_root
 
 
