@@ -18,8 +18,8 @@ import pybullet as p
 import torch
 
 from cmpbench.scenario import Scenario, as_batch
-from cmpbench.scenarios.arm.clearance import MARGIN, ArmGeometry, chunked
-from cmpbench.scenarios.arm.collision import BAND, FREE, SphereModel
+from cmpbench.scenarios.arm.clearance import MARGIN as CLEARANCE_MARGIN, ArmGeometry, chunked
+from cmpbench.scenarios.arm.collision import BAND, FREE, MARGIN, SphereModel
 from cmpbench.scenarios.arm.kinematics import Kinematics
 from cmpbench.scenarios.arm.scene import Arm, BulletScene
 from cmpbench.scenarios.arm.urdf import link_hulls
@@ -69,9 +69,9 @@ class ArmScenario(Scenario):
                     raise CmpbenchError(f"{self.id}: the robot's {base} touches obstacle {self.scene.obstacles[body]}")
         links = {n: fitted[n] for n in self.arm.links} | {t: (np.zeros((0, 4)), np.zeros((0, 4))) for t in self.task.tips}
         boxes = [(c, np.eye(3), h) for _, c, h in self.boxes]
-        hulls = {n: self.hulls[n].vertices for n in self.arm.links}
+        cores, box_links = self.scene.cores(self.arm.links, MARGIN)
         hinged = [m.sphere_box(self.task.tips[m.tip]) for m in self.moving_obstacles]
-        return SphereModel(self.chain, links, boxes, moving, hinged, self.scene.self_pairs, hulls)
+        return SphereModel(self.chain, links, boxes, moving, hinged, self.scene.self_pairs, cores, MARGIN, box_links)
 
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:
@@ -195,7 +195,7 @@ class ArmScenario(Scenario):
                         centre, rot_b, half = mover.boxes(tips)
                         c = torch.minimum(c, geo.posed_box_clearance(rot, pos, verts, torch.tensor(centre),
                                                                      torch.tensor(rot_b), torch.tensor(half)))
-                return c - MARGIN
+                return c - CLEARANCE_MARGIN
 
         return chunked(batch, q.detach(), chunk=256).to(q.dtype)
 

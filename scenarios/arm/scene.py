@@ -15,6 +15,7 @@ import pybullet as p
 
 from cmpbench.scenarios.arm.chain import Chain
 from cmpbench.scenarios.arm.urdf import temporary_file
+from cmpbench.types import CmpbenchError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,6 +107,31 @@ class BulletScene:
         st = p.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=True,
                             physicsClientId=self.client)
         return np.array(st[4]), np.array(p.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+
+    def cores(self, names, margin: float) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """``({link: [V, 3]}, {box link: rotation [3, 3]})``: the cores pybullet collides, in URDF
+        link frames, read from the scene itself (so that the sphere model's exact test sees
+        pybullet's vertices: its convex hull drops near-coplanar points, up to 0.06 mm from the
+        mesh's own hull). A mesh is its hull's vertices (grown by ``margin``); a box is its corners
+        shrunk by ``margin``, and its axes."""
+        out, box_links = {}, {}
+        for name in names:
+            link = self.link_index[name]
+            shapes = p.getCollisionShapeData(self.robot, link, physicsClientId=self.client)
+            if len(shapes) != 1 or shapes[0][2] not in (p.GEOM_MESH, p.GEOM_BOX):
+                raise CmpbenchError(f"link {name}: expected one mesh or box collision shape, got {shapes}")
+            state = p.getLinkState(self.robot, link, physicsClientId=self.client)   # pybullet's link frame: inertial
+            inertial = np.array(p.getMatrixFromQuaternion(state[3])).reshape(3, 3), np.array(state[2])
+            if shapes[0][2] == p.GEOM_MESH:
+                local = np.array(p.getMeshData(self.robot, link, physicsClientId=self.client)[1])
+            else:
+                half = np.array(shapes[0][3]) / 2 - margin
+                corners = half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+                rot = np.array(p.getMatrixFromQuaternion(shapes[0][6])).reshape(3, 3)
+                local = corners @ rot.T + np.array(shapes[0][5])
+                box_links[name] = inertial[0] @ rot
+            out[name] = local @ inertial[0].T + inertial[1]
+        return out, box_links
 
     def close(self) -> None:
         if self.client is not None and p.isConnected(self.client):
