@@ -1,6 +1,6 @@
 """The arm scenarios' compiled sphere model against the pybullet-only code it replaced, in one
-process: each measurement runs the current code and then the former one (``main``'s certifier,
-loaded from git, with pybullet for every state), and prints the ratio.
+process: each measurement runs the current code and then the former one (pybullet for every
+state, and the certifier proving every piece on pybullet's bounds), and prints the ratio.
 
 Measures on cup-v1 and door-v1: agreement of ``is_valid`` with pybullet's verdict on random
 configurations, the sphere bound's slack below pybullet's distance, ``is_valid`` per state
@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import statistics
-import subprocess
 import time
 import types
 
@@ -24,17 +23,21 @@ import torch
 from tqdm import tqdm
 
 from cmpbench import Budget, make_planner, make_scenario, validate
-from cmpbench.scenario import as_batch
+from cmpbench.scenario import Scenario, as_batch
 
 
-def former_certifier_class(ref: str = "main~0"):
-    """``MotionCertifier`` as of the commit before the sphere model (``git show``)."""
-    base = subprocess.run(["git", "merge-base", "HEAD", ref], capture_output=True, text=True).stdout.strip() or ref
-    src = subprocess.run(["git", "show", f"{base}:scenarios/ur5e/motion.py"], capture_output=True, text=True,
-                         check=True).stdout
-    module = types.ModuleType("former_motion")
-    exec(compile(src, "former_motion.py", "exec"), module.__dict__)
-    return module.MotionCertifier
+def former_certifier_class():
+    """The certifier as before the sphere model: every piece proven on pybullet's bounds."""
+    from cmpbench.scenarios.arm.motion import MotionCertifier
+
+    class PybulletOnly(MotionCertifier):
+        def proven(self, qa, qb, va, vb):
+            va, vb = va.copy(), vb.copy()
+            self._exact_bounds(qa, va)
+            self._exact_bounds(qb, vb)
+            return self._proven(qa, qb, va, vb, False)
+
+    return PybulletOnly
 
 
 @contextlib.contextmanager
@@ -44,12 +47,13 @@ def former(sc, certifier_class):
     cert = certifier_class(sc)
     saved = getattr(sc, "_motion", None)
     sc.collision_free = sc.collision_free_exact
+    sc.is_valid = types.MethodType(Scenario.is_valid, sc)          # bounds in numpy, then pybullet
     sc.obstacle_distance = lambda q, cap: cert.signed_distances(as_batch(q, sc.dim), cap)
     sc._motion = cert
     try:
         yield
     finally:
-        for name in ("collision_free", "obstacle_distance"):
+        for name in ("collision_free", "is_valid", "obstacle_distance"):
             del sc.__dict__[name]
         sc._motion = saved
 
@@ -76,7 +80,8 @@ def verdicts(sc, n, rng):
     below = free & (d_exact < 0.05 - 2e-5)      # pybullet answers cap − 10 µm where boxes are near
     slack = (d_exact - d_sph)[below]
     print(f"  sphere distance above pybullet's on {int((d_sph[below] > d_exact[below] + 1e-12).sum())} of {int(below.sum())} "
-          f"free states below the cap (0.05 m; first {m}); median slack {np.median(slack) * 1000:.2f} mm; "
+          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack) * 1000:.3f} mm, "
+          f"pybullet above it by at most {slack.max() * 1000:.3f} mm; "
           f"sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
 
 

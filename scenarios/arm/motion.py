@@ -18,7 +18,7 @@ that point (``Σ_{j distal to i} R_j |Δq_j|``); likewise for the tips, ``r_i``.
 **Collisions.** At each sample ``q`` a lower bound ``d(q)`` on the distance between the robot
 and every obstacle and between every checked link pair: first the sphere model's (a lower bound
 of the hulls' distance; its points reach at most ``sphere_excess`` beyond the hulls, which the
-motion bound adds), and only for pieces that does not prove, pybullet's own geometry (the
+motion bound adds), and only for pieces that does not prove but pybullet's could, its own geometry (the
 judge's: ``getClosestPoints`` within ``PROBE`` m, or the gap between the pair's axis-aligned
 bounding boxes where that is larger, minus ``GJK_SLACK``). A piece ``q_a → q_b`` is free when
 ``d(q_a) + d(q_b) > δ(q_b − q_a)``: every intermediate configuration is within ``δ·s`` of
@@ -48,8 +48,16 @@ CACHE_SIZE = 4096
 #: Subtracted from every pybullet distance: room for its float rounding (10 µm; planners'
 #: shortcut paths touch boards at tens of µm, which is free by the judge's own test).
 GJK_SLACK = 1e-5
-#: The sphere model's distances are computed up to this (m); beyond, this is the bound.
-SPHERE_CAP = 1.0
+#: The sphere model's distances to the static obstacles and between links are computed up to
+#: this (m); beyond, this is the bound. A piece moves at most ~1.9·PROBE (the first step; the
+#: margin's growth adds < 1 mm), so two ends this clear prove it and more would prove nothing.
+SPHERE_CAP = 2 * PROBE
+#: The same for the moving obstacles, which move farther than the arm (a door by its panel's
+#: radius times its swing).
+SPHERE_CAP_MOVING = 1.0
+#: How far pybullet's distance bound can lie above the sphere model's (m): both bound the
+#: distance between the same shapes, the model's 10 µm lower (its slack), with rounding.
+PYBULLET_ABOVE = 1e-4
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
 
@@ -114,15 +122,8 @@ class MotionCertifier:
         mover_bodies = {m.body for m in self.movers}
         self.static = [b for b in scene.obstacles if b not in mover_bodies]
         self.static_boxes = np.array([p.getAABB(b, physicsClientId=self.client) for b in self.static])
-        #: how far the sphere model's points reach beyond each moving link's farthest hull vertex
-        sph = scenario.spheres
-        excess = [0.0]
-        for i, name in enumerate(sph.names):
-            o = sph.osph[sph.ostart[i]:sph.ostart[i + 1]]
-            if len(o) and name in joint and joint[name] >= 0:
-                excess.append(float((np.linalg.norm(o[:, :3], axis=1) + o[:, 3]).max()
-                                    - np.linalg.norm(hulls[name].vertices, axis=1).max()))
-        self.sphere_excess = max(excess)
+        #: how far the shapes whose distance the sphere model bounds reach beyond the hulls' vertices
+        self.sphere_excess = scenario.spheres.reach
         # the value columns
         widths = [("exact", 1 + len(self.movers)), ("d_m", 1), ("radii", n_j), ("tip_radii", n_t * n_j)]
         widths += [("states", sum(m.state_width for m in self.movers)), ("sphere", 2)]
@@ -214,7 +215,7 @@ class MotionCertifier:
         values = np.zeros((len(q), self.width))
         values[:, self.d_m.start], values[:, self.radii], values[:, self.tip_radii] = d_m, *self._radii(origins, tips)
         values[:, self.exact] = np.nan                 # pybullet's bounds: computed when a piece needs them
-        values[:, self.sphere] = sc.spheres.distances(q, SPHERE_CAP)
+        values[:, self.sphere] = sc.spheres.distances(q, SPHERE_CAP, SPHERE_CAP_MOVING)
         if self.movers:
             values[:, self.states] = np.concatenate([m.state(tips) for m in self.movers], axis=1)
         in_bounds = sc.in_bounds(q)
@@ -265,7 +266,17 @@ class MotionCertifier:
         (computed only for such pieces) exactly as without the sphere model, so everything
         proven before still is."""
         ok = self._proven(qa, qb, va, vb, True)
-        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb))
+        # pybullet's bounds exceed the sphere model's exact ones by at most PYBULLET_ABOVE, so it
+        # is asked only where that much more could prove the piece (a capped bound says nothing;
+        # the model's moving column is the nearest of all moving obstacles, a bound for each only
+        # when there is one)
+        hope_a, hope_b = va.copy(), vb.copy()
+        for hope, v in ((hope_a, va), (hope_b, vb)):
+            sph = v[:, self.sphere]
+            hope[:, self.exact.start] = np.where(sph[:, 0] >= SPHERE_CAP, np.inf, sph[:, 0] + PYBULLET_ABOVE)
+            moving = np.where(sph[:, 1] >= SPHERE_CAP_MOVING, np.inf, sph[:, 1] + PYBULLET_ABOVE)
+            hope[:, self.exact.start + 1:self.exact.stop] = moving[:, None] if len(self.movers) == 1 else np.inf
+        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb) & self._proven(qa, qb, hope_a, hope_b, False))
         if len(todo):
             va, vb = va[todo].copy(), vb[todo].copy()
             self._exact_bounds(qa[todo], va)
