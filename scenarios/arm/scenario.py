@@ -119,25 +119,14 @@ class ArmScenario(Scenario):
             for mover in self.moving_obstacles:
                 mover.place(self.scene, tips)
 
-    def is_valid(self, q: np.ndarray) -> np.ndarray:
-        """Bounds and collisions in one compiled pass (the kernel tests the joint limits first):
-        per state a few microseconds, which numpy's per-call overhead would otherwise exceed."""
-        q = as_batch(q, self.dim)
-        codes = self.spheres.classify(q, self.bounds[:, 0], self.bounds[:, 1])
-        out = codes == FREE
-        band = np.flatnonzero(codes == BAND)
-        if len(band):
-            out[band] = self.collision_free_exact(q[band])
-        return out
-
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         """:meth:`collision_free_exact`'s verdict, decided by the sphere model where it can and by
         the exact check only in the band between."""
         q = as_batch(q, self.dim)
         codes = self.spheres.classify(q)
         out = codes == FREE
-        band = codes == BAND
-        if band.any():
+        band = np.flatnonzero(codes == BAND)
+        if len(band):
             out[band] = self.collision_free_exact(q[band])
         return out
 
