@@ -1,6 +1,6 @@
 """The arm scenarios' compiled sphere model against the pybullet-only code it replaced, in one
-process: each measurement runs the current code and then the former one (``main``'s certifier,
-loaded from git, with pybullet for every state), and prints the ratio.
+process: each measurement runs the current code and then the former one (pybullet for every
+state, and the certifier proving every piece on pybullet's bounds), and prints the ratio.
 
 Measures on cup-v1 and door-v1: agreement of ``is_valid`` with pybullet's verdict on random
 configurations, the sphere bound's slack below pybullet's distance, ``is_valid`` per state
@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import statistics
-import subprocess
 import time
 import types
 
@@ -28,15 +27,17 @@ from cmpbench.scenario import Scenario, as_batch
 
 
 def former_certifier_class():
-    """``MotionCertifier`` as of the commit before the sphere model (the parent of the commit that
-    added ``scenarios/arm/collision.py``; ``git show``): pybullet for every bound."""
-    first = subprocess.run(["git", "log", "--diff-filter=A", "--format=%H", "--", "scenarios/arm/collision.py"],
-                           capture_output=True, text=True, check=True).stdout.split()[-1]
-    src = subprocess.run(["git", "show", f"{first}~1:scenarios/ur5e/motion.py"], capture_output=True, text=True,
-                         check=True).stdout
-    module = types.ModuleType("former_motion")
-    exec(compile(src, "former_motion.py", "exec"), module.__dict__)
-    return module.MotionCertifier
+    """The certifier as before the sphere model: every piece proven on pybullet's bounds."""
+    from cmpbench.scenarios.arm.motion import MotionCertifier
+
+    class PybulletOnly(MotionCertifier):
+        def proven(self, qa, qb, va, vb):
+            va, vb = va.copy(), vb.copy()
+            self._exact_bounds(qa, va)
+            self._exact_bounds(qb, vb)
+            return self._proven(qa, qb, va, vb, False)
+
+    return PybulletOnly
 
 
 @contextlib.contextmanager
