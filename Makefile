@@ -6,6 +6,8 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 THREADS ?= 2
 JOBS   ?= 1
+# Test workers (pytest-xdist, one test file per worker at a time: its module fixtures are built once).
+TEST_JOBS ?= 2
 
 .PHONY: install test smoke bench bench-all publish publish-suite report paper-pdf perf train clean
 
@@ -19,7 +21,7 @@ $(STAMP): requirements.lock pyproject.toml scripts/system-deps.sh
 	touch $(STAMP)
 
 test: install
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 smoke: install
 	$(PY) -m cmpbench run cmpbench/suites/smoke.yaml --out results/smoke --resume

@@ -19,7 +19,7 @@ import cmpbench.planners
 from cmpbench.scenario import file_sha256
 
 PACKAGES = ("cmpbench", "torch", "numpy", "scipy", "pandas", "ompl", "pybullet", "potpourri3d", "open3d-cpu",
-            "pytorch-kinematics", "compas-robots", "trimesh", "matplotlib", "ray")
+            "compas-robots", "trimesh", "matplotlib", "ray")
 REPO = Path(__file__).resolve().parent.parent
 
 
