@@ -157,9 +157,9 @@ class MotionCertifier:
         gaps = _gaps(boxes[self.moving], self.static_boxes)                       # [moving, static]
         self_gaps = _gaps(boxes[self.pair_a], boxes[self.pair_b], paired=True)
         n_s = len(self.static)
-        out = [min(self._bound(gaps.ravel(), lambda k: self._closest(self.static[k % n_s], self.links[k // n_s], probe=probe),
-                               probe),
-                   self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe))]
+        static = self._bound(gaps.ravel(), lambda k: self._closest(self.static[k % n_s], self.links[k // n_s], probe=probe),
+                             probe)
+        out = [self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe, static)]
         for mover in self.movers:
             box = np.array(p.getAABB(mover.body, physicsClientId=cid))[None]
             near = _gaps(boxes, box)[:, 0]           # the base too: a moving obstacle may come to it
@@ -167,11 +167,21 @@ class MotionCertifier:
         return np.array(out)
 
     @staticmethod
-    def _bound(gaps: np.ndarray, closest, probe: float = PROBE) -> float:
-        """Lower bound over pairs: a pair's box gap where it is ≥ ``probe``, else pybullet's distance."""
-        near = gaps < probe
-        far = gaps[~near].min() if (~near).any() else np.inf
-        return min([far] + [closest(k) for k in np.flatnonzero(near)])
+    def _bound(gaps: np.ndarray, closest, probe: float = PROBE, best: float = np.inf) -> float:
+        """Lower bound over pairs (and ``best``): a pair's box gap where it is ≥ ``probe``, else
+        pybullet's distance. pybullet is asked in the order of the box gaps and no further once the
+        next gap, less pybullet's slack, reaches the least distance found: a positive box gap is
+        below the pair's distance, so no later pair can lower the minimum — the same value as
+        asking every near pair (pairs whose boxes touch, which may penetrate, are all asked), with
+        far fewer queries where a close pair exists (a cabinet's training labels)."""
+        near = np.flatnonzero(gaps < probe)
+        if len(near) < len(gaps):
+            best = min(best, float(gaps[gaps >= probe].min()))
+        for k in near[np.argsort(gaps[near], kind="stable")]:
+            if gaps[k] > 0 and gaps[k] - GJK_SLACK >= best:
+                break
+            best = min(best, closest(k))
+        return best
 
     def _closest(self, body: int, link_a: int, link_b: int = -1, probe: float = PROBE) -> float:
         """pybullet's distance (≤ ``probe``) between ``link_a`` of the robot and ``link_b`` of ``body``."""
