@@ -23,6 +23,7 @@ _BUILTIN_SCENARIOS = {
     "geometric-obstacles-v1": "cmpbench.scenarios.geometric:GeometricObstaclesScenario",
     "cup-v1": "cmpbench.scenarios.ur5e:CupScenario",
     "door-v1": "cmpbench.scenarios.ur5e:DoorScenario",
+    "dual-ur5e-box-v1": "cmpbench.scenarios.dual_ur5e:DualBoxScenario",
     "chain-l4-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL4",
     "chain-l5-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL5",
     "chain-l5-w2-e2-v1": "cmpbench.scenarios.implicit_chain:ChainL5E2",
