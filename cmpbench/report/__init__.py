@@ -121,7 +121,9 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True,
     if pictures:
         sections.append(path_pictures)
     if paper:
-        sections.append(paper_comparison)
+        from cmpbench.report.cntfields_compute import write_cntfields_compute
+
+        sections += [paper_comparison, write_cntfields_compute]
     written = []
     for section in sections:
         written += section(directory, runs, out)

@@ -27,6 +27,7 @@ from cmpbench.validator import validate
 from cmpbench.planners.cntfields._compiled_field import compiled_field
 from cmpbench.planners.cntfields.config import CNTFieldsConfig
 from cmpbench.planners.cntfields.data import generate
+from cmpbench.planners.cntfields.fit import fit_report, isotropic_loss, probe_data
 from cmpbench.planners.cntfields.loop import bidirectional_descent
 from cmpbench.planners.cntfields.model import TimeField
 
@@ -44,11 +45,6 @@ def beta_schedule(epoch: int, config: CNTFieldsConfig) -> float:
         return config.beta_start
     ramp = min(1.0, (f - config.beta_flat) / max(config.beta_ramp_end - config.beta_flat, 1e-9))
     return config.beta_start + ramp * (config.beta_end - config.beta_start)
-
-
-def isotropic_loss(speed: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """``S*/S + S/S* − 2`` per endpoint (≥ 0, zero iff ``S = S*``)."""
-    return target / speed + speed / target - 2
 
 
 def train_step(model: TimeField, opt: torch.optim.Optimizer, batch, beta: float, divisor: float = 1.0,
@@ -142,6 +138,7 @@ def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: b
     model = TimeField(scenario.dim, config, center, scale, generator=gen).to(device)
     tensors = [torch.as_tensor(x, dtype=torch.float32, device=device)
                for x in (data.starts, data.goals, data.speed_start, data.speed_goal)]
+    probe = probe_data(scenario, config)
     val_queries = scenario.queries("train")[:config.n_val_queries]
     if not val_queries:
         raise CmpbenchError(f"{scenario.id} has no train-split queries to select the checkpoint on")
@@ -180,7 +177,7 @@ def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: b
             snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
         if (epoch + 1) % config.val_every == 0 or epoch == config.epochs - 1:
             score = validation_score(scenario, model, config, val_queries, device, tangential)
-            validation.append({"epoch": epoch, "loss": value, **score})
+            validation.append({"epoch": epoch, "loss": value, "beta": beta, **score, "fit": fit_report(model, probe, device)})
             key = (score["success"], score["success_plain"], epoch)
             if best_key is None or key[:2] >= best_key[:2]:   # ties: the later, more trained epoch
                 best, best_key = copy.deepcopy(model.state_dict()), key
@@ -189,7 +186,7 @@ def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: b
     train_s = time.perf_counter() - t0
     return {"format": CHECKPOINT_FORMAT, "scenario": scenario.id, "dim": scenario.dim, "config": config.as_dict(),
             "state_dict": best, "selected_epoch": best_key[2], "data_generation_s": data.seconds,
-            "training_s": train_s, "loss_history": history, "validation": validation, "guard_restores": retries,
+            "probe_data_s": probe.seconds, "training_s": train_s, "loss_history": history, "validation": validation, "guard_restores": retries,
             "validation_query_ids": [q.id for q in val_queries], "device": device,
             "threads": torch.get_num_threads(), "data_stats": data.stats, "cpu": platform.processor() or platform.machine(),
             "torch": str(torch.__version__), "n_parameters": model.n_parameters(), "n_pairs": len(data)}
@@ -229,6 +226,10 @@ def loss_figure(content: dict, file: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.semilogy(content["loss_history"], lw=0.8, label="loss (eq. 13)")
+    probed = [v for v in content["validation"] if "fit" in v]
+    if probed:
+        ax.semilogy([v["epoch"] for v in probed], [v["fit"]["loss_beta1"] for v in probed], "x", c="C3", ms=4,
+                    label="loss at β = 1, fresh samples")
     ax.set_xlabel("epoch")
     ax.set_ylabel("isotropic loss")
     ax2 = ax.twinx()
