@@ -24,6 +24,7 @@ _BUILTIN_SCENARIOS = {
     "cup-v1": "cmpbench.scenarios.ur5e:CupScenario",
     "door-v1": "cmpbench.scenarios.ur5e:DoorScenario",
     "dual-ur5e-box-v1": "cmpbench.scenarios.dual_ur5e:DualBoxScenario",
+    "panda-tray-v1": "cmpbench.scenarios.panda:TrayScenario",
     "chain-l4-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL4",
     "chain-l5-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL5",
     "chain-l5-w2-e2-v1": "cmpbench.scenarios.implicit_chain:ChainL5E2",
