@@ -39,15 +39,17 @@ LEVER = 0.1                      # ℓ (m) weighting the rotation error in d_M, 
 ARM_BOUNDS = np.array([[-np.pi / 2, np.pi / 2], [-np.pi, 0.0], [0.0, np.pi],
                        [-np.pi, np.pi], [0.0, np.pi], [-np.pi, np.pi]])
 BOUNDS = np.concatenate([ARM_BOUNDS, ARM_BOUNDS])
-#: The wall's height (m) sets how far the box must be lifted (about 11 cm: it stands 1–3 cm above
-#: the table and is 16 cm tall). Every lift is a detour that a sampler's trees reach only by
-#: spreading over the 6-D manifold of box poses, so it sets the query's difficulty; at 20 cm, OMPL's
-#: atlas RRT-Connect needed 3–30 s per query on train-split pairs, at 12 cm 2–6 s.
-WALL_HEIGHT = 0.12
+#: The wall's height (m) sets how far the box must be lifted (about 7 cm: it stands 1–3 cm above
+#: the table). The lift is a detour that a sampler's trees reach only by spreading over the 6-D
+#: manifold of box poses, so it sets the queries' difficulty: on pairs drawn like the train split,
+#: OMPL's atlas RRT-Connect needed 3–30 s per query (and failed some at 30 s) with a 20 cm wall,
+#: 1–13 s (1 of 14 failed) at 12 cm and 1–11 s at 8 cm.
+WALL_HEIGHT = 0.08
 WALL = ("wall", np.array([0.0, 0.0, WALL_HEIGHT / 2 - 0.005]), np.array([0.35, 0.02, WALL_HEIGHT / 2 + 0.005]))
-#: Stations' centre lines (m): wrist 2 stays within 0.9 rad of π/2 (the singular 0 and π far) over
-#: the stations' spread of positions and headings.
+#: Stations' centre lines (m) and the heading spread (rad): the box (±10 cm in y) stands 11–17 cm
+#: clear of the wall, and wrist 2 within [0.25, 2.6] rad, clear of its singular values 0 and π.
 STATION_Y = 0.25
+STATION_YAW = 0.2
 #: Box centre height (m) on the carry, 6 cm above the wall with the box level.
 CARRY_Z = WALL_HEIGHT + robot.BOX_HALF[0] + 0.06
 #: The box frame (arm a's tool centre point frame) with the box level: x up; its centre lies
@@ -88,7 +90,9 @@ class DualBoxScenario(ArmScenario):
         self.resolution = 0.02
         self.goal_radius = 0.02
 
-    camera_target = (0.0, 0.0, 0.25)
+    #: From behind arm a's left shoulder, far enough for both arms.
+    camera_target = (0.0, 0.0, 0.3)
+    camera_distance = 1.9
 
     # ------------------------------------------------------------------ sampling
     def box_configuration(self, centre, yaw: float, tilt=(0.0, 0.0), seed: np.ndarray | None = None) -> np.ndarray | None:
@@ -109,10 +113,10 @@ class DualBoxScenario(ArmScenario):
 
     def station_configuration(self, side: int, rng: np.random.Generator) -> np.ndarray | None:
         """The box at station ``side`` (+1: y > 0): centre ±3 cm about the station, 1–3 cm above
-        the table, heading ±0.2 rad."""
+        the table, heading ±``STATION_YAW``."""
         centre = (rng.uniform(-0.03, 0.03), side * STATION_Y + rng.uniform(-0.03, 0.03),
                   robot.BOX_HALF[0] + rng.uniform(0.01, 0.03) - 0.005)
-        return self.box_configuration(centre, rng.uniform(-0.2, 0.2))
+        return self.box_configuration(centre, rng.uniform(-STATION_YAW, STATION_YAW))
 
     def sample_on_manifold(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """IK of both arms for random box poses: centre over the table between the arms, heading
