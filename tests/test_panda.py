@@ -18,8 +18,9 @@ from cmpbench.testing import finite_difference_jacobian
 from cmpbench.types import Query
 from cmpbench.validator import validate
 
-#: Franka's published kinematics (modified DH, Craig's convention; "Robot and interface
-#: specifications", Franka Control Interface documentation): a, d, α per joint, flange d = 0.107.
+#: Franka's published kinematics (modified DH, Craig's convention; Franka Control Interface
+#: documentation, "Robot and interface specifications", frankaemika.github.io/docs/control_parameters.html):
+#: a, d, α per joint, flange d = 0.107.
 DH_A = (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088)
 DH_D = (0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0)
 DH_ALPHA = (0.0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2)

@@ -8,8 +8,10 @@ thick, centred at x = 1.0, z = 0.7, 1.0, 1.3, 1.6; two sides 1.3 × 0.04 × 1.64
 x = 1.0, y = ±0.5, z = 0.82. ``configs/problems/bookshelf_tall_panda.yaml`` places the scene at
 ``base_offset`` (0.3, 0, −0.7) in the Panda's base frame, and ``variation_tall.yaml`` varies its
 position by 0.1 m in x and y; this scenario fixes it at the nearest of those placements,
-``base_offset`` (0.2, 0, −0.7), so that the upper compartment is within the Panda's reach with a
-tray held out in front of the hand. The scene's cans (clutter that MotionBenchMaker's queries
+``base_offset`` (0.2, 0, −0.7): boards' front edge 0.6 m ahead of the base, the lowest board's
+top 2 cm above it. Its lower two compartments (the tray's shelves) are then well within reach
+of the Panda holding the tray out on its handle with the hand pointing down; the top one is not
+(:mod:`.tray`). The scene's cans (clutter that MotionBenchMaker's queries
 grasp) are left out: here the shelf boards and the upright tray make the problem. The robot
 stands on a pedestal (the scene's sides reach 0.7 m below the base, to the floor).
 

@@ -66,10 +66,6 @@ def urdf_text(tool: Tool) -> str:
     for joint in list(robot.findall("joint")):
         if joint.find("child").get("link") in _FINGER_LINKS:
             robot.remove(joint)
-    for link in robot.findall("link"):         # pybullet warns about a zero mass with an inertia
-        mass = link.find("inertial/mass")
-        if mass is not None and float(mass.get("value")) == 0.0:
-            mass.set("value", "0.01")
     # a geometry-free root, so that panda_link0's geometry hangs off a fixed joint as every other
     # link's does (pybullet reports no link state for a root)
     robot.insert(0, ET.fromstring('<link name="world"/>'))
