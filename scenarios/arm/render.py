@@ -15,7 +15,7 @@ def _snapshot(scenario, q: np.ndarray) -> np.ndarray:
     scenario.scene.set_joints(q)
     client = scenario.scene.client
     # from behind the robot's left shoulder, looking at the scenario's target
-    view = p.computeViewMatrixFromYawPitchRoll(list(scenario.camera_target), 1.5, -120.0, -28.0, 0.0, 2, physicsClientId=client)
+    view = p.computeViewMatrixFromYawPitchRoll(list(scenario.camera_target), scenario.camera_distance, -120.0, -28.0, 0.0, 2, physicsClientId=client)
     proj = p.computeProjectionMatrixFOV(45.0, WIDTH / HEIGHT, 0.05, 5.0, physicsClientId=client)
     img = p.getCameraImage(WIDTH, HEIGHT, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client)
     return np.reshape(img[2], (HEIGHT, WIDTH, 4))[:, :, :3]
@@ -39,9 +39,10 @@ COLUMN_IN = 3.4
 
 
 def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 3, title: str | None = None,
-                 labels: list[str] | None = None) -> None:
+                 labels: list[str] | None = None, dpi: int = 300) -> None:
     """One row per path (labelled by its ``labels`` entry) of ``frames`` key frames — start,
-    evenly spaced middle ones, goal — one paper column wide."""
+    evenly spaced middle ones, goal — one paper column wide (``dpi``: 300 for print, less for a
+    small page figure)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,5 +74,5 @@ def render_strip(scenario, paths: list[np.ndarray], file, *, frames: int = 3, ti
     fig.subplots_adjust(left=0.08, right=1.0, bottom=0.0, top=1 - (0.25 if title else 0.1) / fig.get_figheight(),
                         wspace=0.02, hspace=0.04)
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=300, metadata=reproducible_metadata(file))
+    fig.savefig(file, dpi=dpi, metadata=reproducible_metadata(file))
     plt.close(fig)

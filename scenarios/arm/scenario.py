@@ -200,8 +200,9 @@ class ArmScenario(Scenario):
         return chunked(batch, q.detach(), chunk=256).to(q.dtype)
 
     # ------------------------------------------------------------------------ render
-    #: Where the snapshots' camera looks (world, m); scenarios aim it at their scene.
+    #: Where the snapshots' camera looks (world, m) and from how far; scenarios aim it at their scene.
     camera_target = (0.35, 0.0, 0.3)
+    camera_distance = 1.5
 
     def render(self, paths, file, *, title=None, labels=None, frames: int = 3) -> None:
         from cmpbench.scenarios.arm.render import render_strip
