@@ -33,6 +33,7 @@ from cmpbench.scenarios.arm.urdf import Part, Tool
 from cmpbench.scenarios.hard_splits import hard_queries
 from cmpbench.scenarios.panda import bookshelf, robot, spheres
 from cmpbench.scenarios.panda.robot import FINGERS
+from cmpbench.scenarios.ur5e.base import portable
 
 GRIP = 0.105                     # the fingertips' centre on the hand's z (m)
 HANDLE = 0.12                    # handle length from the grip to the tray's near edge (m)
@@ -73,18 +74,11 @@ TRAY_IN_TCP = np.array([[0.0, 0.0, 1.0, TRAY_CENTRE[0]], [0.0, 1.0, 0.0, 0.0], [
 TCP_IN_TRAY = np.linalg.inv(TRAY_IN_TCP)
 
 
-def portable(q: np.ndarray) -> np.ndarray:
-    """Query coordinates rounded to 1e-10 rad (as the UR5e scenarios round theirs: IK results
-    differ across platforms by ~1e-15–1e-13, which would flip the query file's 12th digit)."""
-    return np.round(q, 10)
-
-
 class TrayScenario(ArmScenario):
     id = "panda-tray-v1"
     capabilities = frozenset({"implicit_constraint", "arm", "obstacles", "own_projection"})
     query_sha256 = "33e268b016ceb9ee022bff8a863448d83787682f83081d58858d3906cf6f54e5"
 
-    tool = TOOL
     #: From behind the robot's left shoulder into the bookshelf.
     camera_target = (0.6, 0.0, 0.35)
 
@@ -101,13 +95,13 @@ class TrayScenario(ArmScenario):
         """``[N, 4, 4]`` tray frames (x: the normal, z: its depth axis, away from the hand)."""
         return self.tcp(q) @ TRAY_IN_TCP
 
-    def preferred_ik(self, tray: np.ndarray, seed: np.ndarray = Q_PREF, iters: int = 30) -> tuple[np.ndarray, bool]:
+    def preferred_ik(self, tray: np.ndarray, iters: int = 30) -> tuple[np.ndarray, bool]:
         """The IK solution for the tray pose ``tray`` nearest to :data:`Q_PREF` within the arm's
-        self-motion, from ``seed``: alternately a step to ``Q_PREF`` in the null space of the
+        self-motion, from ``Q_PREF``: alternately a step to ``Q_PREF`` in the null space of the
         hand's Jacobian (which keeps the hand's pose to first order) and damped least squares back
         onto the pose, until the joints stop moving (deterministic)."""
         target = tray @ TCP_IN_TRAY
-        q, ok = solve_ik(self.kin, target, seed, self.bounds)
+        q, ok = solve_ik(self.kin, target, Q_PREF, self.bounds)
         for _ in range(iters):
             if not ok:
                 break
