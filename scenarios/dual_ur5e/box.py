@@ -76,6 +76,8 @@ def box_frames(centre, yaw: float, tilt=(0.0, 0.0)) -> tuple[np.ndarray, np.ndar
 
 
 class DualBoxScenario(ArmScenario):
+    """The two arms, the table, the wall and the closed-chain constraint (module docstring)."""
+
     id = "dual-ur5e-box-v1"
     capabilities = frozenset({"implicit_constraint", "arm", "obstacles", "own_projection"})
     query_sha256 = "3384da83d6cb33287102b11c68cdb3f3837010f69cd48db006cd9ce1107430f8"

@@ -31,8 +31,8 @@ PREFIXES = ("a_", "b_")
 BASE_X = 0.62
 #: Sideways shift of each base (m): the UR5e's wrist sits d4 = 13.3 cm off the plane of its
 #: shoulder and elbow, so with the bases on the x axis a box between them is reached with wrist 2
-#: at 1.0 rad and at the stations 0.3 rad from its singular value 0 (wrists 1 and 3 aligned);
-#: shifted by 15 cm the box at the centre has wrist 2 at π/2 and the stations ±0.8 rad about it.
+#: at 1.0 rad and at one station 0.04 rad from its singular value 0 (wrists 1 and 3 aligned);
+#: shifted by 15 cm the box at the centre has wrist 2 at π/2, at the stations within [0.25, 2.6].
 BASE_Y = 0.15
 #: The grasp: the tool centre point 12 cm along tool0's z, on the box face (the gripper body ends
 #: at 10 cm, its fingers or pads close the 2 cm to the face).
@@ -47,6 +47,7 @@ BASES = ((-BASE_X, -BASE_Y, 0.0), (BASE_X, BASE_Y, np.pi))
 
 
 def _prefixed(prefix: str, tool: Tool) -> ET.Element:
+    """The UR5e URDF with ``tool`` and every link, joint and material name prefixed (no transmissions)."""
     robot = ET.fromstring(ur5e.urdf_text(tool))
     for t in robot.findall("transmission"):
         robot.remove(t)
