@@ -88,7 +88,7 @@ def parse_overrides(items: list[str]) -> dict:
 
 
 def variant_name(overrides: dict) -> str:
-    return ",".join(f"{k}={v}" for k, v in sorted(overrides.items())) or "recipe"
+    return ";".join(f"{k}={v}" for k, v in sorted(overrides.items())) or "recipe"
 
 
 def run_one(scenario_id: str, network: str, pairs: float, out: Path, threads: int, overrides: dict) -> dict:

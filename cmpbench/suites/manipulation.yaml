@@ -1,0 +1,27 @@
+# Manipulation problems beyond the paper (`cmpbench run manipulation`):
+#
+# - panda-tray-v1: a 7-DOF Franka Panda carries a tray upright between the shelves of a
+#   bookshelf (MotionBenchMaker's bookshelf family, Chamzas et al., RA-L 2022; unconstrained
+#   there): 2 orientation equalities, a 5-D manifold in 7-D;
+# - dual-ur5e-box-v1: two UR5e arms carry a box rigidly (a closed kinematic chain: the relative
+#   pose of the two tool frames is fixed, 6 equalities, a 6-D manifold in 12-D), as in the
+#   dual-arm tasks of CoMPNetX (Qureshi et al., T-RO 2021) and CBiRRT (Berenson et al., 2009).
+#
+# The sampling planners run 10 test queries once each, the deterministic null baseline once, one
+# budget of 30 s per query: about 20 minutes with --jobs 2 on a 2-core CPU. The learned planners
+# run where a checkpoint is committed (planners/checkpoints/untrained.csv says why not).
+name: manipulation
+split: test
+base_seed: 0
+threads: 1
+budget_s: 30
+queries: test-0:10
+groups:
+  - name: manipulation
+    scenarios: [panda-tray-v1, dual-ur5e-box-v1]
+    planners:
+      - {id: cbirrt}
+      - {id: ompl-rrtconnect, params: {space: projected}}
+      - {id: ompl-rrtconnect, params: {space: atlas}}
+      - {id: ompl-rrtconnect, params: {space: tangent-bundle}}
+      - {id: euclid-tangent}
