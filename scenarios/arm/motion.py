@@ -13,7 +13,12 @@ tree, the lengths of the fixed offsets between joint ``i`` and a link, plus the 
 of that link's collision hull from its joint. The same ``δ`` bounds how much the distance
 between two links (self-collision) or a link and an obstacle can shrink. On a piece, ``R_i`` is
 sharpened to the smaller end value of the distance plus how far the distal joints can move
-that point (``Σ_{j distal to i} R_j |Δq_j|``); likewise for the tips, ``r_i``.
+that point (``Σ_{j distal to i} R_j |Δq_j|``); likewise for the tips, ``r_i``. On a tree with
+several roots (two arms on one table), a link moves only with the joints of its own subtree, so
+pybullet's bounds are also kept per subtree ``g`` against the static obstacles and for the link
+pairs, and a piece is free as well when every subtree clears the obstacles by its own
+``δ_g = Σ_{i ∈ g} R_i |Δq_i|`` and the pairs by ``δ`` (a pair of two subtrees approaches by at
+most the sum of theirs).
 
 **Collisions.** At each sample ``q`` a lower bound ``d(q)`` on the distance between the robot
 and every obstacle and between every checked link pair: first the sphere model's (a lower bound
@@ -116,6 +121,14 @@ class MotionCertifier:
         self.link_joint = np.array([joint[n] for n in moving_names])
         self.link_reach = np.array([reach[n] for n in moving_names])
         self.distal = lineage[:, self.link_joint]                            # [J, K]
+        roots = [j for j in range(n_j) if chain.parent[j] < 0]
+        #: ``[G, J]``: the joints of each root's subtree (one group for a serial arm)
+        self.groups = lineage[roots].astype(float)
+        #: the subtree of each moving link (index into ``groups``)
+        self.link_group = np.array([int(np.flatnonzero(lineage[roots, k])[0]) for k in self.link_joint], dtype=np.int64)
+        #: pybullet's bounds per subtree against the static obstacles, then for the pairs: kept
+        #: only where there are several subtrees (one subtree: the combined bound is both)
+        self.n_split = len(roots) + 1 if len(roots) > 1 else 0
         self.after = (lineage & ~np.eye(n_j, dtype=bool)).astype(float)      # [i, j]: joint j is distal to i
         self.self_pairs = [(scene.link_index[a], scene.link_index[b]) for a, b in scene.self_pairs]
         self.pair_a = np.array([links.index(a) for a, _ in scene.self_pairs])
@@ -127,7 +140,7 @@ class MotionCertifier:
         #: how far the shapes whose distance the sphere model bounds reach beyond the hulls' vertices
         self.sphere_excess = scenario.spheres.reach
         # the value columns
-        widths = [("exact", 1 + len(self.movers)), ("d_m", 1), ("radii", n_j), ("tip_radii", n_t * n_j)]
+        widths = [("exact", 1 + len(self.movers) + self.n_split), ("d_m", 1), ("radii", n_j), ("tip_radii", n_t * n_j)]
         widths += [("states", sum(m.state_width for m in self.movers)), ("sphere", 2)]
         start = 0
         for name, width in widths:
@@ -148,7 +161,8 @@ class MotionCertifier:
 
     def _distances(self, q: np.ndarray, probe: float = PROBE) -> np.ndarray:
         """At one configuration (moving obstacles posed): lower bounds on the distance to the
-        static obstacles and between link pairs, then to each moving obstacle; distances up to
+        static obstacles and between link pairs, then to each moving obstacle, then (several
+        subtrees) per subtree to the static obstacles and between the pairs; distances up to
         ``probe`` are pybullet's (negative: penetration depth)."""
         cid, robot = self.client, self.robot
         p.resetJointStatesMultiDof(robot, self.joints, [[float(v)] for v in q], physicsClientId=cid)
@@ -157,14 +171,23 @@ class MotionCertifier:
         gaps = _gaps(boxes[self.moving], self.static_boxes)                       # [moving, static]
         self_gaps = _gaps(boxes[self.pair_a], boxes[self.pair_b], paired=True)
         n_s = len(self.static)
-        static = self._bound(gaps.ravel(), lambda k: self._closest(self.static[k % n_s], self.links[k // n_s], probe=probe),
-                             probe)
-        out = [self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe, static)]
+        split = []
+        if self.n_split:
+            for g in range(len(self.groups)):
+                links = [link for link, group in zip(self.links, self.link_group) if group == g]
+                split.append(self._bound(gaps[self.link_group == g].ravel(),
+                                         lambda k: self._closest(self.static[k % n_s], links[k // n_s], probe=probe), probe))
+            split.append(self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe))
+            out = [min(split)]
+        else:
+            static = self._bound(gaps.ravel(), lambda k: self._closest(self.static[k % n_s], self.links[k // n_s], probe=probe),
+                                 probe)
+            out = [self._bound(self_gaps, lambda k: self._closest(robot, *self.self_pairs[k], probe=probe), probe, static)]
         for mover in self.movers:
             box = np.array(p.getAABB(mover.body, physicsClientId=cid))[None]
             near = _gaps(boxes, box)[:, 0]           # the base too: a moving obstacle may come to it
             out.append(self._bound(near, lambda k: self._closest(mover.body, self.all_links[k], probe=probe), probe))
-        return np.array(out)
+        return np.array(out + split)
 
     @staticmethod
     def _bound(gaps: np.ndarray, closest, probe: float = PROBE, best: float = np.inf) -> float:
@@ -287,7 +310,9 @@ class MotionCertifier:
             sph = v[:, self.sphere]
             hope[:, self.exact.start] = np.where(sph[:, 0] >= SPHERE_CAP, np.inf, sph[:, 0] + PYBULLET_ABOVE)
             moving = np.where(sph[:, 1] >= SPHERE_CAP_MOVING, np.inf, sph[:, 1] + PYBULLET_ABOVE)
-            hope[:, self.exact.start + 1:self.exact.stop] = moving[:, None] if len(self.movers) == 1 else np.inf
+            movers = slice(self.exact.start + 1, self.exact.start + 1 + len(self.movers))
+            hope[:, movers] = moving[:, None] if len(self.movers) == 1 else np.inf
+            hope[:, movers.stop:self.exact.stop] = np.inf        # the split bounds: no estimate from the model
         todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb) & self._proven(qa, qb, hope_a, hope_b, False))
         if len(todo):
             va, vb = va[todo].copy(), vb[todo].copy()
@@ -330,6 +355,10 @@ class MotionCertifier:
         col = self.sphere.start if spheres else self.exact.start
         delta = (dq * robot_r).sum(axis=1)
         free = va[:, col] + vb[:, col] > delta
+        if self.n_split and not spheres:      # each subtree clear of the obstacles by its own motion
+            s = self.exact.start + 1 + len(self.movers)
+            ends = va[:, s:s + self.n_split] + vb[:, s:s + self.n_split]
+            free |= (ends[:, -1] > delta) & (ends[:, :-1] > (dq * robot_r) @ self.groups.T).all(axis=1)
         if self.movers:
             _, move = self._tip_motion(dq, tip_r)
             s, motions = self.states.start, []
