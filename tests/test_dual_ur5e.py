@@ -119,6 +119,16 @@ def test_the_box_is_checked_against_arm_b_but_not_the_gripper_holding_it(dual):
     assert ("a_forearm_link", "b_forearm_link") in pairs
 
 
+def test_each_links_motion_bound_sums_only_its_own_arms_joints(dual):
+    cert = dual.motion_certifier
+    assert cert.groups.tolist() == [[1.0] * 6 + [0.0] * 6, [0.0] * 6 + [1.0] * 6]
+    moving = [n for n in dual.arm.links if dual.chain.frame(n)[0] >= 0]
+    arm_b = np.array([n.startswith("b_") for n in moving])
+    assert (cert.link_group == arm_b).all()
+    assert not cert.distal[:6][:, arm_b].any() and not cert.distal[6:][:, ~arm_b].any()
+    assert (cert.tip_radius[0, 6:] == 0).all() and (cert.tip_radius[1, :6] == 0).all()
+
+
 def test_reference_paths_certify_queries_and_stay_closed(dual):
     for q in dual.queries("test")[:4]:
         path = dual.reference_path(q)
