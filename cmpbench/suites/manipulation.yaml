@@ -7,15 +7,14 @@
 #   pose of the two tool frames is fixed, 6 equalities, a 6-D manifold in 12-D), as in the
 #   dual-arm tasks of CoMPNetX (Qureshi et al., T-RO 2021) and CBiRRT (Berenson et al., 2009).
 #
-# The sampling planners run 10 test queries once each, the deterministic null baseline once, one
-# budget of 30 s per query: about 20 minutes with --jobs 2 on a 2-core CPU. The learned planners
+# Every planner runs each of the 30 test queries once (the issue's success goals are per test
+# query), one budget of 30 s per query: about 15 minutes with --jobs 2 on a 2-core CPU. The learned planners
 # run where a checkpoint is committed (planners/checkpoints/untrained.csv says why not).
 name: manipulation
 split: test
 base_seed: 0
 threads: 1
 budget_s: 30
-queries: test-0:10
 groups:
   - name: manipulation
     scenarios: [panda-tray-v1, dual-ur5e-box-v1]
