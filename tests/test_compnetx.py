@@ -7,6 +7,7 @@ checkpoint; the expert-data tests use the real expert (OMPL projected RRT-Connec
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -138,3 +139,22 @@ def test_train_classmethod_writes_checkpoint_and_record(tmp_path, sphere):
     planner = CoMPNetXPlanner(checkpoint=str(path))
     planner.setup(sphere, seed=0)
     assert planner.training_query_ids() == set(meta["expert"]["query_ids"])
+
+
+def test_a_hung_expert_costs_its_query_not_the_data_set():
+    """The expert pool kills a worker whose result is overdue and carries on in a fresh pool."""
+    from types import SimpleNamespace
+
+    from tqdm import tqdm
+
+    from _hanging_expert import hang_on_second, no_setup   # light: the workers import it
+
+    from cmpbench.planners.compnetx.data import _in_pools
+
+    tasks = [(SimpleNamespace(id=f"q{i}"), 0.1) for i in range(4)]
+    t0 = time.perf_counter()
+    with tqdm(disable=True) as progress:
+        results = _in_pools(tasks, 2, no_setup, (), hang_on_second, progress, hang_s=10.0)
+    assert [r[0] for r in results] == ["q0", "q1", "q2", "q3"]
+    assert [r[2] for r in results] == ["no_solution", "hung", "no_solution", "no_solution"]
+    assert time.perf_counter() - t0 < 60

@@ -72,6 +72,28 @@ def _solve(task: tuple[Query, float]) -> tuple[str, np.ndarray | None, str]:
     return query.id, waypoints, check.status
 
 
+def _in_pools(tasks: list, workers: int, init, init_args: tuple, solve, progress, hang_s: float) -> list:
+    """``solve`` over ``tasks`` (``(query, time_s)``) in worker processes started with
+    ``init(*init_args)``, in order. A planner can hang inside C++ where no time budget reaches it (OMPL's atlas sampler once looped for over ten minutes on a
+    panda-tray-v1 train query): a result not back ``hang_s`` after it is awaited counts as
+    ``hung``, the pool and its workers are killed, and the remaining tasks go to a fresh pool.
+    The wait is long enough for a task still queued behind a running one."""
+    results: list = []
+    while len(results) < len(tasks):
+        todo = tasks[len(results):]
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=init, initargs=init_args) as pool:
+            pending = [pool.apply_async(solve, (task,)) for task in todo]
+            for task, result in zip(todo, pending):
+                try:
+                    results.append(result.get(timeout=hang_s))
+                except multiprocessing.TimeoutError:
+                    results.append((task[0].id, None, "hung"))
+                    break               # leaving the block terminates the pool, hung worker included
+                finally:
+                    progress.update(1)
+    return results
+
+
 def generate_expert_paths(scenario_id: str, queries: list[Query], *, planner_id: str = "ompl-rrtconnect",
                           planner_params: dict | None = None, time_s: float = 5.0, workers: int = 2,
                           seed: int = 0, progress: bool = True) -> ExpertData:
@@ -95,8 +117,8 @@ def generate_expert_paths(scenario_id: str, queries: list[Query], *, planner_id:
         results = [_solve(task) for task in tqdm(tasks, **bar)]
         _WORKER.clear()
     else:  # spawn: OMPL and pybullet state must not be inherited through fork from the parent
-        with multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=init_args) as pool:
-            results = list(tqdm(pool.imap(_solve, tasks), **bar))
+        with tqdm(**bar) as progress:
+            results = _in_pools(tasks, workers, _init_worker, init_args, _solve, progress, hang_s=3 * time_s + 60)
     generation_s = time.perf_counter() - t0
     statuses: dict[str, int] = {}
     for _, _, status in results:
