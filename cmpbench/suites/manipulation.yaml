@@ -7,9 +7,10 @@
 #   pose of the two tool frames is fixed, 6 equalities, a 6-D manifold in 12-D), as in the
 #   dual-arm tasks of CoMPNetX (Qureshi et al., T-RO 2021) and CBiRRT (Berenson et al., 2009).
 #
-# Every planner runs each of the 30 test queries once (the issue's success goals are per test
-# query), one budget of 30 s per query: about 15 minutes with --jobs 2 on a 2-core CPU. The learned planners
-# run where a checkpoint is committed (planners/checkpoints/untrained.csv says why not).
+# Every planner runs each of the 30 test queries once (so a success rate is over 30 queries),
+# one budget of 30 s per query: about 25 minutes with --jobs 2 on a 2-core CPU. The
+# learned planners use their committed checkpoints, trained on the CPU with cup-v1's recipes
+# (`cmpbench train compnetx|cntfields --scenario <id>`).
 name: manipulation
 split: test
 base_seed: 0
@@ -24,3 +25,5 @@ groups:
       - {id: ompl-rrtconnect, params: {space: atlas}}
       - {id: ompl-rrtconnect, params: {space: tangent-bundle}}
       - {id: euclid-tangent}
+      - {id: compnetx}
+      - {id: cntfields}

@@ -134,6 +134,15 @@ SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
     "door-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04, n_samples=3000,
                     n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=1500, epochs=1500, val_every=150,
                     obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
+    # The manipulation problems beyond the paper: cup-v1's recipe, with the length scales of the
+    # arm scenario whose constraint and tolerance they share (the tray: cup-v1's tilt; the
+    # closed chain: door-v1's 1 cm pose tolerance).
+    "panda-tray-v1": dict(epsilon=0.05, lam=1.0, delta_sample=0.1, d_min=0.005, d_max=0.1, n_samples=2000,
+                          n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=600, epochs=1500, val_every=250,
+                          obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
+    "dual-ur5e-box-v1": dict(epsilon=0.02, lam=1.0, delta_sample=0.04, d_min=0.002, d_max=0.04, n_samples=2000,
+                             n_pairs=20000, alpha=0.01, goal_radius=0.02, max_iterations=1500, epochs=1500,
+                             val_every=250, obstacle_fraction=0.3, speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
 }
 
 

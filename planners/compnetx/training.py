@@ -82,6 +82,10 @@ SCENARIO_DEFAULTS: dict[str, dict[str, Any]] = {
     "geometric-obstacles-v1": dict(n_queries=1000, expert_time_s=5.0, epochs=60),
     "cup-v1": dict(n_queries=150, expert_time_s=5.0, expert_params={"space": "atlas", "simplify": True}),
     "door-v1": dict(n_queries=100, expert_time_s=8.0),
+    # The manipulation problems beyond the paper: cup-v1's expert (atlas RRT-Connect), which
+    # solves their train-like pairs in seconds (scenarios/docs/panda-tray-v1.md, dual-ur5e-box-v1.md).
+    "panda-tray-v1": dict(n_queries=150, expert_time_s=5.0, expert_params={"space": "atlas", "simplify": True}),
+    "dual-ur5e-box-v1": dict(n_queries=150, expert_time_s=5.0, expert_params={"space": "atlas", "simplify": True}),
 }
 
 
