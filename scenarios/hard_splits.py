@@ -168,7 +168,7 @@ def random_candidates(scenario: Scenario, rng: np.random.Generator, min_separati
 def door_candidates(scenario, rng: np.random.Generator) -> Iterator:
     """Pairs of door angles uniform over ``[0, θ_max]`` in either order, at least
     ``DOOR_MIN_SWING`` apart, on the kept branch."""
-    from cmpbench.scenarios.ur5e.base import portable
+    from cmpbench.scenarios.arm.scenario import portable
 
     while True:
         a, b = rng.uniform(0.0, scenario.door.theta_max, 2)

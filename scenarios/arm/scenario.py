@@ -31,6 +31,13 @@ SPHERE_CAP_USEFUL = 0.2
 _WOOD, _GREY = (0.78, 0.62, 0.45, 1), (0.6, 0.6, 0.62, 1)
 
 
+def portable(q: np.ndarray) -> np.ndarray:
+    """Query coordinates rounded to 1e-10 rad: IK results differ across platforms and code
+    paths by ~1e-15–1e-13, which would flip the query file's 12th digit; at 10 digits a flip
+    is rare, and d_M stays ≤ 1e-9."""
+    return np.round(q, 10)
+
+
 class ArmScenario(Scenario):
     """A scenario of ``arm`` under ``task``. ``boxes``: static ``(name, centre, half extents)``,
     axis aligned (a box named ``table`` is drawn grey); ``spheres``: the fitted sphere model

@@ -103,3 +103,12 @@ def fit(vertices: np.ndarray, *, slack: float = 0.005, pad: float = 0.0015, edge
 def contained(outer: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Whether each point lies in the union of the balls ``outer [K, 4]``."""
     return (np.linalg.norm(points[:, None] - outer[None, :, :3], axis=2) <= outer[None, :, 3]).any(1)
+
+
+def micrometres(spheres: np.ndarray, grow: int) -> list:
+    """Spheres rounded to µm for the file; moving a centre by ≤ 0.9 µm is paid for by growing
+    (outer, ``grow`` +1) or shrinking (inner, −1) the radius by 1 µm, rounded the same way."""
+    centre = np.round(spheres[:, :3], 6)
+    radius = spheres[:, 3] + grow * 1e-6
+    radius = np.ceil(radius * 1e6) / 1e6 if grow > 0 else np.maximum(np.floor(radius * 1e6) / 1e6, 0.0)
+    return np.round(np.column_stack([centre, radius]), 6).tolist()

@@ -26,7 +26,7 @@ from cmpbench.scenarios.arm.relative_pose import RelativePose
 from cmpbench.scenarios.arm.scenario import ArmScenario
 from cmpbench.scenarios.dual_ur5e import robot
 from cmpbench.scenarios.hard_splits import hard_queries
-from cmpbench.scenarios.ur5e.base import portable
+from cmpbench.scenarios.arm.scenario import portable
 from cmpbench.scenarios.ur5e.cabinet import table_box
 from cmpbench.scenarios.ur5e.cup import upright_pose
 

@@ -104,12 +104,12 @@ def spheres() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def _write_box_spheres() -> None:
-    from cmpbench.scenarios.arm.spheres import fit
+    from cmpbench.scenarios.arm.spheres import fit, micrometres
     from cmpbench.scenarios.arm.urdf import link_hulls
 
     outer, inner = fit(link_hulls(urdf_text())["a_box"].vertices, slack=ur5e_spheres.SLACK)
-    BOX_SPHERES.write_text(json.dumps({"outer": ur5e_spheres._micrometres(outer, +1),
-                                       "inner": ur5e_spheres._micrometres(inner, -1)}) + "\n")
+    BOX_SPHERES.write_text(json.dumps({"outer": micrometres(outer, +1),
+                                       "inner": micrometres(inner, -1)}) + "\n")
 
 
 def clearance_spheres() -> dict[str, int]:

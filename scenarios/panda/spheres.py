@@ -24,16 +24,15 @@ def load() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 def _write() -> None:
     from tqdm import tqdm
 
-    from cmpbench.scenarios.arm.spheres import fit
+    from cmpbench.scenarios.arm.spheres import fit, micrometres
     from cmpbench.scenarios.arm.urdf import link_hulls
     from cmpbench.scenarios.panda.robot import urdf_text
     from cmpbench.scenarios.panda.tray import TOOL
-    from cmpbench.scenarios.ur5e.spheres import _micrometres
 
     out = {}
     for name, hull in tqdm(link_hulls(urdf_text(TOOL)).items(), desc="fitting spheres"):
         outer, inner = fit(hull.vertices, slack=SLACK)
-        out[name] = {"outer": _micrometres(outer, +1), "inner": _micrometres(inner, -1)}
+        out[name] = {"outer": micrometres(outer, +1), "inner": micrometres(inner, -1)}
     FILE.write_text(json.dumps(out) + "\n")
 
 

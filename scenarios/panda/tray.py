@@ -33,7 +33,7 @@ from cmpbench.scenarios.arm.urdf import Part, Tool
 from cmpbench.scenarios.hard_splits import hard_queries
 from cmpbench.scenarios.panda import bookshelf, robot, spheres
 from cmpbench.scenarios.panda.robot import FINGERS
-from cmpbench.scenarios.ur5e.base import portable
+from cmpbench.scenarios.arm.scenario import portable
 
 GRIP = 0.105                     # the fingertips' centre on the hand's z (m)
 HANDLE = 0.12                    # handle length from the grip to the tray's near edge (m)

@@ -11,13 +11,6 @@ from cmpbench.scenarios.ur5e import robot, spheres
 from cmpbench.scenarios.ur5e.cabinet import Cabinet, table_box
 
 
-def portable(q: np.ndarray) -> np.ndarray:
-    """Query coordinates rounded to 1e-10 rad: IK results differ across platforms and code
-    paths by ~1e-15–1e-13, which would flip the query file's 12th digit; at 10 digits a flip
-    is rare, and d_M stays ≤ 1e-9."""
-    return np.round(q, 10)
-
-
 class CabinetScenario(ArmScenario):
     """A UR5e scenario at the cabinet; subclasses set the tool, the cabinet, the task
     constraint, the joint limits and any moving obstacle."""

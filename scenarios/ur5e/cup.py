@@ -14,10 +14,11 @@ import numpy as np
 
 from cmpbench.queries import query_record
 from cmpbench.scenarios.arm.kinematics import solve_ik
+from cmpbench.scenarios.arm.scenario import portable
 from cmpbench.scenarios.arm.upright import UprightAxis
 from cmpbench.scenarios.arm.urdf import Part, Tool
 from cmpbench.scenarios.hard_splits import hard_queries
-from cmpbench.scenarios.ur5e.base import CabinetScenario, portable
+from cmpbench.scenarios.ur5e.base import CabinetScenario
 from cmpbench.scenarios.ur5e.cabinet import Cabinet
 from cmpbench.scenarios.ur5e.robot import GRIPPER
 

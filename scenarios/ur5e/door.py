@@ -16,9 +16,10 @@ import numpy as np
 
 from cmpbench.queries import query_record
 from cmpbench.scenarios.arm.kinematics import solve_ik
+from cmpbench.scenarios.arm.scenario import portable
 from cmpbench.scenarios.arm.urdf import Tool
 from cmpbench.scenarios.hard_splits import door_candidates, door_far_chord, hard_queries
-from cmpbench.scenarios.ur5e.base import CabinetScenario, portable
+from cmpbench.scenarios.ur5e.base import CabinetScenario
 from cmpbench.scenarios.ur5e.cabinet import Cabinet, Door
 from cmpbench.scenarios.ur5e.robot import GRIPPER
 

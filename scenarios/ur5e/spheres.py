@@ -24,7 +24,7 @@ def load() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 def _write() -> None:
     from tqdm import tqdm
 
-    from cmpbench.scenarios.arm.spheres import fit
+    from cmpbench.scenarios.arm.spheres import fit, micrometres
     from cmpbench.scenarios.arm.urdf import link_hulls
     from cmpbench.scenarios.ur5e.cup import CupScenario
     from cmpbench.scenarios.ur5e.robot import urdf_text
@@ -33,17 +33,8 @@ def _write() -> None:
     out = {}
     for name, hull in tqdm(hulls.items(), desc="fitting spheres"):
         outer, inner = fit(hull.vertices, slack=SLACK)
-        out[name] = {"outer": _micrometres(outer, +1), "inner": _micrometres(inner, -1)}
+        out[name] = {"outer": micrometres(outer, +1), "inner": micrometres(inner, -1)}
     FILE.write_text(json.dumps(out) + "\n")
-
-
-def _micrometres(spheres: np.ndarray, grow: int) -> list:
-    """Spheres rounded to µm for the file; moving a centre by ≤ 0.9 µm is paid for by growing
-    (outer, ``grow`` +1) or shrinking (inner, −1) the radius by 1 µm, rounded the same way."""
-    centre = np.round(spheres[:, :3], 6)
-    radius = spheres[:, 3] + grow * 1e-6
-    radius = np.ceil(radius * 1e6) / 1e6 if grow > 0 else np.maximum(np.floor(radius * 1e6) / 1e6, 0.0)
-    return np.round(np.column_stack([centre, radius]), 6).tolist()
 
 
 if __name__ == "__main__":
