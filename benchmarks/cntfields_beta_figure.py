@@ -4,7 +4,8 @@ The training loss is measured against the scheduled targets ``S*_β = 1 − β +
 rises while β ramps to 1 even when the fit to the final labels improves. Each checkpoint's JSON
 (written by ``cmpbench train cntfields`` since the fit probe) also holds, at every selection
 step, the loss against the β = 1 labels on fresh samples and the speed contrast
-(:mod:`cmpbench.planners.cntfields.fit`). This draws both, per checkpoint, on one axis.
+(:mod:`cmpbench.planners.cntfields.fit`); for an older checkpoint the probe of its stored
+weights is computed here. This draws both, per checkpoint, on one axis.
 
     .venv/bin/python benchmarks/cntfields_beta_figure.py A.json B.json --label recipe "early ramp" --out F.png
 """
@@ -20,6 +21,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def final_probe(file: Path, meta: dict) -> dict:
+    """For a checkpoint trained before the probe existed: the probe of its stored (selected) weights."""
+    from cmpbench import make_scenario
+    from cmpbench.planners.cntfields.config import CNTFieldsConfig
+    from cmpbench.planners.cntfields.fit import fit_report, probe_data
+    from cmpbench.planners.cntfields.training import build_model, load_checkpoint
+
+    content = load_checkpoint(file.with_suffix(".pt"))
+    probe = probe_data(make_scenario(meta["scenario"]), CNTFieldsConfig.from_dict(meta["config"]))
+    return {"epoch": meta["selected_epoch"], "fit": fit_report(build_model(content), probe)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("checkpoints", type=Path, nargs="+", help="checkpoint .json files")
@@ -32,9 +45,7 @@ def main() -> None:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.5, 3.0))
     for i, (file, label) in enumerate(zip(args.checkpoints, labels)):
         meta = json.loads(file.read_text())
-        probed = [v for v in meta["validation"] if "fit" in v]
-        if not probed:
-            raise SystemExit(f"{file.name} has no fit probe (trained before it existed); retrain it")
+        probed = [v for v in meta["validation"] if "fit" in v] or [final_probe(file, meta)]
         history = [h / 2 for h in meta["loss_history"]]          # per endpoint, as the probe's
         ax.semilogy(history, c=f"C{i}", lw=0.7, alpha=0.6, label=f"{label}: training loss (scheduled β)")
         ax.semilogy([v["epoch"] for v in probed], [v["fit"]["loss_beta1"] for v in probed], "o-", c=f"C{i}", ms=3,

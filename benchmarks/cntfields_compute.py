@@ -34,7 +34,7 @@ import torch
 
 from cmpbench import Budget, make_planner, make_scenario, validate
 from cmpbench.planners.cntfields import CNTFieldsPlanner
-from cmpbench.planners.cntfields.config import config_for
+from cmpbench.planners.cntfields.config import CNTFieldsConfig, config_for
 from cmpbench.planners.cntfields.fit import fit_report, probe_data
 from cmpbench.planners.cntfields.training import build_model, load_checkpoint
 
@@ -115,11 +115,43 @@ def run_one(scenario_id: str, network: str, pairs: float, out: Path, threads: in
             "final_train_loss": content["loss_history"][-1], "checkpoint": ckpt.name}
 
 
+def committed_row(scenario_id: str) -> dict:
+    """The committed checkpoint (the full cpu recipe, trained by ``cmpbench train``) scored as a
+    run of the sweep: the recipe's own budget, with the selection steps it was trained with."""
+    ckpt = CNTFieldsPlanner.checkpoint_path(scenario_id)
+    content = load_checkpoint(ckpt)
+    config = CNTFieldsConfig.from_dict(content["config"])
+    scenario = make_scenario(scenario_id)
+    planner = make_planner("cntfields")
+    planner.setup(scenario, seed=0)
+    queries = heldout_queries(scenario, planner.training_query_ids())
+    fit = fit_report(build_model(content), probe_data(scenario, config))
+    return {"scenario": scenario_id, "network": "cpu", "variant": "committed", "n_parameters": content["n_parameters"],
+            "pair_passes": config.epochs * config.batch_size * config.batches_per_epoch, "epochs": config.epochs,
+            "selected_epoch": content["selected_epoch"], "data_s": round(content["data_generation_s"], 1),
+            "training_s": round(content["training_s"], 1), "heldout": len(queries),
+            "heldout_success": success(scenario, planner, queries), "loss_beta1": fit["loss_beta1"],
+            "speed_high": fit.get("speed_high"), "speed_low": fit.get("speed_low"), "contrast": fit.get("contrast"),
+            "label_contrast": fit.get("label_contrast"), "final_train_loss": content["loss_history"][-1],
+            "checkpoint": f"committed {ckpt.name}"}
+
+
 def euclid_tangent(scenario_id: str, checkpoint_ids: set[str]) -> float:
     scenario = make_scenario(scenario_id)
     planner = make_planner("euclid-tangent")
     planner.setup(scenario, seed=0)
     return success(scenario, planner, heldout_queries(scenario, checkpoint_ids))
+
+
+def append_row(table: Path, row: dict) -> None:
+    new = not table.exists()
+    with table.open("a", newline="") as fh:
+        writer = csv.DictWriter(fh, FIELDS)
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def main() -> None:
@@ -129,6 +161,8 @@ def main() -> None:
                     help=f"network ({', '.join(NETWORKS)}) and pair-pass budget of each run")
     ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
                     help="config overrides of every run (a variant of the recipe), e.g. beta_ramp_end=0.3")
+    ap.add_argument("--committed", action="store_true",
+                    help="instead of training, score each scenario's committed checkpoint as a row")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("build/cntfields_compute"))
     args = ap.parse_args()
@@ -145,6 +179,14 @@ def main() -> None:
     runs = sorted(((s, *parse_run(r)) for s in args.scenario for r in args.runs),
                   key=lambda r: (COST[r[1]] * r[2], r[0]))
     baselines: dict[str, float] = {}
+    if args.committed:
+        for scenario_id in args.scenario:
+            row = committed_row(scenario_id)
+            ids = set(json.loads(CNTFieldsPlanner.checkpoint_path(scenario_id).with_suffix(".json").read_text())
+                      ["validation_query_ids"])
+            row["euclid_tangent_success"] = euclid_tangent(scenario_id, ids)
+            append_row(table, row)
+        return
     for scenario_id, network, pairs in runs:
         epochs, per_epoch = epochs_for(scenario_id, network, pairs)
         if (scenario_id, network, variant, float(epochs * per_epoch)) in done:
@@ -155,14 +197,7 @@ def main() -> None:
             ids = set(json.loads((args.out / row["checkpoint"]).with_suffix(".json").read_text())["validation_query_ids"])
             baselines[scenario_id] = euclid_tangent(scenario_id, ids)
         row["euclid_tangent_success"] = baselines[scenario_id]
-        new = not table.exists()
-        with table.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, FIELDS)
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
-            fh.flush()
-            os.fsync(fh.fileno())
+        append_row(table, row)
         print(f"{scenario_id} {network} {row['pair_passes']:.3g} pairs: held-out {row['heldout_success']:.2f} "
               f"(euclid-tangent {row['euclid_tangent_success']:.2f}), contrast {row['contrast']}, "
               f"{time.perf_counter() - t0:.0f} s", flush=True)

@@ -64,9 +64,9 @@ def test_the_section_writes_its_table_and_figure_and_is_empty_without_data(tmp_p
                  selected_epoch=p // 1000 - 1, data_s=20.0, training_s=p / 4000, heldout=170, heldout_success=s,
                  euclid_tangent_success=0.0, loss_beta1=0.9, speed_high=0.6, speed_low=0.6 / c, contrast=c,
                  label_contrast=20.0, final_train_loss=1.0, checkpoint="x.pt")
-            for p, s, c in ((94000, 0.0, 1.1), (375000, 0.0, 1.3), (1500000, 1 / 170, 2.7))]
+            for p, s, c in ((94000, 0.0, 1.1), (375000, 0.0, 1.3), (1500000, 0.0, 2.7))]
     pd.DataFrame(rows).to_csv(tmp_path / "compute.csv", index=False)
     written = write_cntfields_compute(tmp_path, pd.DataFrame(), tmp_path, table=tmp_path / "compute.csv")
     text = (tmp_path / "cntfields_compute.md").read_text()
-    assert "1/170" in text and "2.70 (20)" in text and "(pair passes)^" in text
+    assert "0/170" in text and "2.70 (20)" in text and "(pair passes)^" in text
     assert (tmp_path / "figures" / "cntfields_compute.png").exists() and len(written) == 3

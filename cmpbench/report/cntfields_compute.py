@@ -4,8 +4,9 @@ Its data is the sweep of ``benchmarks/cntfields_compute.py`` (every run a comple
 with only the epochs changed, scored on held-out *train* queries), committed beside the planner
 as ``planners/cntfields/compute.csv``; the section is empty where that file is absent. The axis
 is pair passes (pairs through one training step), the unit that does not depend on the
-machine; marked on it are the committed recipe's and P-NTFields' published arm training
-(10 000 epochs of 6 batches of 10 000 pairs). The C-NTFields paper gives its training in hours
+machine. The committed checkpoint (the full recipe, trained by ``cmpbench train``) is a star on
+its network's curve; P-NTFields' published arm training (10 000 epochs of 6 batches of 10 000
+pairs) is the black line. The C-NTFields paper gives its training in hours
 (2.5 h geometric, 4.5 h manipulator, on an RTX 3090), not in pair passes.
 
 Where the curve stays flat at 0 %, the fit says whether more compute would help: the median
@@ -27,8 +28,6 @@ from cmpbench.report.tables import to_markdown
 
 COMPUTE_CSV = Path(cmpbench.planners.__file__).resolve().parent / "cntfields" / "compute.csv"
 PNTFIELDS_PAIR_PASSES = 10_000 * 6 * 10_000
-#: The committed recipe's pair passes (epochs × batch), per scenario of the sweep.
-RECIPE_PAIR_PASSES = {"cup-v1": 1500 * 1000, "geometric-obstacles-v1": 6000 * 1000}
 
 
 def contrast_trend(rows: pd.DataFrame) -> tuple[float, float] | None:
@@ -51,7 +50,7 @@ def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, tabl
     if not table.exists():
         return []
     data = pd.read_csv(table)
-    data = data[data["variant"].fillna("recipe") == "recipe"] if "variant" in data else data
+    data = data[data["variant"].fillna("recipe").isin(["recipe", "committed"])] if "variant" in data else data
     written = save_compute_figure(data, out / "figures" / "cntfields_compute")
     lines = ["# C-NTFields: held-out success against training compute", "",
              "Each row is one complete training with the scenario's cpu recipe, only the epochs changed "
@@ -62,8 +61,9 @@ def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, tabl
              "2-core CPU, one torch thread, with other jobs running.", ""]
     table_rows = []
     for r in data.sort_values(["scenario", "network", "pair_passes"]).to_dict("records"):
+        committed = " (committed checkpoint)" if r.get("variant") == "committed" else ""
         table_rows.append({"scenario": r["scenario"], "network": f"{r['network']} ({r['n_parameters']:,} parameters)",
-                           "pair passes": f"{r['pair_passes']:.3g}",
+                           "pair passes": f"{r['pair_passes']:.3g}{committed}",
                            "held-out success": f"{round(r['heldout_success'] * r['heldout'])}/{r['heldout']}",
                            "euclid-tangent": f"{round(r['euclid_tangent_success'] * r['heldout'])}/{r['heldout']}",
                            "contrast": f"{r['contrast']:.2f} ({r['label_contrast']:.0f})",
@@ -71,13 +71,14 @@ def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, tabl
     lines += [to_markdown(pd.DataFrame(table_rows)), ""]
     for (scenario, network), rows in data.groupby(["scenario", "network"]):
         trend = contrast_trend(rows)
-        if trend is None:
-            continue
+        if trend is None or rows["heldout_success"].max() > rows["euclid_tangent_success"].max():
+            continue                      # only where success has not left the null baseline yet
         k, reach = trend
-        where = ("never at this trend" if not math.isfinite(reach)
-                 else f"{reach:.2g} pair passes ({reach / rows['pair_passes'].max():.2g}× the largest run)")
-        lines.append(f"* {scenario}, {network}: contrast grows as (pair passes)^{k:.2f}; the labels' contrast is reached "
-                     f"{where}.")
+        where = ("never" if not math.isfinite(reach)
+                 else f"at {reach:.2g} pair passes ({reach / rows['pair_passes'].max():.2g}× the largest run; "
+                      f"P-NTFields' arm training: {PNTFIELDS_PAIR_PASSES:.2g})")
+        lines.append(f"* {scenario}, {network} (success still at the null baseline's): contrast grows as "
+                     f"(pair passes)^{k:.2f}; at that rate it reaches the labels' {where}.")
     lines += ["", "![compute](figures/cntfields_compute.png)", ""]
     md = out / "cntfields_compute.md"
     md.write_text("\n".join(lines))
@@ -93,13 +94,14 @@ def save_compute_figure(data: pd.DataFrame, stem: Path) -> list[Path]:
         label = f"{scenario}, {network}"
         ax.plot(rows["pair_passes"], 100 * rows["heldout_success"], label=label, **style)
         bx.plot(rows["pair_passes"], rows["contrast"], label=label, **style)
+        if "variant" in rows:
+            mine = rows[rows["variant"] == "committed"]
+            ax.plot(mine["pair_passes"], 100 * mine["heldout_success"], "*", c=style["c"], ms=8)
+            bx.plot(mine["pair_passes"], mine["contrast"], "*", c=style["c"], ms=8)
     for scenario, rows in data.groupby("scenario"):
         c = f"C{sorted(data['scenario'].unique()).index(scenario)}"
         ax.axhline(100 * rows["euclid_tangent_success"].iloc[0], c=c, ls=":", lw=0.8)
         bx.axhline(rows["label_contrast"].iloc[0], c=c, ls=":", lw=0.8)
-        if scenario in RECIPE_PAIR_PASSES:
-            for a in (ax, bx):
-                a.axvline(RECIPE_PAIR_PASSES[scenario], c=c, lw=0.6, alpha=0.5)
     for a in (ax, bx):
         a.set_xscale("log")
         a.axvline(PNTFIELDS_PAIR_PASSES, c="k", lw=0.8)
