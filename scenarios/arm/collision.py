@@ -260,9 +260,14 @@ def _closest_on_simplex(w, n, tmp, e):
                     m2 = _det3(g00, g01, r0, g01, g11, r1, g02, g12, r2) / det
             if m0 + m1 + m2 >= 1.0 or m0 <= 0.0 or (k > 1 and m1 <= 0.0) or (k > 2 and m2 <= 0.0):
                 continue
-            cx += m0 * e[0, 0] + m1 * e[1, 0] + m2 * e[2, 0]
-            cy += m0 * e[0, 1] + m1 * e[1, 1] + m2 * e[2, 1]
-            cz += m0 * e[0, 2] + m1 * e[1, 2] + m2 * e[2, 2]
+            # only the face's own edges: the rows of ``e`` beyond ``k`` are stale or unset scratch,
+            # and 0 · NaN would discard the candidate (the same sums as before where they are finite)
+            dx, dy, dz = m0 * e[0, 0], m0 * e[0, 1], m0 * e[0, 2]
+            if k > 1:
+                dx, dy, dz = dx + m1 * e[1, 0], dy + m1 * e[1, 1], dz + m1 * e[1, 2]
+            if k > 2:
+                dx, dy, dz = dx + m2 * e[2, 0], dy + m2 * e[2, 1], dz + m2 * e[2, 2]
+            cx, cy, cz = cx + dx, cy + dy, cz + dz
         nn = cx * cx + cy * cy + cz * cz
         if nn < best:
             best, best_mask, bx, by, bz = nn, mask, cx, cy, cz
@@ -430,11 +435,13 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
 
 @numba.njit(cache=True)
 def _scratch(n_l, n_c, n_b, n_h, boxes):
-    allb = np.empty((max(n_b + n_h, 1), 15))
+    """Per-batch scratch, zeroed: a kernel that read a cell before writing it would otherwise see
+    whatever the allocator left there, and judge the same state differently from run to run."""
+    allb = np.zeros((max(n_b + n_h, 1), 15))
     allb[:n_b] = boxes
-    return np.empty((n_l, 3, 3)), np.empty((n_l, 3)), np.empty((n_l, 3)), np.empty((n_l, n_c, 3)), np.empty((n_l, n_c, 3)), \
-        np.empty((n_l, 3)), \
-        allb, np.empty((10, 4))
+    return np.zeros((n_l, 3, 3)), np.zeros((n_l, 3)), np.zeros((n_l, 3)), np.zeros((n_l, n_c, 3)), np.zeros((n_l, n_c, 3)), \
+        np.zeros((n_l, 3)), \
+        allb, np.zeros((10, 4))
 
 
 @numba.njit(cache=True)
