@@ -143,7 +143,7 @@ def test_certified_never_accepts_what_a_dense_check_rejects(tray):
 
 
 def test_reference_paths_certify_test_queries(tray):
-    # benchmarks/panda_reference_paths.py checks every test query
+    # benchmarks/arm_reference_paths.py --scenario panda-tray-v1 checks every test query
     for q in tray.queries("test")[:3]:
         v = validate(tray, q, tray.reference_path(q))
         assert v.status == "success", v.reason

@@ -152,7 +152,7 @@ class TrayScenario(ArmScenario):
         is redundant, so the two ends are traced from the start and from the goal, and the carry
         between them also pulls the joints, in the hand's null space, along the straight
         joint-space line between the traced ends. A returned path still has to pass the
-        validator; it shows that a query is solvable (benchmarks/panda_reference_paths.py), it is
+        validator; it shows that a query is solvable (benchmarks/arm_reference_paths.py --scenario panda-tray-v1), it is
         not a planner."""
         for out_x in (bookshelf.front() - 0.12, bookshelf.front() - 0.17, bookshelf.front() - 0.07):
             path = self._route(query.start, query.goal, out_x, step)

@@ -95,7 +95,7 @@ class CupScenario(CabinetScenario):
         its compartment to a plane in front of the cabinet, carried there to the goal's height
         and side, and pushed in (yaw interpolated), by IK continuation every ``step`` metres.
         A returned path still has to pass the validator; it shows that a query is solvable
-        (benchmarks/ur5e_reference_paths.py), it is not a planner."""
+        (benchmarks/arm_reference_paths.py), it is not a planner."""
         for out_x in (self.cabinet.front - 0.05, self.cabinet.front - 0.10, self.cabinet.front + 0.04):
             path = self._route(query.start, query.goal, out_x, step)
             if path is not None:

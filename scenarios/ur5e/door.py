@@ -83,7 +83,7 @@ class DoorScenario(CabinetScenario):
 
     def reference_path(self, query) -> np.ndarray:
         """The kept branch from the query's start angle to its goal angle (0.01 rad steps):
-        shows that the query is solvable (benchmarks/ur5e_reference_paths.py); not a planner."""
+        shows that the query is solvable (benchmarks/arm_reference_paths.py); not a planner."""
         a, b = (float(self.door_angle(x[None])[0]) for x in (query.start, query.goal))
         thetas = np.linspace(a, b, max(2, int(np.ceil(abs(b - a) / 0.01)) + 1))
         return np.array([query.start] + [self.at_angle(t) for t in thetas[1:-1]] + [query.goal])

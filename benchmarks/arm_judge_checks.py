@@ -1,20 +1,19 @@
-"""dual-ur5e-box-v1's judge: is the certified segment check sound, and what does it cost?
+"""An arm scenario's judge: is its certified segment check sound, and what does it cost?
 
-1. Certified versus dense: random short segments from states near the table, the wall and arm b
-   (train endpoints, reference-path states, the test file's planted box-into-arm-b contacts), each
-   certified and, where certified, checked densely (states 1e-4 rad apart: pybullet's verdict and
-   ``d_M``); a certified segment the dense check rejects is a false accept.
-2. Reference paths on every split: each query's ``reference_path`` judged by the validator, with
-   the largest ``d_M`` at its waypoints and on the densified path.
-3. The judge's cost per unit of path length: ``validate`` on the reference paths of the first test
+1. Certified versus dense: random short segments from states near the obstacles (the scenario
+   test module's own generator: train endpoints, reference-path states, its planted contacts),
+   each certified and, where certified, checked densely (states 1e-4 rad apart: pybullet's
+   verdict and ``d_M``); a certified segment the dense check rejects is a false accept.
+2. The judge's cost per unit of path length: ``validate`` on the reference paths of the first test
    queries, beside cup-v1's, in the same process (the state caches cleared before each path; the
    best of three), as seconds per radian of joint-space path length.
 
-    .venv/bin/python benchmarks/dual_ur5e_checks.py [--segments 1200] [--max-length 0.005] [--paths 10]
+    .venv/bin/python benchmarks/arm_judge_checks.py --scenario panda-tray-v1 [--segments 1200] [--max-length 0.005] [--paths 10]
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
 from pathlib import Path
@@ -26,12 +25,14 @@ from cmpbench.registry import make_scenario
 from cmpbench.validator import validate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from test_dual_ur5e import dense_free, short_segments  # noqa: E402  (the test's own generator and reference)
+#: The test module whose ``short_segments`` (generator) and ``dense_free`` (reference) a scenario uses.
+TEST_MODULES = {"panda-tray-v1": "test_panda", "dual-ur5e-box-v1": "test_dual_ur5e"}
 
 
-def certified_vs_dense(n: int, max_length: float) -> None:
-    sc = make_scenario("dual-ur5e-box-v1")
-    a, b = short_segments(sc, n, np.random.default_rng(17), max_length)
+def certified_vs_dense(scenario_id: str, n: int, max_length: float) -> None:
+    tests = importlib.import_module(TEST_MODULES[scenario_id])
+    sc = make_scenario(scenario_id)
+    a, b = tests.short_segments(sc, n, np.random.default_rng(17), max_length)
     t = time.perf_counter()
     chunks = np.array_split(np.arange(n), max(1, n // 100))
     certified = np.concatenate([[not r for r in sc.certify_segments(a[c], b[c])]
@@ -41,31 +42,17 @@ def certified_vs_dense(n: int, max_length: float) -> None:
     t = time.perf_counter()
     accepted = np.flatnonzero(certified)
     for c in tqdm(np.array_split(accepted, max(1, len(accepted) // 50)), desc="dense 1e-4 rad", disable=None):
-        dense[c] = dense_free(sc, a[c], b[c])
+        dense[c] = tests.dense_free(sc, a[c], b[c])
     t_dense = time.perf_counter() - t
     false_accepts = int((certified & ~dense).sum())
-    print(f"certified vs dense on {n} segments ≤ {max_length} rad: {int(certified.sum())} certified, "
+    print(f"{scenario_id}: certified vs dense on {n} segments ≤ {max_length} rad: {int(certified.sum())} certified, "
           f"{n - int(certified.sum())} refused, false accepts {false_accepts} "
           f"(certified {t_cert:.1f} s, dense on the certified {t_dense:.1f} s)")
 
 
-def reference_paths() -> None:
-    sc = make_scenario("dual-ur5e-box-v1")
-    for split in ("test", "train", "warmup", "hard"):
-        status, at_waypoints, densified = {}, 0.0, 0.0
-        for q in tqdm(sc.queries(split), desc=f"reference paths ({split})", disable=None):
-            path = sc.reference_path(q)
-            v = validate(sc, q, path, path is not None)
-            status[v.status] = status.get(v.status, 0) + 1
-            if path is not None:
-                at_waypoints = max(at_waypoints, float(sc.manifold_distance(path).max()))
-                densified = max(densified, v.max_margin)
-        print(f"reference paths, {split}: {status}; max d_M {at_waypoints:.2e} m at the waypoints, "
-              f"{densified:.2e} m on the densified paths")
-
-
-def judge_cost(n_paths: int) -> None:
-    for sid in ("cup-v1", "dual-ur5e-box-v1"):
+def judge_cost(scenario_id: str, n_paths: int) -> None:
+    out = {}
+    for sid in ("cup-v1", scenario_id):
         sc = make_scenario(sid)
         per_rad, lengths = [], []
         for q in sc.queries("test")[:n_paths]:
@@ -81,19 +68,21 @@ def judge_cost(n_paths: int) -> None:
             assert v.status == "success", (sid, q.id, v.reason)
             per_rad.append(min(times) / v.length)
             lengths.append(v.length)
+        out[sid] = float(np.median(per_rad))
         print(f"{sid}: validate on {len(per_rad)} reference paths (median length {np.median(lengths):.2f} rad): "
               f"median {1e3 * np.median(per_rad):.2f} ms per rad of path, mean {1e3 * np.mean(per_rad):.2f} ms/rad")
+    print(f"{scenario_id} / cup-v1 (medians): {out[scenario_id] / out['cup-v1']:.2f}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", required=True, choices=sorted(TEST_MODULES))
     parser.add_argument("--segments", type=int, default=1200)
     parser.add_argument("--max-length", type=float, default=0.005)
     parser.add_argument("--paths", type=int, default=10)
     args = parser.parse_args()
-    certified_vs_dense(args.segments, args.max_length)
-    reference_paths()
-    judge_cost(args.paths)
+    certified_vs_dense(args.scenario, args.segments, args.max_length)
+    judge_cost(args.scenario, args.paths)
 
 
 if __name__ == "__main__":
