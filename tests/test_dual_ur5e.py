@@ -190,7 +190,7 @@ def dense_free(dual, a, b, step=1e-4):
 
 
 def test_certified_never_accepts_what_a_dense_check_rejects(dual):
-    # benchmarks/dual_ur5e_certified.py runs this on more and longer segments
+    # benchmarks/arm_judge_checks.py --scenario dual-ur5e-box-v1 runs this on more and longer segments
     a, b = short_segments(dual, 300, np.random.default_rng(5), 0.005)
     certified = np.array([not r for r in dual.certify_segments(a, b)])
     dense = np.zeros(len(a), dtype=bool)

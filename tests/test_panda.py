@@ -133,7 +133,7 @@ def dense_free(tray, a, b, step=1e-4):
 
 
 def test_certified_never_accepts_what_a_dense_check_rejects(tray):
-    # benchmarks/panda_certified.py runs this on 1000+ segments
+    # benchmarks/arm_judge_checks.py --scenario panda-tray-v1 runs this on 1000+ segments
     a, b = short_segments(tray, 400, np.random.default_rng(5), 0.005)
     certified = np.array([not r for r in tray.certify_segments(a, b)])
     dense = np.zeros(len(a), dtype=bool)
