@@ -2,8 +2,8 @@
 
 1. Certified versus dense: random short segments from states near the obstacles (the scenario
    test module's own generator: train endpoints, reference-path states, its planted contacts),
-   each certified and, where certified, checked densely (states 1e-4 rad apart: pybullet's
-   verdict and ``d_M``); a certified segment the dense check rejects is a false accept.
+   each certified and, where certified, checked densely
+   (:func:`cmpbench.testing.dense_segments_free`: states 1e-4 rad apart); a certified segment the dense check rejects is a false accept.
 2. The judge's cost per unit of path length: ``validate`` on the reference paths of the first test
    queries, beside cup-v1's, in the same process (the state caches cleared before each path; the
    best of three), as seconds per radian of joint-space path length.
@@ -22,10 +22,11 @@ import numpy as np
 from tqdm import tqdm
 
 from cmpbench.registry import make_scenario
+from cmpbench.testing import dense_segments_free
 from cmpbench.validator import validate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-#: The test module whose ``short_segments`` (generator) and ``dense_free`` (reference) a scenario uses.
+#: The test module whose ``short_segments`` (segments near the scenario's obstacles) a scenario uses.
 TEST_MODULES = {"panda-tray-v1": "test_panda", "dual-ur5e-box-v1": "test_dual_ur5e"}
 
 
@@ -42,7 +43,7 @@ def certified_vs_dense(scenario_id: str, n: int, max_length: float) -> None:
     t = time.perf_counter()
     accepted = np.flatnonzero(certified)
     for c in tqdm(np.array_split(accepted, max(1, len(accepted) // 50)), desc="dense 1e-4 rad", disable=None):
-        dense[c] = tests.dense_free(sc, a[c], b[c])
+        dense[c] = dense_segments_free(sc, a[c], b[c])
     t_dense = time.perf_counter() - t
     false_accepts = int((certified & ~dense).sum())
     print(f"{scenario_id}: certified vs dense on {n} segments ≤ {max_length} rad: {int(certified.sum())} certified, "

@@ -48,6 +48,18 @@ def finite_difference_jacobian(scenario: Scenario, q: np.ndarray, h: float = 1e-
                      for e in np.eye(scenario.dim)], axis=-1)
 
 
+def dense_segments_free(scenario: Scenario, a: np.ndarray, b: np.ndarray, step: float = 1e-4) -> np.ndarray:
+    """``[S]`` bool: segments ``a[s] → b[s]`` whose states every ``step`` (batched over all
+    segments) are all valid and within the tolerance of the manifold. The reference a certified
+    segment check is tested against: a segment it certifies and this rejects is a false accept."""
+    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
+    seg = np.repeat(np.arange(len(a)), k + 1)
+    t = np.concatenate([np.arange(n + 1) / n for n in k])
+    q = a[seg] + t[:, None] * (b[seg] - a[seg])
+    ok = scenario.is_valid(q) & (scenario.manifold_distance(q) <= scenario.tolerance)
+    return np.bincount(seg, weights=~ok, minlength=len(a)) == 0
+
+
 def _expect(cond: bool, msg: str) -> None:
     if not cond:
         raise AssertionError(msg)

@@ -5,6 +5,7 @@ import pytest
 
 from cmpbench import Query, make_scenario, validate
 from cmpbench.certify import segments_hit_boxes
+from cmpbench.testing import dense_segments_free
 from cmpbench.validator import sampled_verdict
 from cmpbench.scenarios.geometric import A, C
 
@@ -91,16 +92,6 @@ def random_short_segments(scenario, n, rng, max_length):
     return starts, ends
 
 
-def dense_free(scenario, a, b, step=1e-4):
-    """The reference: states every ``step`` along each segment (batched over all segments)."""
-    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
-    seg = np.repeat(np.arange(len(a)), k + 1)
-    t = np.concatenate([np.arange(n + 1) / n for n in k])
-    q = a[seg] + t[:, None] * (b[seg] - a[seg])
-    ok = scenario.is_valid(q) & (scenario.manifold_distance(q) <= scenario.tolerance)
-    return np.bincount(seg, weights=~ok, minlength=len(a)) == 0
-
-
 # geometric: tolerance 0.2 and thick boxes leave short random segments almost nothing to reject
 # (the corner-cut tests above cover the boxes); sphere and bunny have plenty
 @pytest.mark.parametrize("sid, max_length, n, min_rejected", [
@@ -114,7 +105,7 @@ def test_certified_never_accepts_what_a_dense_check_rejects(sid, max_length, n, 
     a, b = a[keep], b[keep]
     assert len(a) >= 1000
     certified = np.array([not r for r in scenario.certify_segments(a, b)])
-    dense = dense_free(scenario, a, b)
+    dense = dense_segments_free(scenario, a, b)
     assert not np.any(certified & ~dense)                 # zero false accepts
     assert certified.sum() >= 0.5 * dense.sum()           # and not trivially rejecting everything
     assert (~certified).sum() >= min_rejected              # the sample holds segments to reject
@@ -172,7 +163,7 @@ def test_arm_certified_never_accepts_what_a_dense_check_rejects(sid, max_length,
     a, b = arm_segments(scenario, 1000, np.random.default_rng(5), max_length)
     certified = np.array([not r for r in scenario.certify_segments(a, b)])
     dense = np.zeros(len(a), dtype=bool)
-    dense[certified] = dense_free(scenario, a[certified], b[certified])   # only accepts can be false
+    dense[certified] = dense_segments_free(scenario, a[certified], b[certified])   # only accepts can be false
     assert not np.any(certified & ~dense)
     assert 0.5 * len(a) <= certified.sum() <= len(a) - min_rejected
 

@@ -12,7 +12,7 @@ from cmpbench.scenarios.arm.kinematics import Kinematics
 from cmpbench.scenarios.arm.urdf import link_hulls
 from cmpbench.scenarios.dual_ur5e import DualBoxScenario
 from cmpbench.scenarios.dual_ur5e import robot
-from cmpbench.testing import finite_difference_jacobian
+from cmpbench.testing import dense_segments_free, finite_difference_jacobian
 from cmpbench.validator import check_query
 
 
@@ -180,20 +180,11 @@ def short_segments(dual, n, rng, max_length):
     return starts, starts + direction * rng.uniform(0, max_length, (n, 1))
 
 
-def dense_free(dual, a, b, step=1e-4):
-    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
-    seg = np.repeat(np.arange(len(a)), k + 1)
-    t = np.concatenate([np.arange(m + 1) / m for m in k])
-    q = a[seg] + t[:, None] * (b[seg] - a[seg])
-    ok = dual.is_valid(q) & (dual.manifold_distance(q) <= dual.tolerance)
-    return np.bincount(seg, weights=~ok, minlength=len(a)) == 0
-
-
 def test_certified_never_accepts_what_a_dense_check_rejects(dual):
     # benchmarks/arm_judge_checks.py --scenario dual-ur5e-box-v1 runs this on more and longer segments
     a, b = short_segments(dual, 300, np.random.default_rng(5), 0.005)
     certified = np.array([not r for r in dual.certify_segments(a, b)])
     dense = np.zeros(len(a), dtype=bool)
-    dense[certified] = dense_free(dual, a[certified], b[certified])
+    dense[certified] = dense_segments_free(dual, a[certified], b[certified])
     assert not np.any(certified & ~dense)
     assert 0.5 * len(a) <= certified.sum() < len(a)

@@ -14,7 +14,7 @@ from cmpbench.scenarios.arm.urdf import link_hulls
 from cmpbench.scenarios.panda import TrayScenario, robot
 from cmpbench.scenarios.panda import spheres as panda_spheres
 from cmpbench.scenarios.panda.tray import BOUNDS, TOOL
-from cmpbench.testing import finite_difference_jacobian
+from cmpbench.testing import dense_segments_free, finite_difference_jacobian
 from cmpbench.types import Query
 from cmpbench.validator import validate
 
@@ -123,21 +123,12 @@ def short_segments(tray, n, rng, max_length):
     return starts, starts + direction * rng.uniform(0, max_length, (n, 1))
 
 
-def dense_free(tray, a, b, step=1e-4):
-    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
-    seg = np.repeat(np.arange(len(a)), k + 1)
-    t = np.concatenate([np.arange(m + 1) / m for m in k])
-    q = a[seg] + t[:, None] * (b[seg] - a[seg])
-    ok = tray.is_valid(q) & (tray.manifold_distance(q) <= tray.tolerance)
-    return np.bincount(seg, weights=~ok, minlength=len(a)) == 0
-
-
 def test_certified_never_accepts_what_a_dense_check_rejects(tray):
     # benchmarks/arm_judge_checks.py --scenario panda-tray-v1 runs this on 1000+ segments
     a, b = short_segments(tray, 400, np.random.default_rng(5), 0.005)
     certified = np.array([not r for r in tray.certify_segments(a, b)])
     dense = np.zeros(len(a), dtype=bool)
-    dense[certified] = dense_free(tray, a[certified], b[certified])
+    dense[certified] = dense_segments_free(tray, a[certified], b[certified])
     assert not np.any(certified & ~dense)
     assert 0.5 * len(a) <= certified.sum() < len(a)
 
