@@ -214,6 +214,7 @@ def check_planner(planner: Planner | str, scenario: Scenario | str = "sphere-v1"
     budget = Budget(time_s=budget_s)
     queries = [q.with_seed(seed + i) for i, q in enumerate(sc.queries("test")[:n_queries])]
     results: list[PlanResult] = []
+    elapsed_s: list[float] = []
 
     def declared():
         _expect(isinstance(type(pl).id, str) and type(pl).id, "set the class attribute `id` to the registered id")
@@ -251,13 +252,22 @@ def check_planner(planner: Planner | str, scenario: Scenario | str = "sphere-v1"
             json.dumps(res.extras, default=float)
             validate(sc, q, res.waypoints, res.claimed_solved)
             results.append(res)
+            elapsed_s.append(elapsed)
 
     def seeded():
-        if not deterministic or not results:
+        # A run that spent its budget stopped wherever the clock cut it, so only a query
+        # finished well inside the budget has a path that the seed alone decides.
+        finished = [i for i, (res, t) in enumerate(zip(results, elapsed_s))
+                    if res.claimed_solved and t < 0.5 * budget.time_s]
+        if not deterministic or not finished:
             return
-        again = pl.solve(queries[0], budget)
-        a, b = results[0].waypoints, again.waypoints
-        _expect((a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b)),
+        i = finished[0]
+        t0 = time.perf_counter()
+        again = pl.solve(queries[i], budget)
+        if again.waypoints is None and time.perf_counter() - t0 >= budget.time_s:
+            return  # a loaded machine cut the rerun off: the clock, not the seed, decided it
+        a, b = results[i].waypoints, again.waypoints
+        _expect(b is not None and np.array_equal(a, b),
                 "the same query.seed must give the same path; seed every random generator from query.seed")
 
     _run_checks(f"planner {type(pl).id!r} on {sc.id!r}", [

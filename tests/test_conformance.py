@@ -1,4 +1,5 @@
 """Every registered scenario and planner passes the conformance kit."""
+import numpy as np
 import pytest
 
 from cmpbench.queries import regenerated_bytes
@@ -48,6 +49,24 @@ def test_the_kit_reports_every_broken_part_with_a_fix():
 
     with pytest.raises(ConformanceError, match=r"__init__ must store each parameter unchanged"):
         check_planner(Broken(), "sphere-v1")
+
+
+def test_the_kit_catches_a_planner_that_ignores_the_query_seed():
+    from bench_test_planners import SleepPlanner
+
+    class Unseeded(SleepPlanner):
+        """Returns the arc less one waypoint, picked by a count it keeps across calls instead of
+        by the query's seed: the bug of a generator seeded once in setup()."""
+        id = "unseeded"
+        calls = 0
+
+        def solve(self, query, budget):
+            res = super().solve(query, budget)
+            type(self).calls += 1
+            return type(res)(np.delete(res.waypoints, 1 + self.calls % 5, axis=0), True)
+
+    with pytest.raises(ConformanceError, match=r"the same query.seed must give the same path"):
+        check_planner(Unseeded(on=()), "sphere-v1")
 
 
 def test_make_planner_rejects_unknown_parameters_clearly():
