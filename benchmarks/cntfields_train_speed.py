@@ -1,4 +1,5 @@
-"""Pairs per second of one C-NTFields training step, before and after the training-speed rewrite.
+"""Pairs per second of one C-NTFields training step: before the training-speed rewrite, after it
+(eager), and after it through ``torch.compile`` (``compile_step``, the default).
 
 One step is what ``cmpbench train cntfields`` runs per batch: forward pass with the field's
 exact input derivatives, the isotropic loss (paper eq. 13), backward pass and AdamW step. It
@@ -7,18 +8,23 @@ training data (``data.generate`` with the committed config, cached under ``build
 the arm's IK sampling and pybullet labels take minutes).
 
 "before" is the model and step of the baseline commit (``--baseline``, read with ``git show``
-so that the old code is not kept in the package); "after" is the working tree's
-:func:`training.train_step`. Both start from the same weights. For every thread count and batch
-size the two alternate ``--repeat`` times (so that load from other processes hits both alike),
-each measurement the mean of ``--steps`` steps after one warm-up step; printed are the medians
-and the median of the per-repeat ratios.
+so that the old code is not kept in the package); "eager" is the working tree's
+:func:`training.train_step` and "compiled" the same with :func:`training.compiled_pair_loss`
+(compiled once per batch size before timing; the compile seconds are printed, and the compiled
+loss is checked against the eager one on the same weights). All start from the same weights.
+For every thread count and batch size they alternate ``--repeat`` times (so that load from
+other processes hits all alike), each measurement the mean of ``--steps`` steps after one
+warm-up step; printed are the medians and the median of the per-repeat ratios to "before".
 
     .venv/bin/python benchmarks/cntfields_train_speed.py [--batch 1000 4000 10000] [--threads 1 2]
 """
 from __future__ import annotations
 
 import argparse
+import copy
+import functools
 import importlib.util
+import math
 import statistics
 import subprocess
 import sys
@@ -32,7 +38,8 @@ from cmpbench import make_scenario
 from cmpbench.planners.cntfields.config import config_for
 from cmpbench.planners.cntfields.data import generate
 from cmpbench.planners.cntfields.model import TimeField
-from cmpbench.planners.cntfields.training import isotropic_loss, normalisation, train_step
+from cmpbench.planners.cntfields.training import (TRAIN_CHUNK, compiled_pair_loss, isotropic_loss, normalisation,
+                                                  pair_loss, train_step)
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "467b773"   # the last commit before the rewrite
@@ -95,27 +102,39 @@ def main(argv=None) -> None:
     config = config_for(args.scenario, "cntfields")
     tensors = cached_data(args.scenario, config)
     center, scale = normalisation(make_scenario(args.scenario))
-    new = TimeField(tensors[0].shape[1], config, center, scale, generator=torch.Generator().manual_seed(0))
+    eager = TimeField(tensors[0].shape[1], config, center, scale, generator=torch.Generator().manual_seed(0))
     old = baseline_model_class(args.baseline)(tensors[0].shape[1], config, center, scale)
-    old.load_state_dict(new.state_dict())
-    impls = {"before": (baseline_step, old), "after": (train_step, new)}
+    old.load_state_dict(eager.state_dict())
+    fused = copy.deepcopy(eager)
+    compiled = compiled_pair_loss()
+    impls = {"before": (baseline_step, old), "eager": (train_step, eager),
+             "compiled": (functools.partial(train_step, loss=compiled), fused)}
     opts = {k: torch.optim.AdamW(m.parameters(), lr=config.lr, weight_decay=config.weight_decay)
             for k, (_, m) in impls.items()}
-    print(f"{args.scenario}: {new.n_parameters()} parameters, {len(tensors[0])} pairs; baseline {args.baseline}; "
+    print(f"{args.scenario}: {eager.n_parameters()} parameters, {len(tensors[0])} pairs; baseline {args.baseline}; "
           f"{args.repeat} repeats x {args.steps} steps", flush=True)
-    print("threads  batch  before (pairs/s)  after (pairs/s)  ratio")
     for threads in args.threads:
         torch.set_num_threads(threads)
         for batch in args.batch:
+            chunk = [t[:min(batch, TRAIN_CHUNK)] for t in tensors]
+            t0 = time.perf_counter()
+            got = compiled(fused, chunk[0], chunk[1], chunk[2], chunk[3]).item()
+            want = pair_loss(fused, chunk[0], chunk[1], chunk[2], chunk[3]).item()
+            if not math.isclose(got, want, rel_tol=1e-4):
+                raise SystemExit(f"compiled loss {got} differs from the eager {want}")
+            print(f"threads {threads}, batch {batch}: compiled in {time.perf_counter() - t0:.0f} s "
+                  f"(loss {got:.6g}, eager {want:.6g})", flush=True)
             rates = {k: [] for k in impls}
             for r in range(args.repeat):
                 for name in (list(impls) if r % 2 == 0 else list(impls)[::-1]):
                     step, model = impls[name]
                     rates[name].append(pairs_per_second(step, model, opts[name], tensors, batch, args.steps,
                                                         torch.Generator().manual_seed(r)))
-            ratio = statistics.median(a / b for a, b in zip(rates["after"], rates["before"]))
-            print(f"{threads:7d}  {batch:5d}  {statistics.median(rates['before']):16.0f}  "
-                  f"{statistics.median(rates['after']):15.0f}  {ratio:5.2f}", flush=True)
+            cells = [f"{statistics.median(rates[k]):.0f}" for k in impls]
+            ratios = [f"{statistics.median(a / b for a, b in zip(rates[k], rates['before'])):.2f}"
+                      for k in ("eager", "compiled")]
+            print(f"threads {threads} batch {batch:5d}  pairs/s before / eager / compiled: {' / '.join(cells)}  "
+                  f"ratio to before: eager {ratios[0]}, compiled {ratios[1]}", flush=True)
 
 
 if __name__ == "__main__":

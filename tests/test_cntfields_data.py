@@ -93,7 +93,8 @@ def test_checkpoint_configs_written_before_the_obstacle_fields_still_load():
     from cmpbench.planners.cntfields.config import ADDED_FIELDS, CNTFieldsConfig
 
     old = {k: v for k, v in CNTFieldsConfig().as_dict().items() if k not in ADDED_FIELDS}
-    assert CNTFieldsConfig.from_dict(old) == CNTFieldsConfig()
+    # their training was eager: a checkpoint without compile_step says so, not today's default
+    assert CNTFieldsConfig.from_dict(old) == CNTFieldsConfig().replace(compile_step=False)
     with pytest.raises(CmpbenchError, match="extra \\['bogus'\\]"):
         CNTFieldsConfig.from_dict({**old, "bogus": 1})
     with pytest.raises(CmpbenchError, match="missing \\['width'\\]"):

@@ -17,7 +17,7 @@ from cmpbench.planners.cntfields.training import build_model, isotropic_loss, lo
 from cmpbench.scenarios.sphere import SphereScenario
 
 SHORT = dict(epochs=80, batch_size=300, n_samples=2000, n_pairs=5000, val_every=80, n_val_queries=4,
-             max_iterations=500, beta_start=1.0, beta_end=1.0)
+             max_iterations=500, beta_start=1.0, beta_end=1.0, compile_step=False)
 
 
 class BandlessSphere(SphereScenario):

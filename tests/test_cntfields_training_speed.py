@@ -1,12 +1,12 @@
 """The fast training step equals the plain formulation: loss and parameter gradients of
 ``training.train_step`` (forward-mode derivatives, chunked batch) against τ's input derivatives
-by nested autograd on the whole batch at once, in float64."""
+by nested autograd on the whole batch at once, in float64; and the compiled loss equals the eager."""
 import pytest
 import torch
 
 from cmpbench.planners.cntfields.config import CNTFieldsConfig
 from cmpbench.planners.cntfields.model import TimeField
-from cmpbench.planners.cntfields.training import isotropic_loss, train_step
+from cmpbench.planners.cntfields.training import compiled_pair_loss, isotropic_loss, pair_loss, train_step
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -42,3 +42,26 @@ def test_train_step_loss_and_gradients_equal_nested_autograd(chunk):
     for (name, p), g in zip(f.named_parameters(), want_grads):
         assert g.abs().max() > 1e-6, name                      # the comparison is not between zeros
         assert torch.allclose(p.grad, g, rtol=1e-6, atol=1e-9 * g.abs().max().item()), name
+
+
+def test_compiled_pair_loss_equals_the_eager_one_and_does_not_recompile_as_beta_moves():
+    """torch.compile of the loss (``compile_step``, the recipes' default): loss and every parameter
+    gradient equal the eager ones in float64, at two β-schedule targets through one compilation."""
+    from torch._dynamo.utils import counters
+
+    dim, n = 6, 20
+    cfg = CNTFieldsConfig(width=16, head_width=16, fourier_features=8, encoder_blocks=1, head_blocks=1)
+    f = TimeField(dim, cfg, torch.linspace(-0.3, 0.2, dim), 2.5, generator=torch.Generator().manual_seed(0)).double()
+    gen = torch.Generator().manual_seed(1)
+    q0, q_t = (torch.randn(n, dim, generator=gen, dtype=torch.float64) for _ in range(2))
+    compiled = compiled_pair_loss()
+    counters.clear()
+    for beta in (0.5, 0.9):
+        targets = [1 - beta + beta * torch.rand(n, generator=gen, dtype=torch.float64) for _ in range(2)]
+        want = pair_loss(f, q0, q_t, *targets)
+        got = compiled(f, q0, q_t, *targets)
+        assert got.item() == pytest.approx(want.item(), rel=1e-12)
+        for p, g, w in zip(f.parameters(), torch.autograd.grad(got, list(f.parameters())),
+                           torch.autograd.grad(want, list(f.parameters()))):
+            assert torch.allclose(g, w, rtol=1e-10, atol=1e-12 * w.abs().max().item())
+    assert counters["stats"]["unique_graphs"] == 1

@@ -65,6 +65,8 @@ class CNTFieldsConfig:
     loss_normalise: bool = False         # P-NTFields: divide the loss by the previous epoch's
     threads: int = 2                     # torch threads while training: both cores of a 2-core CPU
                                          # (1 when other jobs share it); the count changes only float rounding
+    compile_step: bool = True            # the training step through torch.compile (~1.5x at batch 1000, about
+                                         # a minute to compile, needs a C++ compiler); changes only float rounding
     seed: int = 0
     # ---- planning (paper eq. 14)
     alpha: float = 0.02
@@ -95,19 +97,23 @@ class CNTFieldsConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "CNTFieldsConfig":
-        """Fields added after a checkpoint was written (``ADDED_FIELDS``, whose defaults are the
-        behaviour before they existed) take their defaults; any other difference is an error."""
+        """Fields added after a checkpoint was written (``ADDED_FIELDS``) take the value that was
+        the behaviour before they existed (their default unless ``VALUE_BEFORE_ADDED`` says
+        otherwise); any other difference is an error."""
         names = {f.name for f in dataclasses.fields(cls)}
         missing, extra = names - set(data) - ADDED_FIELDS, set(data) - names
         if missing or extra:
             raise CmpbenchError(f"checkpoint config fields differ from this version's "
                                 f"(missing {sorted(missing)}, extra {sorted(extra)})")
+        data = {**{k: v for k, v in VALUE_BEFORE_ADDED.items() if k not in data}, **data}
         return cls(**data)
 
 
-#: Data/training fields added later; their defaults reproduce the data and training before them.
+#: Data/training fields added later; their defaults reproduce the data and training before them,
+#: except those in :data:`VALUE_BEFORE_ADDED`, which name the value that does.
 ADDED_FIELDS = frozenset({"obstacle_fraction", "obstacle_margin", "obstacle_step", "obstacle_rounds",
-                          "crossing_fraction", "loss_normalise", "threads"})
+                          "crossing_fraction", "loss_normalise", "threads", "compile_step"})
+VALUE_BEFORE_ADDED: dict[str, Any] = {"compile_step": False}
 
 
 #: Per-scenario values (everything else is the default above). Chosen from the scenario's
@@ -158,7 +164,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                   n_pairs=300000, epochs=3000, val_every=250, n_val_queries=100),
     "tiny": dict(width=16, head_width=16, head_blocks=1, fourier_features=16, n_samples=300, n_pairs=2000,
                  batch_size=200, batches_per_epoch=2, epochs=6, val_every=3, n_val_queries=2, max_iterations=20,
-                 obstacle_rounds=2),
+                 obstacle_rounds=2, compile_step=False),
 }
 
 

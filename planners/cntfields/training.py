@@ -47,10 +47,27 @@ def beta_schedule(epoch: int, config: CNTFieldsConfig) -> float:
     return config.beta_start + ramp * (config.beta_end - config.beta_start)
 
 
+def pair_loss(model: TimeField, q0, q_t, target0, target_t) -> torch.Tensor:
+    """The summed eq. 13 loss of both endpoints of every pair against their speed targets."""
+    s0, s_t, _, _, _ = model.both_endpoints(q0, q_t)
+    return (isotropic_loss(s0, target0) + isotropic_loss(s_t, target_t)).sum()
+
+
+def compiled_pair_loss():
+    """:func:`pair_loss` through ``torch.compile`` (inductor: the forward-mode layers' many
+    elementwise operations and their backward fused into a few C++ loops). At the cpu recipe's
+    batch of 1000 pairs a step is bound by per-operation overhead, not arithmetic, and the fused
+    step runs about 1.5× faster (planners/cntfields/RESULTS.md, "Training throughput"); it costs
+    about a minute of compilation once per training, and a C++ compiler. The shapes are static:
+    β and the loss divisor stay outside, so the schedule never recompiles it."""
+    return torch.compile(pair_loss, dynamic=False)
+
+
 def train_step(model: TimeField, opt: torch.optim.Optimizer, batch, beta: float, divisor: float = 1.0,
-               chunk: int = TRAIN_CHUNK) -> float:
+               chunk: int = TRAIN_CHUNK, loss=pair_loss) -> float:
     """One optimiser step on ``batch = (q0, qT, S*(q0), S*(qT))``: the mean loss over the batch
     (divided by ``divisor``: P-NTFields' normalisation) back-propagated, returned undivided.
+    ``loss`` is :func:`pair_loss` or its :func:`compiled_pair_loss`.
 
     The batch is processed in chunks of at most ``chunk`` pairs whose gradients add up to the
     batch's (each chunk's loss sum over the batch size): the same gradient to float rounding, but
@@ -61,10 +78,9 @@ def train_step(model: TimeField, opt: torch.optim.Optimizer, batch, beta: float,
     total = 0.0
     for lo in range(0, n, chunk):
         q0, q_t, s0_star, st_star = (t[lo:lo + chunk] for t in batch)
-        s0, s_t, _, _, _ = model.both_endpoints(q0, q_t)
-        loss = (isotropic_loss(s0, 1 - beta + beta * s0_star) + isotropic_loss(s_t, 1 - beta + beta * st_star)).sum() / n
-        (loss / divisor).backward()
-        total += loss.item()
+        value = loss(model, q0, q_t, 1 - beta + beta * s0_star, 1 - beta + beta * st_star) / n
+        (value / divisor).backward()
+        total += value.item()
     opt.step()
     return total
 
@@ -143,6 +159,7 @@ def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: b
     if not val_queries:
         raise CmpbenchError(f"{scenario.id} has no train-split queries to select the checkpoint on")
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    loss = compiled_pair_loss() if config.compile_step else pair_loss
     decay = (config.lr_final / config.lr) ** (1 / max(config.epochs - 1, 1))
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=decay)
 
@@ -159,7 +176,7 @@ def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: b
         for _ in range(config.batches_per_epoch):
             idx = torch.randint(len(data), (config.batch_size,), generator=gen).to(device)
             losses.append(train_step(model, opt, [t[idx] for t in tensors], beta,
-                                     previous if config.loss_normalise else 1.0))
+                                     previous if config.loss_normalise else 1.0, loss=loss))
         value = float(np.mean(losses))
         recent = [h for h in history[-50:]]
         if not math.isfinite(value) or (len(recent) >= 10 and value > config.guard_jump * float(np.median(recent))):
