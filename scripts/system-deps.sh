@@ -2,6 +2,7 @@
 # System packages the Python wheels need but do not ship, installed with apt-get (Debian) when
 # missing; CI and fresh machines run as root. On another machine it names what to install.
 # - libusb-1.0-0: open3d loads it at import (required);
+# - g++: torch.compile's C++ backend, for C-NTFields' compiled training step (required);
 # - texlive-latex-base, texlive-latex-recommended: pdflatex and booktabs, for `make paper-pdf`
 #   and the test that compiles the report's LaTeX;
 # - chromium, chromium-driver: the headless browser of the HTML report's test.
@@ -9,6 +10,7 @@
 set -euo pipefail
 required=() optional=()
 ldconfig -p | grep -q 'libusb-1.0.so.0' || required+=(libusb-1.0-0)
+command -v g++ >/dev/null || required+=(g++)
 { command -v pdflatex && kpsewhich booktabs.sty; } >/dev/null 2>&1 || optional+=(texlive-latex-base texlive-latex-recommended)
 { command -v chromium && command -v chromedriver; } >/dev/null 2>&1 || optional+=(chromium chromium-driver)
 missing=("${required[@]}" "${optional[@]}")

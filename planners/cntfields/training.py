@@ -13,7 +13,9 @@ import copy
 import json
 import logging
 import math
+import os
 import platform
+import shutil
 import time
 from pathlib import Path
 
@@ -60,6 +62,9 @@ def compiled_pair_loss():
     step runs about 1.5× faster (planners/cntfields/RESULTS.md, "Training throughput"); it costs
     about a minute of compilation once per training, and a C++ compiler. The shapes are static:
     β and the loss divisor stay outside, so the schedule never recompiles it."""
+    if not any(shutil.which(c) for c in (os.environ.get("CXX", "g++"), "g++", "c++", "clang++")):
+        raise CmpbenchError("compile_step needs a C++ compiler for torch.compile: install g++ "
+                            "(Debian: apt-get install g++) or train with compile_step=false")
     return torch.compile(pair_loss, dynamic=False)
 
 
