@@ -129,6 +129,26 @@ def test_each_links_motion_bound_sums_only_its_own_arms_joints(dual):
     assert (cert.tip_radius[0, 6:] == 0).all() and (cert.tip_radius[1, :6] == 0).all()
 
 
+def test_the_sphere_models_bound_per_arm_is_below_pybullets_per_arm(dual):
+    """The compiled model's columns per arm (each arm to the table and the wall) and of the link
+    pairs lie below pybullet's same split distances, so the motion check may pay each arm's
+    motion against its own clearance on them as it does on pybullet's."""
+    rng = np.random.default_rng(5)
+    ends = np.array([x for q in dual.queries("train")[:20] for x in (q.start, q.goal)])
+    q = ends[rng.integers(len(ends), size=120)] + rng.normal(scale=0.1, size=(120, 12))
+    q = np.clip(q, dual.bounds[:, 0], dual.bounds[:, 1])
+    cap = 0.05
+    sph = dual.spheres.distances(q, cap)
+    assert sph.shape == (120, 2 + 3)                         # all, hinged (none), arm a, arm b, pairs
+    assert np.array_equal(sph[:, 0], sph[:, 2:].min(axis=1))
+    exact = np.array([dual.motion_certifier._distances(x, probe=cap) for x in q])[:, -3:]
+    measured = (exact > 0) & (exact < cap - 2e-5)
+    assert measured[:, :2].sum() > 50 and measured[:, 2].sum() > 20
+    assert np.all(sph[:, 2:][measured] <= exact[measured] + 1e-9)
+    assert np.all(sph[:, 2:][exact <= 0] <= 1e-9)
+    assert (np.abs(sph[:, 2] - sph[:, 3]) > 0.005).mean() > 0.2, "the arms' clearances should differ"
+
+
 def test_reference_paths_certify_queries_and_stay_closed(dual):
     for q in dual.queries("test")[:4]:
         path = dual.reference_path(q)

@@ -350,10 +350,13 @@ def _near_pair(wc, coarse, a, b):
 @numba.njit(cache=True)
 def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
            boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-           rot, pos, bc, wc, wd, wcent, allb, gs, out):
+           lslot, rot, pos, bc, wc, wd, wcent, allb, gs, bs, out):
     """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = a lower bound on the exact
     checker's distance to the static boxes and between the pairs (capped at ``cap``), ``out[1]``
-    = to the hinged boxes (capped at ``cap_hinged``). The rest are the model's arrays and per-batch scratch."""
+    = to the hinged boxes (capped at ``cap_hinged``) and, with several slots (``bs``), ``out[2:]``
+    the bound of each slot: the static boxes' distance to the links of slot ``lslot[link]``,
+    then, last, the pairs'. With one slot the pairs and the boxes share it, so each pruning
+    limit is the least distance found so far. The rest are the model's arrays and per-batch scratch."""
     n_l = lparent.shape[0]
     _poses(q, jparent, jorigin, jaxis, lparent, loffset, rot, pos)
     for link in range(n_l):
@@ -366,7 +369,10 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
     for h in range(n_h):
         _hinged_box(hinged, h, rot, pos, allb[n_b + h])
     code = FREE
-    best0, best1 = cap, cap_hinged
+    for k in range(bs.shape[0]):
+        bs[k] = cap
+    pair_slot = bs.shape[0] - 1
+    best1 = cap_hinged
     contact = 2.0 * margin                   # core distance at which the grown shapes touch
     for link in range(n_l):
         if hstart[link] == hstart[link + 1]:
@@ -375,7 +381,7 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
             if (b < n_b and not box_mask[link, b]) or (b >= n_b and not hinged_mask[link, b - n_b]):
                 continue
             box = allb[b]
-            limit = 0.0 if mode == 0 else (best0 if b < n_b else best1)
+            limit = 0.0 if mode == 0 else (bs[lslot[link]] if b < n_b else best1)
             if _box_sd(bc[link], box) - lbound[link, 3] > limit:        # the ball holds the whole hull
                 continue
             if _near_box(wc, coarse, link, box) > limit and _outside_hull(box, rot, pos, link, dirs, hsup):
@@ -389,7 +395,7 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
                     lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
                                  limit + contact + SLACK, DISTANCE_TOL, gs)
                 if b < n_b:
-                    best0 = min(best0, lo - contact - SLACK)
+                    bs[lslot[link]] = min(bs[lslot[link]], lo - contact - SLACK)
                 else:
                     best1 = min(best1, lo - contact - SLACK)
                 continue
@@ -408,7 +414,7 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
                     code = BAND
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
-        limit = 0.0 if mode == 0 else best0
+        limit = 0.0 if mode == 0 else bs[pair_slot]
         if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
             continue
         if _near_pair(wc, coarse, a, b) > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup) \
@@ -417,7 +423,7 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
         if mode == 1:
             lo, _ = _gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0, limit + contact + SLACK,
                          DISTANCE_TOL, gs)
-            best0 = min(best0, lo - contact - SLACK)
+            bs[pair_slot] = min(bs[pair_slot], lo - contact - SLACK)
             continue
         for c in range(deep.shape[1]):                  # inner spheres overlapping deeply
             for e in range(deep.shape[1]):
@@ -429,30 +435,33 @@ def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, 
             return COLLIDING
         if lo <= contact + EPS:
             code = BAND
-    out[0], out[1] = best0, best1
+    out[0], out[1] = bs.min(), best1
+    if out.shape[0] > 2:
+        out[2:] = bs
     return code
 
 
 @numba.njit(cache=True)
-def _scratch(n_l, n_c, n_b, n_h, boxes):
+def _scratch(n_l, n_c, n_b, n_h, boxes, n_slots):
     """Per-batch scratch, zeroed: a kernel that read a cell before writing it would otherwise see
     whatever the allocator left there, and judge the same state differently from run to run."""
     allb = np.zeros((max(n_b + n_h, 1), 15))
     allb[:n_b] = boxes
     return np.zeros((n_l, 3, 3)), np.zeros((n_l, 3)), np.zeros((n_l, 3)), np.zeros((n_l, n_c, 3)), np.zeros((n_l, n_c, 3)), \
         np.zeros((n_l, 3)), \
-        allb, np.zeros((10, 4))
+        allb, np.zeros((10, 4)), np.zeros(n_slots)
 
 
 @numba.njit(cache=True)
 def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
-                   boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin):
+                   boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
+                   lslot, n_slots):
     """``[N] int8``: FREE, COLLIDING, BAND or OUT_OF_BOUNDS per state of ``qs [N, J]``."""
     n = qs.shape[0]
     codes = np.empty(n, np.int8)
     out = np.empty(2)
-    rot, pos, bc, wc, wd, wcent, allb, gs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0], hinged.shape[0],
-                                                 boxes)
+    rot, pos, bc, wc, wd, wcent, allb, gs, bs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0],
+                                                         hinged.shape[0], boxes, n_slots)
     for i in range(n):
         inside = True
         for j in range(qs.shape[1]):
@@ -463,23 +472,25 @@ def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound
             continue
         codes[i] = _state(qs[i], 0, 0.0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse,
                           deep, centroid, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-                          rot, pos, bc, wc, wd, wcent, allb, gs, out)
+                          lslot, rot, pos, bc, wc, wd, wcent, allb, gs, bs, out)
     return codes
 
 
 @numba.njit(cache=True)
 def distances_batch(qs, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
-                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin):
-    """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
-    pairs, capped at ``cap``, and to the hinged boxes, capped at ``cap_hinged``."""
+                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
+                    lslot, n_slots):
+    """``[N, 2]`` (one slot) or ``[N, 2 + n_slots]``: lower bounds on the exact checker's distance
+    to the static boxes and link pairs, capped at ``cap``, to the hinged boxes, capped at
+    ``cap_hinged``, and per slot (:func:`_state`)."""
     n = qs.shape[0]
-    res = np.empty((n, 2))
-    rot, pos, bc, wc, wd, wcent, allb, gs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0], hinged.shape[0],
-                                                 boxes)
+    res = np.empty((n, 2 + (n_slots if n_slots > 1 else 0)))
+    rot, pos, bc, wc, wd, wcent, allb, gs, bs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0],
+                                                         hinged.shape[0], boxes, n_slots)
     for i in range(n):
         _state(qs[i], 1, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
                boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-               rot, pos, bc, wc, wd, wcent, allb, gs, res[i])
+               lslot, rot, pos, bc, wc, wd, wcent, allb, gs, bs, res[i])
     return res
 
 
@@ -496,10 +507,14 @@ class SphereModel:
     corners of the box shrunk by ``margin``), which it grows by ``margin``; obstacle boxes are
     given at full size and collide as their core shrunk by ``margin``, grown by it (Bullet's
     convention). ``box_links``: ``{name: rotation [3, 3]}`` of the links whose shape is a box
-    (columns: its axes in the link frame): Bullet's contacts between two boxes take them sharp."""
+    (columns: its axes in the link frame): Bullet's contacts between two boxes take them sharp.
+    ``groups``: ``{name: g}`` for a tree with several independently moving subtrees (two arms),
+    ``g`` in ``0 … G − 1``: :meth:`distances` then also bounds each group's distance to the static
+    boxes and the pairs' on their own, so a motion check can pay each group's motion against its
+    own clearance (links not named join group 0)."""
 
     def __init__(self, chain, links: dict, boxes, static_links, hinged, pairs, hulls: dict,
-                 margin: float = MARGIN, box_links: dict | None = None) -> None:
+                 margin: float = MARGIN, box_links: dict | None = None, groups: dict | None = None) -> None:
         self.margin = float(margin)
         self.names = list(links)
         index = {n: i for i, n in enumerate(self.names)}
@@ -578,6 +593,12 @@ class SphereModel:
         self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.coarse,
                       self.deep, self.centroid, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
                       self.pairs, self.hverts, self.hstart, self.nstart, self.nbr, self.seeds, self.cube, self.lbox, self.dirs, self.hsup, self.margin)
+        n_groups = max(groups.values()) + 1 if groups else 1
+        #: slots of :meth:`distances`' per-group columns: each group's, then the pairs' (one slot
+        #: for everything when there is one group)
+        self.n_slots = n_groups + 1 if n_groups > 1 else 1
+        lslot = np.array([(groups or {}).get(n, 0) for n in self.names], dtype=np.int64)
+        self._args += (lslot, self.n_slots)
         #: how far the shapes whose distance :meth:`distances` bounds reach beyond the cores' vertices
         #: (a sharp box's corner lies √3 margins out; 10 µm for the cores' float rounding)
         self.reach = math.sqrt(3.0) * self.margin + 1e-5
@@ -595,7 +616,8 @@ class SphereModel:
     def distances(self, q: np.ndarray, cap: float, cap_hinged: float | None = None) -> np.ndarray:
         """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
         pairs, capped at ``cap``, and to the hinged boxes, capped at ``cap_hinged`` (default
-        ``cap``); ≤ 0 where the shapes touch."""
+        ``cap``); ≤ 0 where the shapes touch. With ``groups``, ``[N, 2 + G + 1]``: then each
+        group's distance to the static boxes and the pairs', each capped at ``cap``."""
         return distances_batch(_writable(q), float(cap), float(cap if cap_hinged is None else cap_hinged), *self._args)
 
 

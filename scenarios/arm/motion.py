@@ -18,7 +18,7 @@ several roots (two arms on one table), a link moves only with the joints of its 
 pybullet's bounds are also kept per subtree ``g`` against the static obstacles and for the link
 pairs, and a piece is free as well when every subtree clears the obstacles by its own
 ``δ_g = Σ_{i ∈ g} R_i |Δq_i|`` and the pairs by ``δ`` (a pair of two subtrees approaches by at
-most the sum of theirs).
+most the sum of theirs); the sphere model's bounds are split the same way.
 
 **Collisions.** At each sample ``q`` a lower bound ``d(q)`` on the distance between the robot
 and every obstacle and between every checked link pair: first the sphere model's (a lower bound
@@ -141,7 +141,7 @@ class MotionCertifier:
         self.sphere_excess = scenario.spheres.reach
         # the value columns
         widths = [("exact", 1 + len(self.movers) + self.n_split), ("d_m", 1), ("radii", n_j), ("tip_radii", n_t * n_j)]
-        widths += [("states", sum(m.state_width for m in self.movers)), ("sphere", 2)]
+        widths += [("states", sum(m.state_width for m in self.movers)), ("sphere", 2 + self.n_split)]
         start = 0
         for name, width in widths:
             setattr(self, name, slice(start, start + width))
@@ -312,7 +312,8 @@ class MotionCertifier:
             moving = np.where(sph[:, 1] >= SPHERE_CAP_MOVING, np.inf, sph[:, 1] + PYBULLET_ABOVE)
             movers = slice(self.exact.start + 1, self.exact.start + 1 + len(self.movers))
             hope[:, movers] = moving[:, None] if len(self.movers) == 1 else np.inf
-            hope[:, movers.stop:self.exact.stop] = np.inf        # the split bounds: no estimate from the model
+            split = sph[:, 2:]                   # the model's bounds per subtree and of the pairs
+            hope[:, movers.stop:self.exact.stop] = np.where(split >= SPHERE_CAP, np.inf, split + PYBULLET_ABOVE)
         todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb) & self._proven(qa, qb, hope_a, hope_b, False))
         if len(todo):
             va, vb = va[todo].copy(), vb[todo].copy()
@@ -355,8 +356,8 @@ class MotionCertifier:
         col = self.sphere.start if spheres else self.exact.start
         delta = (dq * robot_r).sum(axis=1)
         free = va[:, col] + vb[:, col] > delta
-        if self.n_split and not spheres:      # each subtree clear of the obstacles by its own motion
-            s = self.exact.start + 1 + len(self.movers)
+        if self.n_split:      # each subtree clear of the obstacles by its own motion, the pairs by δ
+            s = self.sphere.start + 2 if spheres else self.exact.start + 1 + len(self.movers)
             ends = va[:, s:s + self.n_split] + vb[:, s:s + self.n_split]
             free |= (ends[:, -1] > delta) & (ends[:, :-1] > (dq * robot_r) @ self.groups.T).all(axis=1)
         if self.movers:

@@ -78,7 +78,17 @@ class ArmScenario(Scenario):
         boxes = [(c, np.eye(3), h) for _, c, h in self.boxes]
         cores, box_links = self.scene.cores(self.arm.links, MARGIN)
         hinged = [m.sphere_box(self.task.tips[m.tip]) for m in self.moving_obstacles]
-        return SphereModel(self.chain, links, boxes, moving, hinged, self.scene.self_pairs, cores, MARGIN, box_links)
+        return SphereModel(self.chain, links, boxes, moving, hinged, self.scene.self_pairs, cores, MARGIN, box_links,
+                           self._subtrees(moving))
+
+    def _subtrees(self, moving: list[str]) -> dict[str, int] | None:
+        """``{link: g}``, the root subtree that moves each moving link, on a tree with several roots
+        (two arms on one table); ``None`` for one."""
+        lineage = self.chain.lineage()
+        roots = [j for j in range(len(self.chain.parent)) if self.chain.parent[j] < 0]
+        if len(roots) < 2:
+            return None
+        return {n: next(g for g, r in enumerate(roots) if lineage[r, self.chain.frame(n)[0]]) for n in moving}
 
     # ------------------------------------------------------------------ kinematics
     def tcp(self, q: np.ndarray) -> np.ndarray:
