@@ -38,9 +38,9 @@ from cmpbench.planners.cntfields.config import CNTFieldsConfig, config_for
 from cmpbench.planners.cntfields.fit import fit_report, probe_data
 from cmpbench.planners.cntfields.training import build_model, load_checkpoint
 
-#: The networks of the sweep: the committed cpu recipe's, and one with twice its widths
-#: (3.3× the parameters on cup-v1).
-NETWORKS = {"cpu": {}, "wide": dict(width=128, head_width=128)}
+#: The networks of the sweep: the default widths of the cpu recipe, and twice them (3.3× the
+#: parameters on cup-v1); named in full, because a scenario's recipe may set its own.
+NETWORKS = {"cpu": dict(width=64, head_width=64), "wide": dict(width=128, head_width=128)}
 #: Relative cost per pair pass, to order the runs (measured: the wide step is ~2.5× the cpu one).
 COST = {"cpu": 1.0, "wide": 2.5}
 #: cpu: from a 16th of the committed cup-v1 recipe (1.5·10⁶ pair passes) to 4×, 1.8 decades;
@@ -116,7 +116,7 @@ def run_one(scenario_id: str, network: str, pairs: float, out: Path, threads: in
 
 
 def committed_row(scenario_id: str) -> dict:
-    """The committed checkpoint (the full cpu recipe, trained by ``cmpbench train``) scored as a
+    """The committed checkpoint (the scenario's recipe, trained by ``cmpbench train``) scored as a
     run of the sweep: the recipe's own budget, with the selection steps it was trained with."""
     ckpt = CNTFieldsPlanner.checkpoint_path(scenario_id)
     content = load_checkpoint(ckpt)
@@ -126,7 +126,9 @@ def committed_row(scenario_id: str) -> dict:
     planner.setup(scenario, seed=0)
     queries = heldout_queries(scenario, planner.training_query_ids())
     fit = fit_report(build_model(content), probe_data(scenario, config))
-    return {"scenario": scenario_id, "network": "cpu", "variant": "committed", "n_parameters": content["n_parameters"],
+    widths = {k: config.as_dict()[k] for k in ("width", "head_width")}
+    network = next((name for name, w in NETWORKS.items() if w == widths), str(widths))
+    return {"scenario": scenario_id, "network": network, "variant": "committed", "n_parameters": content["n_parameters"],
             "pair_passes": config.epochs * config.batch_size * config.batches_per_epoch, "epochs": config.epochs,
             "selected_epoch": content["selected_epoch"], "data_s": round(content["data_generation_s"], 1),
             "training_s": round(content["training_s"], 1), "heldout": len(queries),

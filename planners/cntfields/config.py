@@ -127,11 +127,12 @@ SCENARIO_CONFIGS: dict[str, dict[str, Any]] = {
                      alpha=0.005, goal_radius=0.01, max_iterations=500, epochs=2000, val_every=150),
     "geometric-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
                          alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=2000),
-    # The obstacles in the data (planners/cntfields/RESULTS.md: train-split search).
+    # The obstacles in the data (planners/cntfields/RESULTS.md: train-split search); the network
+    # of twice the default widths, 1500 epochs: the compute sweep's best on held-out train queries.
     "geometric-obstacles-v1": dict(epsilon=0.3, lam=1.0, delta_sample=0.5, d_min=0.03, d_max=0.5,
-                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=6000, val_every=200,
-                                   obstacle_fraction=0.3, obstacle_step=2.0, speed_floor=0.05,
-                                   loss_normalise=True, lr_final=1e-4),
+                                   alpha=0.05, goal_radius=0.1, max_iterations=500, epochs=1500, val_every=300,
+                                   width=128, head_width=128, obstacle_fraction=0.3, obstacle_step=2.0,
+                                   speed_floor=0.05, loss_normalise=True, lr_final=1e-4),
     # Arms: d_M in rad (cup tilt) or m + rad (door), clearance in m; sampling is IK (slow), so
     # fewer samples and pairs.
     "cup-v1": dict(epsilon=0.05, lam=1.0, delta_sample=0.1, d_min=0.005, d_max=0.1, n_samples=2000,
