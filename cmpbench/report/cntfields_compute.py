@@ -58,7 +58,8 @@ def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, tabl
              "train queries (never on test queries), one seed. *contrast*: median predicted speed where S* ≥ 0.95 over "
              "that where S* < 0.1, on fresh samples; the labels' contrast is in brackets. *loss (β = 1)*: eq. 13 "
              "against the final labels on the same fresh samples. Training seconds are wall time on a shared "
-             "2-core CPU, one torch thread, with other jobs running.", ""]
+             "2-core CPU, one torch thread, with other jobs running (each run's checkpoint records whether its "
+             "step was compiled: `compile_step`).", ""]
     table_rows = []
     for r in data.sort_values(["scenario", "network", "pair_passes"]).to_dict("records"):
         committed = " (committed checkpoint)" if r.get("variant") == "committed" else ""
