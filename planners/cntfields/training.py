@@ -9,6 +9,7 @@ Test queries are never touched.
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import logging
@@ -28,7 +29,7 @@ from cmpbench.types import CmpbenchError
 from cmpbench.validator import validate
 from cmpbench.planners.cntfields._compiled_field import compiled_field
 from cmpbench.planners.cntfields.config import CNTFieldsConfig
-from cmpbench.planners.cntfields.data import generate
+from cmpbench.planners.cntfields.data import Dataset, generate
 from cmpbench.planners.cntfields.fit import fit_report, isotropic_loss, probe_data
 from cmpbench.planners.cntfields.loop import bidirectional_descent
 from cmpbench.planners.cntfields.model import TimeField
@@ -139,79 +140,167 @@ def validation_score(scenario: Scenario, model: TimeField, config: CNTFieldsConf
 def train_model(scenario: Scenario, config: CNTFieldsConfig, *, device: str = "cpu", progress: bool = True,
                 tangential: bool = True) -> dict:
     """Generate data and train; returns the checkpoint content (weights of the selected epoch)."""
-    from tqdm import tqdm
+    with training_threads(config):
+        run = Training(scenario, config, device=device, tangential=tangential)
+        run.advance(config.epochs, progress=progress)
+        return run.content()
 
+
+@contextlib.contextmanager
+def training_threads(config: CNTFieldsConfig):
+    """Torch's thread count and denormal flushing while training, restored afterwards."""
     torch.set_flush_denormal(True)   # denormals made late-training steps ~2.5x slower (probe)
     threads_before = torch.get_num_threads()
     torch.set_num_threads(config.threads)
     try:
-        return _train(scenario, config, device, progress, tangential, tqdm)
+        yield
     finally:
         torch.set_num_threads(threads_before)
 
 
-def _train(scenario: Scenario, config: CNTFieldsConfig, device: str, progress: bool, tangential: bool, tqdm) -> dict:
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
-    data = generate(scenario, config, rng)
-    center, scale = normalisation(scenario)
-    gen = torch.Generator().manual_seed(config.seed)
-    model = TimeField(scenario.dim, config, center, scale, generator=gen).to(device)
-    tensors = [torch.as_tensor(x, dtype=torch.float32, device=device)
-               for x in (data.starts, data.goals, data.speed_start, data.speed_goal)]
-    probe = probe_data(scenario, config)
-    val_queries = scenario.queries("train")[:config.n_val_queries]
-    if not val_queries:
-        raise CmpbenchError(f"{scenario.id} has no train-split queries to select the checkpoint on")
-    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    loss = compiled_pair_loss() if config.compile_step else pair_loss
-    decay = (config.lr_final / config.lr) ** (1 / max(config.epochs - 1, 1))
-    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=decay)
+class Training:
+    """One training run and all of its state, so that it can stop after any epoch and resume —
+    on another machine too: :meth:`save` writes the weights, optimiser, schedule, batch-sampler
+    state, histories and the selected weights (``state.pt``) and, once, the training pairs
+    (``data.npz``, float32 as the network sees them), so nothing is regenerated on resume
+    (IK and compiled kernels need not round alike on another CPU).
 
-    history, validation = [], []
-    previous = 1.0                   # the previous epoch's mean loss (P-NTFields' normalisation)
-    best, best_key = None, None
-    snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
-    retries = 0
-    t0 = time.perf_counter()
-    bar = tqdm(range(config.epochs), desc=f"train {config.speed_model} {scenario.id}", disable=not progress)
-    for epoch in bar:
-        beta = beta_schedule(epoch, config)
-        losses = []
-        for _ in range(config.batches_per_epoch):
-            idx = torch.randint(len(data), (config.batch_size,), generator=gen).to(device)
-            losses.append(train_step(model, opt, [t[idx] for t in tensors], beta,
-                                     previous if config.loss_normalise else 1.0, loss=loss))
-        value = float(np.mean(losses))
-        recent = [h for h in history[-50:]]
-        if not math.isfinite(value) or (len(recent) >= 10 and value > config.guard_jump * float(np.median(recent))):
-            retries += 1
-            if retries > config.guard_max_retries:
-                raise CmpbenchError(f"training diverged {retries} times on {scenario.id} (last loss {value:.3g}); "
-                                    "lower lr or fourier_sigma in the config")
-            model.load_state_dict(snapshot[0])
-            opt.load_state_dict(snapshot[1])
-            continue
-        history.append(value)
-        previous = max(value, 1e-6)
-        sched.step()
-        if epoch % config.snapshot_every == 0:
-            snapshot = (copy.deepcopy(model.state_dict()), copy.deepcopy(opt.state_dict()))
-        if (epoch + 1) % config.val_every == 0 or epoch == config.epochs - 1:
-            score = validation_score(scenario, model, config, val_queries, device, tangential)
-            validation.append({"epoch": epoch, "loss": value, "beta": beta, **score, "fit": fit_report(model, probe, device)})
-            key = (score["success"], score["success_plain"], epoch)
-            if best_key is None or key[:2] >= best_key[:2]:   # ties: the later, more trained epoch
-                best, best_key = copy.deepcopy(model.state_dict()), key
-            bar.set_postfix(loss=f"{value:.3g}", val=f"{score['success']:.2f}/{score['success_plain']:.2f}")
-            log.info("%s epoch %d loss %.4g val %s (%.0f s)", scenario.id, epoch, value, score, time.perf_counter() - t0)
-    train_s = time.perf_counter() - t0
-    return {"format": CHECKPOINT_FORMAT, "scenario": scenario.id, "dim": scenario.dim, "config": config.as_dict(),
-            "state_dict": best, "selected_epoch": best_key[2], "data_generation_s": data.seconds,
-            "probe_data_s": probe.seconds, "training_s": train_s, "loss_history": history, "validation": validation, "guard_restores": retries,
-            "validation_query_ids": [q.id for q in val_queries], "device": device,
-            "threads": torch.get_num_threads(), "data_stats": data.stats, "cpu": platform.processor() or platform.machine(),
-            "torch": str(torch.__version__), "n_parameters": model.n_parameters(), "n_pairs": len(data)}
+    A resumed run continues the uninterrupted one step for step, except that the divergence
+    guard's snapshot restarts at the resume point."""
+
+    def __init__(self, scenario: Scenario, config: CNTFieldsConfig, *, device: str = "cpu", tangential: bool = True,
+                 data: Dataset | None = None) -> None:
+        self.scenario, self.config, self.device, self.tangential = scenario, config, device, tangential
+        torch.manual_seed(config.seed)
+        self.data = data if data is not None else generate(scenario, config, np.random.default_rng(config.seed))
+        center, scale = normalisation(scenario)
+        self.gen = torch.Generator().manual_seed(config.seed)
+        self.model = TimeField(scenario.dim, config, center, scale, generator=self.gen).to(device)
+        self.tensors = [torch.as_tensor(x, dtype=torch.float32, device=device)
+                        for x in (self.data.starts, self.data.goals, self.data.speed_start, self.data.speed_goal)]
+        self.probe = probe_data(scenario, config)
+        self.val_queries = scenario.queries("train")[:config.n_val_queries]
+        if not self.val_queries:
+            raise CmpbenchError(f"{scenario.id} has no train-split queries to select the checkpoint on")
+        self.opt = torch.optim.AdamW(self.model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+        self.loss = compiled_pair_loss() if config.compile_step else pair_loss
+        decay = (config.lr_final / config.lr) ** (1 / max(config.epochs - 1, 1))
+        self.sched = torch.optim.lr_scheduler.ExponentialLR(self.opt, gamma=decay)
+        self.epoch, self.retries, self.seconds = 0, 0, 0.0
+        self.history, self.validation = [], []
+        self.previous = 1.0              # the previous epoch's mean loss (P-NTFields' normalisation)
+        self.best, self.best_key = None, None
+        self._snapshot()
+
+    def _snapshot(self) -> None:
+        self.snapshot = (copy.deepcopy(self.model.state_dict()), copy.deepcopy(self.opt.state_dict()))
+
+    def advance(self, until_epoch: int, *, progress: bool = True) -> None:
+        """Train epochs ``self.epoch … until_epoch − 1`` (at most the config's ``epochs``)."""
+        from tqdm import tqdm
+
+        config, scenario = self.config, self.scenario
+        until_epoch = min(until_epoch, config.epochs)
+        t0 = time.perf_counter() - self.seconds
+        bar = tqdm(range(self.epoch, until_epoch), desc=f"train {config.speed_model} {scenario.id}", disable=not progress,
+                   initial=self.epoch, total=config.epochs)
+        for epoch in bar:
+            beta = beta_schedule(epoch, config)
+            losses = []
+            for _ in range(config.batches_per_epoch):
+                idx = torch.randint(len(self.data), (config.batch_size,), generator=self.gen).to(self.device)
+                losses.append(train_step(self.model, self.opt, [t[idx] for t in self.tensors], beta,
+                                         self.previous if config.loss_normalise else 1.0, loss=self.loss))
+            value = float(np.mean(losses))
+            recent = self.history[-50:]
+            if not math.isfinite(value) or (len(recent) >= 10 and value > config.guard_jump * float(np.median(recent))):
+                self.retries += 1
+                if self.retries > config.guard_max_retries:
+                    raise CmpbenchError(f"training diverged {self.retries} times on {scenario.id} (last loss {value:.3g}); "
+                                        "lower lr or fourier_sigma in the config")
+                self.model.load_state_dict(self.snapshot[0])
+                self.opt.load_state_dict(self.snapshot[1])
+                self.epoch = epoch + 1
+                continue
+            self.history.append(value)
+            self.previous = max(value, 1e-6)
+            self.sched.step()
+            if epoch % config.snapshot_every == 0:
+                self._snapshot()
+            if (epoch + 1) % config.val_every == 0 or epoch == config.epochs - 1:
+                score = validation_score(scenario, self.model, config, self.val_queries, self.device, self.tangential)
+                self.validation.append({"epoch": epoch, "loss": value, "beta": beta, **score,
+                                        "fit": fit_report(self.model, self.probe, self.device)})
+                key = (score["success"], score["success_plain"], epoch)
+                if self.best_key is None or key[:2] >= self.best_key[:2]:   # ties: the later, more trained epoch
+                    self.best, self.best_key = copy.deepcopy(self.model.state_dict()), key
+                bar.set_postfix(loss=f"{value:.3g}", val=f"{score['success']:.2f}/{score['success_plain']:.2f}")
+                log.info("%s epoch %d loss %.4g val %s (%.0f s)", scenario.id, epoch, value, score, time.perf_counter() - t0)
+            self.epoch = epoch + 1
+        self.seconds = time.perf_counter() - t0
+
+    def content(self) -> dict:
+        """The checkpoint content: the selected weights (the last ones before any selection step)."""
+        best = self.best if self.best is not None else self.model.state_dict()
+        selected = self.best_key[2] if self.best_key is not None else self.epoch - 1
+        return {"format": CHECKPOINT_FORMAT, "scenario": self.scenario.id, "dim": self.scenario.dim,
+                "config": self.config.as_dict(), "state_dict": best, "selected_epoch": selected,
+                "data_generation_s": self.data.seconds, "probe_data_s": self.probe.seconds, "training_s": self.seconds,
+                "loss_history": self.history, "validation": self.validation, "guard_restores": self.retries,
+                "validation_query_ids": [q.id for q in self.val_queries], "device": self.device,
+                "threads": torch.get_num_threads(), "data_stats": self.data.stats,
+                "cpu": platform.processor() or platform.machine(), "torch": str(torch.__version__),
+                "n_parameters": self.model.n_parameters(), "n_pairs": len(self.data)}
+
+    # ------------------------------------------------------------------ stop and resume
+    def save(self, directory: Path) -> None:
+        """``directory/state.pt`` (and ``data.npz`` if missing), each written atomically."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        data_file = directory / "data.npz"
+        if not data_file.exists():
+            d = self.data
+            _atomic(data_file, lambda f: np.savez_compressed(
+                f, starts=d.starts.astype(np.float32), goals=d.goals.astype(np.float32),
+                speed_start=d.speed_start.astype(np.float32), speed_goal=d.speed_goal.astype(np.float32),
+                seconds=np.float64(d.seconds), stats=np.array(json.dumps(d.stats))))
+        state = {"format": CHECKPOINT_FORMAT, "scenario": self.scenario.id, "config": self.config.as_dict(),
+                 "tangential": self.tangential, "epoch": self.epoch, "model": self.model.state_dict(),
+                 "optimizer": self.opt.state_dict(), "scheduler": self.sched.state_dict(),
+                 "generator": self.gen.get_state(), "history": self.history, "validation": self.validation,
+                 "previous": self.previous, "retries": self.retries, "seconds": self.seconds, "best": self.best,
+                 "best_key": self.best_key}
+        _atomic(directory / "state.pt", lambda f: torch.save(state, f))
+
+    @classmethod
+    def resume(cls, scenario: Scenario, directory: Path, *, device: str = "cpu") -> "Training":
+        """The run saved in ``directory`` by :meth:`save`, ready to :meth:`advance`."""
+        directory = Path(directory)
+        state = torch.load(directory / "state.pt", map_location=device, weights_only=False)
+        if state["scenario"] != scenario.id:
+            raise CmpbenchError(f"{directory} holds a training run of {state['scenario']}, not {scenario.id}")
+        with np.load(directory / "data.npz") as f:
+            data = Dataset(f["starts"], f["goals"], f["speed_start"], f["speed_goal"], float(f["seconds"]),
+                           json.loads(str(f["stats"])))
+        run = cls(scenario, CNTFieldsConfig.from_dict(state["config"]), device=device, tangential=state["tangential"],
+                  data=data)
+        run.model.load_state_dict(state["model"])
+        run.opt.load_state_dict(state["optimizer"])
+        run.sched.load_state_dict(state["scheduler"])
+        run.gen.set_state(state["generator"])
+        for name in ("epoch", "history", "validation", "previous", "retries", "seconds", "best", "best_key"):
+            setattr(run, name, state[name])
+        run._snapshot()
+        return run
+
+
+def _atomic(path: Path, write) -> None:
+    """``write(file)`` to a temporary file beside ``path``, then rename it over ``path``: a kill
+    leaves the old file or the new one, never half of one."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        write(f)
+    os.replace(tmp, path)
 
 
 def save_checkpoint(content: dict, path: Path) -> None:
