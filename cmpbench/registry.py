@@ -1,7 +1,9 @@
 """Registries of scenarios and planners under versioned string ids (Gymnasium style).
 
 Entries are ``"module:attribute"`` strings, imported only when used, so ``cmpbench list`` does
-not import torch models, OMPL and pybullet at once. Third-party packages add entries through
+not import torch models, OMPL and pybullet at once. A family of scenarios registers each variant
+as its class with keyword arguments, ``"module:Class(links=5, n_walls=2)"`` (Gymnasium's
+``register(id, entry_point, kwargs)``; :func:`import_target`). Third-party packages add entries through
 the entry-point groups ``cmpbench.planners`` and ``cmpbench.scenarios``::
 
     [project.entry-points."cmpbench.planners"]
@@ -9,12 +11,24 @@ the entry-point groups ``cmpbench.planners`` and ``cmpbench.scenarios``::
 """
 from __future__ import annotations
 
+import ast
 import difflib
 import importlib
 from importlib.metadata import entry_points
 from typing import Any
 
 from cmpbench.types import CmpbenchError
+
+
+def _family(target: str, **dials: Any) -> str:
+    """The target of a built-in scenario family's variant: ``cmpbench.scenarios.<target>(dials)``."""
+    return variant_target(f"cmpbench.scenarios.{target}", dials)
+
+
+def variant_target(target: str, dials: dict) -> str:
+    """``module:Class`` with ``dials`` as the call-like suffix :func:`import_target` reads."""
+    return f"{target}({', '.join(f'{k}={v!r}' for k, v in dials.items())})" if dials else target
+
 
 _BUILTIN_SCENARIOS = {
     "sphere-v1": "cmpbench.scenarios.sphere:SphereScenario",
@@ -25,20 +39,21 @@ _BUILTIN_SCENARIOS = {
     "door-v1": "cmpbench.scenarios.ur5e:DoorScenario",
     "dual-ur5e-box-v1": "cmpbench.scenarios.dual_ur5e:DualBoxScenario",
     "panda-tray-v1": "cmpbench.scenarios.panda:TrayScenario",
-    "chain-l4-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL4",
-    "chain-l5-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL5",
-    "chain-l5-w2-e2-v1": "cmpbench.scenarios.implicit_chain:ChainL5E2",
-    "chain-l5-w2-e3-v1": "cmpbench.scenarios.implicit_chain:ChainL5E3",
-    "chain-l5-w2-e4-v1": "cmpbench.scenarios.implicit_chain:ChainL5E4",
-    "chain-l6-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL6",
-    "chain-l8-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL8",
-    "chain-l12-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL12",
-    "chain-l16-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL16",
-    "chain-l20-w2-e1-v1": "cmpbench.scenarios.implicit_chain:ChainL20",
-    "parallel-l3-c4-v1": "cmpbench.scenarios.implicit_chain:ParallelL3C4",
-    "torus-maze-n4-v1": "cmpbench.scenarios.torus_maze:TorusMazeN4",
-    "torus-maze-n8-v1": "cmpbench.scenarios.torus_maze:TorusMazeN8",
-    "torus-maze-n16-v1": "cmpbench.scenarios.torus_maze:TorusMazeN16",
+    # A family's variants: its class with the dials as keyword arguments, one line each.
+    "chain-l4-w2-e1-v1": _family("implicit_chain:ChainScenario", links=4, n_walls=2, extra=1, version=1),
+    "chain-l5-w2-e1-v1": _family("implicit_chain:ChainScenario", links=5, n_walls=2, extra=1, version=1),
+    "chain-l5-w2-e2-v1": _family("implicit_chain:ChainScenario", links=5, n_walls=2, extra=2, version=1),
+    "chain-l5-w2-e3-v1": _family("implicit_chain:ChainScenario", links=5, n_walls=2, extra=3, version=1),
+    "chain-l5-w2-e4-v1": _family("implicit_chain:ChainScenario", links=5, n_walls=2, extra=4, version=1),
+    "chain-l6-w2-e1-v1": _family("implicit_chain:ChainScenario", links=6, n_walls=2, extra=1, version=1),
+    "chain-l8-w2-e1-v1": _family("implicit_chain:ChainScenario", links=8, n_walls=2, extra=1, version=1),
+    "chain-l12-w2-e1-v1": _family("implicit_chain:ChainScenario", links=12, n_walls=2, extra=1, version=1),
+    "chain-l16-w2-e1-v1": _family("implicit_chain:ChainScenario", links=16, n_walls=2, extra=1, version=1),
+    "chain-l20-w2-e1-v1": _family("implicit_chain:ChainScenario", links=20, n_walls=2, extra=1, version=1),
+    "parallel-l3-c4-v1": _family("implicit_parallel:ParallelScenario", links=3, n_chains=4, version=1),
+    "torus-maze-n4-v1": _family("torus_maze:TorusMazeScenario", n_cells=4, query_seed=20261219, version=1),
+    "torus-maze-n8-v1": _family("torus_maze:TorusMazeScenario", n_cells=8, query_seed=20261217, version=1),
+    "torus-maze-n16-v1": _family("torus_maze:TorusMazeScenario", n_cells=16, query_seed=20261218, version=1),
 }
 _BUILTIN_PLANNERS = {
     "great-circle": "cmpbench.planners.great_circle:GreatCirclePlanner",
@@ -69,11 +84,15 @@ class _Registry:
             self._loaded_entry_points = True
         return self._targets
 
-    def register(self, id: str, target: str | type) -> None:
-        """Register ``id`` → a class or ``"module:attribute"``; an id may be registered once."""
+    def register(self, id: str, target: str | type, **kwargs: Any) -> None:
+        """Register ``id`` → a class or ``"module:attribute"``; an id may be registered once. With
+        ``kwargs`` (as Gymnasium's ``register(id, entry_point, kwargs)``) the id is the variant of
+        that family class with those class attributes (:func:`import_target`), e.g.
+        ``scenarios.register("chain-l7-w1-e1-v2", ChainScenario, links=7, n_walls=1, extra=1, version=2)``."""
         if id in self._entries():
             raise CmpbenchError(f"{self.kind} id {id!r} is already registered to {self._targets[id]}")
-        self._targets[id] = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
+        name = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
+        self._targets[id] = variant_target(name, kwargs)
 
     def ids(self) -> list[str]:
         return sorted(self._entries())
@@ -91,11 +110,29 @@ class _Registry:
 
 
 def import_target(target: str) -> Any:
+    """The object ``"module:attribute"`` names; ``"module:Class(key=value, …)"`` names the variant
+    of ``Class`` with those class attributes (literal values), one subclass per distinct set, so
+    that a family's variants keep class-level ids and pins as hand-written subclasses would."""
     module, _, attr = target.partition(":")
+    attr, call, args = attr.partition("(")
     obj = importlib.import_module(module)
     for part in attr.split("."):
         obj = getattr(obj, part)
-    return obj
+    if not call:
+        return obj
+    try:
+        keywords = ast.parse(f"f({args}", mode="eval").body.keywords
+        dials = {k.arg: ast.literal_eval(k.value) for k in keywords}
+    except (SyntaxError, ValueError) as err:
+        raise CmpbenchError(f"target {target!r}: the dials in (…) must be key=literal pairs ({err})") from None
+    key = (obj, tuple(sorted(dials.items())))
+    if key not in _VARIANTS:
+        _VARIANTS[key] = type(obj.__name__, (obj,), {**dials, "__module__": obj.__module__,
+                                                     "__qualname__": variant_target(obj.__qualname__, dials)})
+    return _VARIANTS[key]
+
+
+_VARIANTS: dict[tuple, type] = {}
 
 
 scenarios = _Registry("scenario", "cmpbench.scenarios", _BUILTIN_SCENARIOS)

@@ -49,6 +49,12 @@ from cmpbench.scenario import Scenario, as_batch
 from cmpbench.scenarios.hard_splits import hard_queries
 
 R_MAJOR, R_MINOR = 2.0, 1.0          # the demo's outer and inner radii
+#: sha256 of each id's frozen query file (``cmpbench queries ID --write`` prints it).
+QUERY_SHA256 = {
+    "torus-maze-n4-v1": "261031396308bd0223c18a86bcb43098cafd26571bb1e32d374dd52faa66a275",
+    "torus-maze-n8-v1": "46720c22adaec83587e1484f099282e7bae59e55352c5276486e7637d78ba442",
+    "torus-maze-n16-v1": "cc4f93551704ca2f8aba7add0b075b0b6c99f823bb779f295c85bf88973d43df",
+}
 TWO_PI = 2 * np.pi
 #: Points of the clearance computed at once (``[chunk, 2n, 2n]`` work arrays).
 CHUNK = 2048
@@ -94,16 +100,32 @@ def torus_angles(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class TorusMazeScenario(Scenario):
-    """The torus with a generated maze of ``n × n`` cells (set by the subclass)."""
+    """The torus with a generated maze of ``n_cells × n_cells`` cells, its queries drawn from
+    ``query_seed``. A registered variant sets these class attributes (``cmpbench.registry``:
+    ``TorusMazeScenario(n_cells=8, query_seed=20261217, version=1)``); the maze's seed is
+    ``n_cells``, and its queries are at least ``2 n_cells`` pixel steps long through the maze
+    (half the grid's width in cell moves)."""
 
     capabilities = frozenset({"implicit_constraint", "obstacles", "own_projection"})
     manifold_lipschitz = 1.0     # d_M is the exact distance to the torus: 1-Lipschitz (cmpbench.certify)
     hard_count = 25
     n_cells: ClassVar[int]
-    maze_seed: ClassVar[int]
     query_seed: ClassVar[int]
+    version: ClassVar[int] = 1
+    maze_seed: ClassVar[int]
     #: Least number of pixel steps through the maze between a query's endpoints (every split).
     min_maze_steps: ClassVar[int]
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if not hasattr(cls, "n_cells"):
+            return
+        cls.id = f"torus-maze-n{cls.n_cells}-v{cls.version}"
+        cls.maze_seed, cls.min_maze_steps = cls.n_cells, 2 * cls.n_cells
+        cls.query_sha256 = QUERY_SHA256.get(cls.id)
+        frozen = cls.id in QUERY_SHA256 and cls.version == 1      # the v1 files record their class names
+        cls.generator_name = ("cmpbench.scenarios.torus_maze:" + (f"TorusMazeN{cls.n_cells}" if frozen else
+                              f"TorusMazeScenario(n_cells={cls.n_cells}, query_seed={cls.query_seed}, version={cls.version})"))
 
     def __init__(self) -> None:
         self.dim, self.constraint_dim = 3, 1
@@ -292,7 +314,7 @@ class TorusMazeScenario(Scenario):
         stream = self.pair_candidates(rng)
         test = [self.diameter_query()] + self._draw(stream, 29, "test")
         return {"scenario": self.id, "seed": self.query_seed,
-                "generator": f"cmpbench.scenarios.torus_maze:{type(self).__name__}.generate_queries",
+                "generator": f"{self.generator_name}.generate_queries",
                 "splits": {"test": test, "train": self._draw(stream, 50, "train"),
                            "warmup": self._draw(stream, 5, "warmup"),
                            "hard": hard_queries(self, self.query_seed)}}
@@ -339,21 +361,3 @@ class TorusMazeScenario(Scenario):
         fig.suptitle(title or self.id, fontsize=9)
         fig.savefig(file, dpi=110, bbox_inches="tight", metadata=reproducible_metadata(file))
         plt.close(fig)
-
-
-class TorusMazeN4(TorusMazeScenario):
-    id = "torus-maze-n4-v1"
-    n_cells, maze_seed, query_seed, min_maze_steps = 4, 4, 20261219, 8
-    query_sha256 = "261031396308bd0223c18a86bcb43098cafd26571bb1e32d374dd52faa66a275"
-
-
-class TorusMazeN8(TorusMazeScenario):
-    id = "torus-maze-n8-v1"
-    n_cells, maze_seed, query_seed, min_maze_steps = 8, 8, 20261217, 16
-    query_sha256 = "46720c22adaec83587e1484f099282e7bae59e55352c5276486e7637d78ba442"
-
-
-class TorusMazeN16(TorusMazeScenario):
-    id = "torus-maze-n16-v1"
-    n_cells, maze_seed, query_seed, min_maze_steps = 16, 16, 20261218, 32
-    query_sha256 = "cc4f93551704ca2f8aba7add0b075b0b6c99f823bb779f295c85bf88973d43df"
