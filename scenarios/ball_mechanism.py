@@ -367,6 +367,12 @@ class BallMechanism(Scenario):
             if self.meets_query_rule(start, goal):
                 yield start, goal
 
+    def hard_candidates(self, rng: np.random.Generator):
+        """Version 2 draws its hard candidates by the rule too (version 1: independent pairs)."""
+        if self.version == 1:
+            return super().hard_candidates(rng)
+        return ((start, goal, {}) for start, goal in self.rule_pairs(rng))
+
     def witness_candidates(self) -> Iterator[dict]:
         """The test split's candidates in order, each a query record with its witness ``key``:
         the demo's query, then ``candidate-0, 1, …`` drawn by the rule from the test stream. The

@@ -45,6 +45,8 @@ QUERY_SHA256 = {
     "chain-l12-w2-e1-v1": "b1ac2694985017be1f808b21a361c58b14b02df323e78c18caddf9d7a3a8b878",
     "chain-l16-w2-e1-v1": "dd6a20485cd517f084e15495b48c95a22a00bfac394f70d2c9274fad79709851",
     "chain-l20-w2-e1-v1": "778852fa91bd3e0895a4a4d7bc60b40fa4f7506d8aafd5ccdf58023c6be985c6",
+    "chain-l5-w2-e1-v2": "5fb4f4c8f56445c2fb3378473d683ee8e73c13bd9255424bd09bfc3c177f8a4c",
+    "chain-l5-w2-e2-v2": "8125a502ba594b03d0565b958d773bb9839087a1ba83fed75d609416f6f57c33",
 }
 #: The class names the version-1 files were frozen under (part of their pinned bytes).
 FROZEN_CLASS_NAMES = {"chain-l4-w2-e1-v1": "ChainL4", "chain-l5-w2-e1-v1": "ChainL5", "chain-l5-w2-e2-v1": "ChainL5E2",
