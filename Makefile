@@ -42,7 +42,7 @@ publish:
 # `make bench-all`: every shipped suite (cmpbench/suites/*.yaml but the installation check
 # `smoke`), each planned into build/<suite> (resumable) and published under results/<suite>/:
 # the paper suite by `make publish`, any other by `make publish-suite SUITE=<name>` (its
-# report with --html, runs.csv, manifest.json, the Planner Arena database, the paths archive).
+# report with --html, runs.csv, manifest.json, the paths archive).
 SUITES ?= $(filter-out smoke,$(basename $(notdir $(wildcard cmpbench/suites/*.yaml))))
 bench-all: install
 	@for s in $(SUITES); do \
@@ -52,14 +52,14 @@ bench-all: install
 	done
 
 # One recipe publishes every suite: build/<suite> (or FROM=dir) -> results/<suite>/ with its
-# report (the paper suite's adds the paper comparison), runs, manifest, database and paths archive.
+# report (the paper suite's adds the paper comparison), runs, manifest and paths archive. The
+# Planner Arena database is derived from runs.csv and not committed: `cmpbench export results/<suite>`.
 SUITE ?= paper
 FROM  ?= build/$(SUITE)
 publish-suite:
 	$(PY) -m cmpbench report $(FROM) $(if $(filter paper,$(SUITE)),--paper) --html
-	$(PY) -m cmpbench export $(FROM)
 	rm -rf results/$(SUITE) && mkdir -p results/$(SUITE)
-	cp -r $(addprefix $(FROM)/,runs.csv manifest.json benchmark.db report) results/$(SUITE)/
+	cp -r $(addprefix $(FROM)/,runs.csv manifest.json report) results/$(SUITE)/
 	$(PY) -m cmpbench.rescore archive $(FROM) results/$(SUITE)/paths
 
 report: install

@@ -81,7 +81,7 @@ def _report(args) -> None:
     from cmpbench.results import check_writable, results_directory
 
     check_writable(results_directory(args.results) / "report", "the report folder")
-    for path in write_report(Path(args.results), paper=args.paper, html=args.html):
+    for path in write_report(Path(args.results), paper=args.paper, html=args.html, pdf=args.pdf):
         print(path)
 
 
@@ -188,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("results")
     rep.add_argument("--paper", action="store_true", help="add the paper's reported values beside ours")
     rep.add_argument("--html", action="store_true", help="also write report/index.html, one page that links the figures and CSV files beside it")
+    rep.add_argument("--pdf", action="store_true", help="also write every figure as a vector PDF (for a paper)")
     rep.set_defaults(fn=_report)
     v = sub.add_parser("validate", help="re-score stored paths without planning")
     v.add_argument("results")

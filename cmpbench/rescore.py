@@ -5,18 +5,21 @@ from the stored paths and lists every row whose stored verdict differs (for exam
 scenario's tolerance changed or a query file was edited). Paths are read from ``paths.jsonl``
 (what a run writes) or, for a published directory, from its committed archive ``paths/``.
 
-The archive is one ``<scenario>.npz`` per scenario (numpy's zip of arrays, deflated), lossless
-and small enough to commit after every republish. The runner judges and stores waypoints on a
-power-of-two grid (:mod:`cmpbench.grid`), so a waypoint is an integer index ``k`` per coordinate
-with ``q = k * step`` exactly; along a path those indices change smoothly, and their finite
-differences are small integers that compress where float64 mantissas do not. Arrays:
+The archive is one ``<scenario>.npz`` per scenario (numpy's zip of ``.npy`` arrays, here
+LZMA-compressed, which ``numpy.load`` reads like any ``.npz``, with fixed entry dates, so the same
+paths give the same bytes), lossless and small enough to commit after every republish. The runner
+judges and stores waypoints on a power-of-two grid (:mod:`cmpbench.grid`), so a waypoint is an
+integer index ``k`` per coordinate with ``q = k * step`` exactly; along a path those indices
+change smoothly, and their finite differences are small integers that compress where float64
+mantissas do not. Arrays:
 
 - ``format``: ``"cmpbench-grid-deltas/1"``;
 - ``keys``, ``shapes``: per path (sorted by key), its row key and its shape, as JSON;
-- ``step``: float64 ``[m]``, the grid step of each coordinate;
+- ``step``: float64 ``[m]``, the grid step of each coordinate (the scenario's grid when the
+  archive was written: an archive of an earlier grid reads back as it was judged);
 - ``orders``: int8 ``[paths, m]``, the difference order ``p`` (1 to 4) per path and coordinate,
   the one whose residuals are smallest; ``-1`` in every column for a path that is not on the
-  grid (NaN, a wrong shape, a run older than the grid), which is kept in ``raw``;
+  grid (NaN, a wrong shape, a run made under an earlier grid), which is kept in ``raw``;
 - ``planes``: uint8 ``[bytes, m * waypoints]``, the residuals of all on-grid paths: per path and
   coordinate ``j`` the column ``k[:, j]`` with the difference of order 1, ..., ``p`` taken in turn
   from positions 1, ..., ``p`` on (so it starts with the first waypoint's index, then the first
@@ -33,14 +36,16 @@ no ``format``) are still read.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from cmpbench.grid import from_indices, grid_indices, grid_step, has_grid, on_grid
+from cmpbench.grid import from_indices, grid_indices, grid_step, on_grid
 from cmpbench.registry import make_scenario
 from cmpbench.results import KEY_COLUMNS, read_paths, read_runs, row_key
 from cmpbench.types import CmpbenchError
@@ -65,7 +70,7 @@ def write_paths_archive(run_dir: str | Path, out_dir: str | Path) -> list[Path]:
     written = []
     for sid, items in sorted(by_scenario.items()):
         file = out_dir / f"{sid}.npz"
-        write_scenario_archive(items, make_scenario(sid).bounds, file)
+        write_scenario_archive(items, make_scenario(sid), file)
         written.append(file)
     return written
 
@@ -93,14 +98,13 @@ def _residuals(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(ORDERS, dtype=np.int8)[best], cand[best, :, np.arange(k.shape[1])].T
 
 
-def write_scenario_archive(paths: dict[tuple, np.ndarray], bounds: np.ndarray, file: str | Path) -> Path:
+def write_scenario_archive(paths: dict[tuple, np.ndarray], scenario, file: str | Path) -> Path:
     """Write one scenario's ``paths`` (row key -> waypoints) to ``file`` in the format above."""
-    m = len(bounds)
-    step = grid_step(bounds) if has_grid(bounds) else np.zeros(m)      # no grid: every path raw
+    m, step = scenario.dim, grid_step(scenario)
     keys, shapes, orders, residuals, raw = [], [], [], [], []
     for key in sorted(paths):
         wp = np.asarray(paths[key], dtype=np.float64)
-        k = grid_indices(wp, bounds) if on_grid(wp, bounds) else None
+        k = grid_indices(wp, step, scenario.bounds) if on_grid(wp, step) else None
         keys.append(json.dumps(list(key)))
         shapes.append(json.dumps(list(wp.shape)))
         if k is not None and np.array_equal(from_indices(k, step).view(np.uint64), wp.view(np.uint64)):
@@ -114,10 +118,22 @@ def write_scenario_archive(paths: dict[tuple, np.ndarray], bounds: np.ndarray, f
     zigzag = ((flat << 1) ^ (flat >> 63)).view(np.uint64)
     width = max(1, (int(zigzag.max()).bit_length() + 7) // 8) if zigzag.size else 1
     planes = zigzag.astype("<u8").view(np.uint8).reshape(-1, 8)[:, :width].T.copy()
-    np.savez_compressed(file, format=np.array(FORMAT), keys=np.array(keys), shapes=np.array(shapes), step=step,
-                        orders=np.array(orders, dtype=np.int8).reshape(-1, m), planes=planes,
-                        raw=np.concatenate(raw) if raw else np.zeros(0))
+    _write_npz(file, format=np.array(FORMAT), keys=np.array(keys), shapes=np.array(shapes), step=step,
+               orders=np.array(orders, dtype=np.int8).reshape(-1, m), planes=planes,
+               raw=np.concatenate(raw) if raw else np.zeros(0))
     return Path(file)
+
+
+def _write_npz(file: str | Path, **arrays: np.ndarray) -> None:
+    """``numpy.savez`` with LZMA instead of deflate (a quarter smaller on these residuals) and
+    no time stamps in the zip, so that unchanged paths give a byte-identical file."""
+    with zipfile.ZipFile(file, "w") as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_LZMA
+            buffer = io.BytesIO()
+            np.lib.format.write_array(buffer, np.asanyarray(array), allow_pickle=False)
+            archive.writestr(info, buffer.getvalue())
 
 
 def _read_grid_archive(data) -> dict[tuple, np.ndarray]:

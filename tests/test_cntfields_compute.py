@@ -69,4 +69,4 @@ def test_the_section_writes_its_table_and_figure_and_is_empty_without_data(tmp_p
     written = write_cntfields_compute(tmp_path, pd.DataFrame(), tmp_path, table=tmp_path / "compute.csv")
     text = (tmp_path / "cntfields_compute.md").read_text()
     assert "0/170" in text and "2.70 (20)" in text and "(pair passes)^" in text
-    assert (tmp_path / "figures" / "cntfields_compute.png").exists() and len(written) == 3
+    assert (tmp_path / "figures" / "cntfields_compute.png").exists() and len(written) == 2    # the table, the PNG

@@ -21,19 +21,24 @@ def results(tmp_path_factory):
     return out
 
 
-def test_manifest_records_provenance(results):
+def test_manifest_records_provenance(results, sphere):
     batch = json.loads((results / "manifest.json").read_text())["batches"][0]
     for key in ("git_sha", "git_dirty", "packages", "machine", "threads", "base_seed", "query_files", "command"):
         assert key in batch
     assert batch["packages"]["torch"].startswith("2.13.0") and "sphere-v1.json" in batch["query_files"]
     assert batch["status_counts"] and batch["rows_written"] == 16
+    from cmpbench.grid import MARGIN_BITS, grid_step                          # the grid its paths are on
+    assert batch["waypoint_grid"] == {"margin_bits": MARGIN_BITS, "step": {"sphere-v1": grid_step(sphere)[0]}}
 
 
 def test_report_writes_tables_and_figures(results):
     files = write_report(results, paper=True)
     names = {f.name for f in files}
-    assert {"tables.md", "tables.tex", "summary.csv", "time_sphere-v1.pdf", "success_vs_budget_sphere-v1.png",
-            "paper_comparison.md"} <= names
+    assert {"tables.md", "tables.tex", "summary.csv", "time_sphere-v1.png", "success_vs_budget_sphere-v1.png",
+            "paper_comparison.md"} <= names and not any(f.suffix == ".pdf" for f in files)
+    (results / "report" / "figures" / "old.png").write_bytes(b"")              # left from an earlier report
+    pdf = {f.name for f in write_report(results, paper=True, pdf=True)}
+    assert {"time_sphere-v1.pdf", "time_sphere-v1.png"} <= pdf and not (results / "report" / "figures" / "old.png").exists()
     summary = pd.read_csv(results / "report" / "summary.csv")
     assert summary.set_index("config").loc["great-circle", "success_rate_pct"] == 100.0
 

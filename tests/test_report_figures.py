@@ -7,7 +7,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from cmpbench.registry import make_scenario  # noqa: E402
-from cmpbench.report.figures import legend_outside, success_vs_budget, time_distributions  # noqa: E402
+from cmpbench.report.figures import (FIGURE_FORMATS, PNG_COLOURS, legend_outside, success_vs_budget,  # noqa: E402
+                                     time_distributions)
 
 
 def _runs():
@@ -31,12 +32,22 @@ def test_legend_sits_outside_the_axes():
     plt.close(fig)
 
 
-def test_run_figures_are_png_and_pdf_and_identical_on_a_rerun(tmp_path):
+def test_run_figures_are_palette_pngs_pdf_on_request_and_identical_on_a_rerun(tmp_path):
+    from PIL import Image
+
     for make in (time_distributions, success_vs_budget):
-        first = make(_runs(), "s", tmp_path / "one" / make.__name__)
-        second = make(_runs(), "s", tmp_path / "two" / make.__name__)
-        assert [p.suffix for p in first] == [".png", ".pdf"]
+        png = make(_runs(), "s", tmp_path / "png" / make.__name__)
+        token = FIGURE_FORMATS.set(("png", "pdf"))
+        try:
+            first = make(_runs(), "s", tmp_path / "one" / make.__name__)
+            second = make(_runs(), "s", tmp_path / "two" / make.__name__)
+        finally:
+            FIGURE_FORMATS.reset(token)
+        assert [p.suffix for p in png] == [".png"] and [p.suffix for p in first] == [".png", ".pdf"]
         assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
+        assert png[0].read_bytes() == first[0].read_bytes()
+        with Image.open(png[0]) as image:
+            assert image.mode == "P" and len(image.getcolors()) <= PNG_COLOURS
 
 
 def test_path_pictures_draw_one_panel_per_path_and_are_reproducible(tmp_path, monkeypatch):
@@ -54,3 +65,17 @@ def test_path_pictures_draw_one_panel_per_path_and_are_reproducible(tmp_path, mo
     assert axes_drawn == [3] * 4
     for suffix in (".png", ".pdf"):
         assert (tmp_path / "one" / f"paths{suffix}").read_bytes() == (tmp_path / "two" / f"paths{suffix}").read_bytes()
+
+
+def test_the_path_figure_draws_paper_0_else_the_hard_query_most_planners_solved():
+    from cmpbench.report import figure_query
+
+    def rows(*solved):     # (split, query, configs that solved it)
+        return pd.DataFrame([{"split": s, "query_id": q, "config": c} for s, q, configs in solved for c in configs])
+
+    test = [("test", "test-0", "abc"), ("test", "test-1", "ab")]
+    assert figure_query(rows(*test, ("test", "paper-0", "a"))) == ("test", "paper-0")     # even if few solve it
+    assert figure_query(rows(*test, ("hard", "hard-0", "a"), ("hard", "hard-1", "ab"), ("hard", "hard-2", "ba"))) \
+        == ("hard", "hard-1")                                                             # most solvers, first on a tie
+    assert figure_query(rows(*test)) == ("test", "test-0")
+    assert figure_query(rows()) is None

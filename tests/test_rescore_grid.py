@@ -8,55 +8,76 @@ import pytest
 
 from cmpbench import make_scenario, validate
 from cmpbench.execution import run_suite
-from cmpbench.grid import BITS, grid_step, snap
+from cmpbench.grid import MARGIN_BITS, grid_step, judged_scale, snap
 from cmpbench.rescore import FORMAT, read_paths_archive, rescore, write_paths_archive, write_scenario_archive
 from cmpbench.results import read_paths
 from cmpbench.suite import parse_suite
 
-BOUNDS = np.array([[-np.pi, np.pi], [0.0, 3.0], [-6.0, 6.0]])
+
+class Box:
+    """The attributes the grid reads, for a 3-D box with a bound (±π) that is not a grid point."""
+    id, dim = "box", 3
+    bounds = np.array([[-np.pi, np.pi], [0.0, 3.0], [-6.0, 6.0]])
+    tolerance, goal_radius, resolution = 0.02, 0.05, 0.01
+
+
+BOX = Box()
 
 
 def bits(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
 
 
-def test_the_step_is_a_power_of_two_between_the_half_and_the_whole_of_2_to_minus_bits_of_the_box():
-    step, width = grid_step(BOUNDS), BOUNDS[:, 1] - BOUNDS[:, 0]
-    assert np.all(np.frexp(step)[0] == 0.5)                                  # powers of two
-    assert np.all((step > 2.0 ** -(BITS + 1) * width) & (step <= 2.0 ** -BITS * width))
+def test_the_step_is_the_largest_power_of_two_within_the_margin_of_the_finest_judged_length():
+    step = grid_step(BOX)
+    assert judged_scale(BOX) == 0.01 and np.all(step == step[0]) and np.frexp(step[0])[0] == 0.5
+    reach = np.sqrt(BOX.dim) * step[0]                      # the farthest a snapped state moves
+    assert reach <= 2.0 ** -MARGIN_BITS * 0.01 < 2 * reach  # within the margin, and no power of two coarser is
 
 
-def test_snapping_moves_a_waypoint_by_at_most_half_a_step_onto_the_grid_and_keeps_it_in_bounds():
+def test_snapping_moves_a_state_by_at_most_the_margin_onto_the_grid_and_keeps_it_in_bounds():
     rng = np.random.default_rng(0)
-    wp = rng.uniform(BOUNDS[:, 0], BOUNDS[:, 1], size=(500, 3))
-    wp[0], wp[-1] = BOUNDS[:, 0], BOUNDS[:, 1]                               # ±π is not on the grid
-    step, q = grid_step(BOUNDS), snap(wp, BOUNDS)
-    near_a_bound = np.minimum(wp - BOUNDS[:, 0], BOUNDS[:, 1] - wp) < step / 2
+    bounds = BOX.bounds
+    wp = rng.uniform(bounds[:, 0], bounds[:, 1], size=(500, 3))
+    wp[0], wp[-1] = bounds[:, 0], bounds[:, 1]                               # ±π is not on the grid
+    step, q = grid_step(BOX), snap(wp, BOX)
+    near_a_bound = np.minimum(wp - bounds[:, 0], bounds[:, 1] - wp) < step / 2
     assert np.all(np.abs(q - wp) <= np.where(near_a_bound, step, step / 2)) and np.any(q != wp)
+    assert np.linalg.norm(q - wp, axis=1).max() <= 2.0 ** -MARGIN_BITS * judged_scale(BOX)
     assert near_a_bound[0, 0] and q[0, 0] > wp[0, 0] and q[-1, 0] < wp[-1, 0]   # -π and π move inside
     assert np.all(q / step == np.rint(q / step))                             # multiples of the step
-    assert np.all((q >= BOUNDS[:, 0]) & (q <= BOUNDS[:, 1]))
-    assert np.array_equal(bits(snap(q, BOUNDS)), bits(q))                    # idempotent
+    assert np.all((q >= bounds[:, 0]) & (q <= bounds[:, 1]))
+    assert np.array_equal(bits(snap(q, BOX)), bits(q))                       # idempotent
     for off in (np.full((3, 3), np.nan), np.zeros((3, 2)), np.zeros(3), None):
-        assert snap(off, BOUNDS) is off                                      # judged as returned
-    assert snap(wp, np.array([[0.0, np.inf]] * 3)) is wp                     # no grid without bounds
+        assert snap(off, BOX) is off                                         # judged as returned
+
+
+def test_a_scenario_without_finite_bounds_still_has_a_grid():
+    unbounded = Box()
+    unbounded.bounds = np.array([[-np.inf, np.inf]] * 3)
+    wp = np.array([[0.1, 0.2, 0.3], [1e3, -1e3, 0.5]])
+    q = snap(wp, unbounded)
+    assert np.all(q / grid_step(unbounded) == np.rint(q / grid_step(unbounded))) and np.abs(q - wp).max() < 1e-5
 
 
 def test_snapped_paths_round_trip_through_the_archive_bit_for_bit(tmp_path):
     rng = np.random.default_rng(1)
-    paths = {("p", "s", "test", str(i), "0"): snap(np.cumsum(rng.normal(scale=0.01, size=(n, 3)), axis=0), BOUNDS)
+    paths = {("p", "s", "test", str(i), "0"): snap(np.cumsum(rng.normal(scale=0.01, size=(n, 3)), axis=0), BOX)
              for i, n in enumerate([2, 1, 0, 300, 57])}
-    paths[("p", "s", "test", "far", "0")] = snap(np.array([[1e6, -1e6, 5.0], [0.0, 0.0, 0.0]]), BOUNDS)
+    paths[("p", "s", "test", "far", "0")] = snap(np.array([[1e6, -1e6, 5.0], [0.0, 0.0, 0.0]]), BOX)
     paths[("p", "s", "test", "nan", "0")] = np.array([[0.0, np.nan, 1.0], [1.0, 2.0, 3.0]])      # kept raw
     paths[("p", "s", "test", "off-grid", "0")] = np.array([[0.1, 0.2, 0.3], [-0.0, 0.5, 0.7]])   # kept raw
     (tmp_path / "paths").mkdir()
-    write_scenario_archive(paths, BOUNDS, tmp_path / "paths" / "s.npz")
+    write_scenario_archive(paths, BOX, tmp_path / "paths" / "s.npz")
     back = read_paths_archive(tmp_path)
     assert back.keys() == paths.keys()
     for key, wp in paths.items():
         assert back[key].shape == wp.shape and np.array_equal(bits(back[key]), bits(wp)), key
     with np.load(tmp_path / "paths" / "s.npz") as data:
         assert str(data["format"]) == FORMAT and (data["orders"] == -1).all(axis=1).sum() == 2
+    first = (tmp_path / "paths" / "s.npz").read_bytes()
+    write_scenario_archive(paths, BOX, tmp_path / "again.npz")                # no dates: the same bytes
+    assert (tmp_path / "again.npz").read_bytes() == first
 
 
 def test_the_reader_decodes_a_hand_built_archive_of_each_format(tmp_path):
@@ -96,7 +117,7 @@ def test_the_runner_judges_exactly_the_path_it_stores(run, sphere):
     assert len(planned) == len(paths) > 0 and {"success", "invalid_path"} <= set(planned["status"])
     for row in planned.to_dict("records"):
         wp = paths[tuple(str(row[c]) for c in ("config", "scenario", "split", "query_id", "repetition"))]
-        assert np.array_equal(bits(snap(wp, sphere.bounds)), bits(wp))        # stored on the grid
+        assert np.array_equal(bits(snap(wp, sphere)), bits(wp))               # stored on the grid
         verdict = validate(sphere, queries[row["query_id"]], wp)
         assert (verdict.status, verdict.length, verdict.margin, verdict.max_margin) == \
             (row["status"], float(row["length"]), float(row["margin"]), float(row["max_margin"]))

@@ -22,6 +22,7 @@ from tqdm import tqdm
 from cmpbench.execution.executors import Executor, LocalExecutor
 from cmpbench.execution.messages import Ready, SetupFailed
 from cmpbench.execution.shard import ShardWork, kill_live_workers
+from cmpbench.grid import MARGIN_BITS, grid_step
 from cmpbench.provenance import append_batch, batch_record, checkpoint_digests, finish_batch, update_batch
 from cmpbench.registry import import_target
 from cmpbench.results import RETRIED_STATUSES, ResultStore, check_results_file, check_writable, row_key
@@ -44,9 +45,10 @@ class RunResult:
                 + ", ".join(f"{k} {v}" for k, v in sorted(self.counts.items())) + ")")
 
 
-def query_ids_by_scenario(suite: Suite) -> tuple[dict[tuple[str, str], list[str]], list[Path]]:
+def query_ids_by_scenario(suite: Suite) -> tuple[dict[tuple[str, str], list[str]], list[Path], dict[str, float]]:
     """Ids per (scenario, split), read through each scenario's own loader (so the sha256 pin
-    is checked in the parent, before any worker starts)."""
+    is checked in the parent, before any worker starts); the query files; and each scenario's
+    waypoint grid step (:mod:`cmpbench.grid`), which the manifest records."""
     ids, files, instances = {}, [], {}
     for shard in suite.shards:
         key = (shard.scenario_id, shard.split)
@@ -56,7 +58,8 @@ def query_ids_by_scenario(suite: Suite) -> tuple[dict[tuple[str, str], list[str]
             instances[shard.scenario_id] = import_target(shard.scenario_target)()
             files.append(instances[shard.scenario_id].query_file)
         ids[key] = [q.id for q in instances[shard.scenario_id].queries(shard.split)]
-    return ids, files
+    steps = {sid: float(grid_step(scenario)[0]) for sid, scenario in instances.items()}
+    return ids, files, steps
 
 
 def _manifest_batches(out: Path) -> list[dict]:
@@ -164,7 +167,7 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, executor: 
         check_results_file(out / "runs.csv")
     _check_same_suite(out, suite)
     executor = executor or LocalExecutor()
-    ids, files = query_ids_by_scenario(suite)
+    ids, files, steps = query_ids_by_scenario(suite)
     planned = [(s, s.tasks(ids[(s.scenario_id, s.split)])) for s in suite.shards]   # checks query selections
     _check_same_inputs(out, files, suite)
     store = ResultStore(out, retry=RETRIED_STATUSES)
@@ -174,7 +177,9 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, executor: 
         store.close()
         return RunResult(out, {}, [])
     total = sum(len(w.tasks) for w in work)
-    append_batch(out, batch_record(suite, argv or sys.argv, files) | {"rows_todo": total, "rows_done_before": len(done)})
+    append_batch(out, batch_record(suite, argv or sys.argv, files) | {
+        "rows_todo": total, "rows_done_before": len(done),
+        "waypoint_grid": {"margin_bits": MARGIN_BITS, "step": steps}})
     os.environ.setdefault("OMP_NUM_THREADS", str(suite.threads))
     bar = tqdm(total=total, desc=f"{suite.name}", unit="run", disable=not progress, dynamic_ncols=True)
     lock = threading.Lock()

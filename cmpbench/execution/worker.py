@@ -97,7 +97,7 @@ def worker_main(conn, shard, threads: int, device: str) -> None:
             conn.send(RowReady({"status": "crash", "reason": f"solve raised {error}", "time_s": time_s}, None))
             continue
         t1 = time.perf_counter()
-        waypoints = snap(result.waypoints, judge.bounds)      # the judged path is the stored one
+        waypoints = snap(result.waypoints, judge)      # the judged path is the stored one
         verdict = validate(judge, query, waypoints, result.claimed_solved)
         row = {**verdict.as_row(), "time_s": time_s, "validate_s": time.perf_counter() - t1,
                "claimed_solved": bool(result.claimed_solved), "planner_extras": result.extras}

@@ -1,4 +1,4 @@
-"""Reports: tables (Markdown, LaTeX, CSV) and figures (PNG, PDF) from a results directory.
+"""Reports: tables (Markdown, LaTeX, CSV) and figures (PNG; PDF too with ``pdf=True``) from a results directory.
 
 Everything here is a function of ``runs.csv`` (and ``paths.jsonl`` for path pictures), so a
 report can be rebuilt at any time, on any machine, without planning again. :func:`write_report`
@@ -17,7 +17,8 @@ from cmpbench.report.failures import failure_tables
 from cmpbench.report.optimality import write_length_ratios
 from cmpbench.report.paired import write_paired
 from cmpbench.report.scaling import FIGURE_CAPTION as SCALING_CAPTION, write_scaling
-from cmpbench.report.figures import ECDF_CAPTION, success_vs_budget, time_distributions
+from cmpbench.report.figures import (ECDF_CAPTION, FIGURE_FORMATS, compact_png, figure_files, success_vs_budget,
+                                     time_distributions)
 from cmpbench.report.tables import display_table, flag_note, summarize, to_latex, to_markdown
 from cmpbench.report.verdicts import write_verdicts
 from cmpbench.results import read_runs
@@ -30,7 +31,8 @@ FIGURE_CAPTIONS = {
              "red bar the median of the successes.",
     "success_vs_budget_": ECDF_CAPTION,
     "scaling_": SCALING_CAPTION,
-    "paths_": "Each planner's path on one query (the query the most planners solved): dot = start, star = goal.",
+    "paths_": "Each planner's path on one query (paper-0, the paper's figure query, where the scenario has it; "
+              "else the hard query the most planners solved): dot = start, star = goal.",
 }
 
 
@@ -73,33 +75,53 @@ def run_figures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
     return written
 
 
+#: The query a scenario's path figure draws where its runs include it: the paper's figure query.
+FIGURE_QUERY = "paper-0"
+
+
+def figure_query(rows: pd.DataFrame) -> tuple[str, str] | None:
+    """``(split, query id)`` a scenario's path figure draws, from its successful repetition-0
+    ``rows`` with a stored path: :data:`FIGURE_QUERY` where a planner solved it (the paper's
+    figure, e.g. through all three manifolds and the boxes of the geometric scenarios); else the
+    ``hard`` query the most planner configurations solved (first in query order on a tie), where
+    planners on the queries that differ; else the query of any split the most solved."""
+    if rows.empty:
+        return None
+    paper = rows[rows["query_id"] == FIGURE_QUERY]
+    if not paper.empty:
+        return str(paper["split"].iloc[0]), FIGURE_QUERY
+    hard = rows[rows["split"] == "hard"]
+    pool = hard if not hard.empty else rows
+    solved_by = pool.groupby(["split", "query_id"], sort=False)["config"].nunique()
+    split, qid = solved_by.index[int(solved_by.to_numpy().argmax())]
+    return str(split), str(qid)
+
+
 def path_pictures(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
-    """Per scenario (its first group), every planner's path on one query — the one the most
-    planners solved (first such in query order) — one panel or row per planner, PNG and PDF."""
+    """Per scenario, every planner configuration's path on the query of :func:`figure_query`, one
+    panel or row per configuration; the title names the configurations that found no valid path."""
     from cmpbench.registry import make_scenario
     from cmpbench.rescore import stored_paths
     from cmpbench.results import row_key
 
     paths = stored_paths(directory)   # a run's paths.jsonl, or a published directory's archive
     written = []
-    for name, rows in figure_cells(runs):
-        scenario_id = rows["scenario"].iloc[0]
-        if name != scenario_id:
-            continue
+    for scenario_id, rows in runs.groupby("scenario", sort=False):
         ok = rows[(rows["status"] == "success") & (rows["repetition"] == 0)]
         ok = ok[[row_key(r) in paths for r in ok.to_dict("records")]]
-        if ok.empty:
+        chosen_query = figure_query(ok)
+        if chosen_query is None:
             continue
-        solved_by = ok.groupby("query_id", sort=False)["config"].nunique()
-        qid = solved_by.index[int(solved_by.to_numpy().argmax())]
-        chosen = ok[ok["query_id"] == qid].drop_duplicates("config").to_dict("records")
-        failed = sorted(set(rows["config"]) - {r["config"] for r in chosen})
+        split, qid = chosen_query
+        asked = rows[(rows["split"] == split) & (rows["query_id"] == qid)]
+        chosen = ok[(ok["split"] == split) & (ok["query_id"] == qid)].drop_duplicates("config").to_dict("records")
+        failed = sorted(set(asked["config"]) - {r["config"] for r in chosen})
         scenario = make_scenario(scenario_id)
-        title = f"{scenario_id}, query {qid}" + (f" (no valid path: {', '.join(failed)})" if failed else "")
-        for suffix in (".png", ".pdf"):
-            file = out / "figures" / f"paths_{scenario_id}{suffix}"
+        title = (f"{scenario_id}, {'' if split == 'test' else split + ' '}query {qid}"
+                 + (f" (no valid path: {', '.join(failed)})" if failed else ""))
+        for file in figure_files(out / "figures" / f"paths_{scenario_id}"):
             scenario.render([paths[row_key(r)] for r in chosen], file, title=title, labels=[r["config"] for r in chosen])
-            written.append(file)
+            written.append(compact_png(file) if file.suffix == ".png" else file)
     return written
 
 
@@ -110,9 +132,18 @@ def paper_comparison(directory: Path, runs: pd.DataFrame, out: Path) -> list[Pat
     return write_paper_comparison(runs, out, costs=training_costs())
 
 
-def write_report(directory: Path, *, paper: bool = False, pictures: bool = True, html: bool = False) -> list[Path]:
-    """Write ``report/`` inside ``directory``; returns the files written."""
-    directory = Path(directory)
+def write_report(directory: Path, *, paper: bool = False, pictures: bool = True, html: bool = False,
+                 pdf: bool = False) -> list[Path]:
+    """Write ``report/`` inside ``directory``; returns the files written. ``pdf``: every figure
+    also as a vector PDF, for a paper (the published reports have PNG only)."""
+    token = FIGURE_FORMATS.set(("png", "pdf") if pdf else ("png",))
+    try:
+        return _write_report(Path(directory), paper=paper, pictures=pictures, html=html)
+    finally:
+        FIGURE_FORMATS.reset(token)
+
+
+def _write_report(directory: Path, *, paper: bool, pictures: bool, html: bool) -> list[Path]:
     runs = read_runs(directory)
     out = directory / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
@@ -131,5 +162,18 @@ def write_report(directory: Path, *, paper: bool = False, pictures: bool = True,
         from cmpbench.report.html import write_html
 
         written.append(write_html(directory))
+    _remove_stale(out, written)
     return written
+
+
+#: What a report writes; a file of these kinds in ``report/`` that this report did not write
+#: is left from an earlier one (a PDF of a ``--pdf`` report, a section since renamed) and goes.
+GENERATED = {".md", ".csv", ".tex", ".png", ".pdf", ".html"}
+
+
+def _remove_stale(out: Path, written: list[Path]) -> None:
+    keep = {Path(f).resolve() for f in written}
+    for file in [*out.glob("*"), *(out / "figures").glob("*")]:
+        if file.is_file() and file.suffix in GENERATED and file.resolve() not in keep:
+            file.unlink()
 

@@ -1,9 +1,13 @@
-"""Figures (PNG and PDF): time distributions, the ECDF of solve time, scenario renders.
+"""Figures: time distributions, the ECDF of solve time, scenario renders.
 
 Sized for a paper column (about 3.4 in wide) with legends outside the data; written without
-a date, so that an unchanged figure regenerates byte for byte."""
+a date, so that an unchanged figure regenerates byte for byte. A report's figures are PNG, each
+with an adaptive palette (:func:`compact_png`): that is what the HTML page shows and what a
+republish commits. Vector PDFs for a paper are written beside them on request
+(``cmpbench report DIR --pdf``, which sets :data:`FIGURE_FORMATS` for the report's sections)."""
 from __future__ import annotations
 
+import contextvars
 from pathlib import Path
 
 import matplotlib
@@ -22,12 +26,43 @@ def reproducible_metadata(file) -> dict:
     return {"CreationDate": None} if str(file).endswith(".pdf") else {}
 
 
-def save(fig, stem: Path) -> list[Path]:
-    """Write ``stem.png`` and ``stem.pdf``; returns both paths."""
+#: The file formats the report's figures are written in: PNG, and PDF too inside
+#: ``cmpbench report --pdf`` (``write_report(..., pdf=True)``).
+FIGURE_FORMATS: contextvars.ContextVar[tuple[str, ...]] = contextvars.ContextVar("FIGURE_FORMATS", default=("png",))
+#: Colours of a report's PNG: a plot has a handful, antialiased edges and an arm's shaded
+#: snapshot look the same with 64, and the file weighs a third of matplotlib's RGBA.
+PNG_COLOURS = 64
+#: Resolution of a report's PNG (a 3.4-inch column is ~400 pixels: the HTML page's size) and of
+#: the raster parts (manifold samples) of a PDF, which is for print.
+DPI = {"png": 120, "pdf": 150}
+
+
+def compact_png(file: Path) -> Path:
+    """Rewrite the PNG ``file`` with an adaptive palette of :data:`PNG_COLOURS` colours
+    (deterministic: the same image gives the same bytes)."""
+    from PIL import Image
+
+    with Image.open(file) as image:
+        rgba = image.convert("RGBA")
+    flat = Image.alpha_composite(Image.new("RGBA", rgba.size, "white"), rgba).convert("RGB")
+    flat.quantize(PNG_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(file, optimize=True)
+    return Path(file)
+
+
+def figure_files(stem: Path) -> list[Path]:
+    """The files a figure ``stem`` is written to, one per format in :data:`FIGURE_FORMATS`."""
     stem.parent.mkdir(parents=True, exist_ok=True)
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    return [stem.with_suffix(f".{fmt}") for fmt in FIGURE_FORMATS.get()]
+
+
+def save(fig, stem: Path) -> list[Path]:
+    """Write ``fig`` as ``stem.png`` (compacted) and, in a ``--pdf`` report, ``stem.pdf``;
+    returns the files."""
+    paths = figure_files(stem)
     for p in paths:
-        fig.savefig(p, dpi=150, bbox_inches="tight", metadata=reproducible_metadata(p))
+        fig.savefig(p, dpi=DPI[p.suffix[1:]], bbox_inches="tight", metadata=reproducible_metadata(p))
+        if p.suffix == ".png":
+            compact_png(p)
     plt.close(fig)
     return paths
 
@@ -143,7 +178,8 @@ def path_panels(paths: list[np.ndarray], file, background, *, labels: list[str] 
     if title:  # above the panels' own titles (the tight crop keeps it)
         fig.suptitle(title, fontsize=9, y=1.0 + 0.2 / fig.get_figheight())
     Path(file).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(file, dpi=150, bbox_inches="tight", metadata=reproducible_metadata(file))
+    fig.savefig(file, dpi=DPI.get(Path(file).suffix[1:], DPI["pdf"]), bbox_inches="tight",
+                metadata=reproducible_metadata(file))
     plt.close(fig)
 
 

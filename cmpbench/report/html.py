@@ -14,7 +14,7 @@ reason, with its path drawn from at most :data:`MAX_POINTS` of its waypoints (po
 projected onto the manifold's two main directions, over samples of the manifold; arms: joint
 angles from start to goal). Drawn coordinates are integers on a grid of 1/:data:`DRAW_STEPS` of
 the scenario's drawing (``origin + k * step``), each path's as differences along it: a tenth of
-the size of decimals, and finer than a pixel.
+the size of decimals, and about a pixel of the drill-down's 210-pixel panels.
 """
 from __future__ import annotations
 
@@ -34,8 +34,8 @@ from cmpbench.results import read_runs, row_key
 ASSETS = Path(__file__).resolve().parent / "assets"
 #: Markdown files shown first, in this order; any other ``report/*.md`` follows by name.
 FIRST = ("tables.md", "paper_comparison.md")
-MAX_POINTS = 48       # waypoints kept per drawn path (evenly spaced, start and goal included)
-DRAW_STEPS = 1000     # drawing grid: steps across the largest extent of a scenario's drawing
+MAX_POINTS = 32       # waypoints kept per drawn path (evenly spaced, start and goal included)
+DRAW_STEPS = 256      # drawing grid: steps across the largest extent of a scenario's drawing
 CLOUD_POINTS = 500    # manifold samples under each projected path
 
 

@@ -56,14 +56,13 @@ CAPTION = ("Length ratio = path length / reference shortest length, over success
 
 
 def write_length_ratios(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
-    """``length_ratio.csv`` (per row) and ``length_ratio_summary.{csv,md,tex}``."""
+    """``length_ratio_summary.csv`` and ``length_ratio.{md,tex}``. The ratio of each row is not
+    written out again beside ``runs.csv`` and the references it is computed from:
+    ``with_length_ratio(read_runs(directory))`` gives it."""
     joined = with_length_ratio(runs)
-    files = [out / "length_ratio.csv", out / "length_ratio_summary.csv", out / "length_ratio.md", out / "length_ratio.tex"]
-    keep = ["group", "scenario", "split", "config", "query_id", "repetition", "status", "length", "reference_length",
-            "length_ratio"]
-    joined[joined["reference_length"].notna()][keep].to_csv(files[0], index=False)
+    files = [out / "length_ratio_summary.csv", out / "length_ratio.md", out / "length_ratio.tex"]
     table = summary(joined)
-    table.to_csv(files[1], index=False)
+    table.to_csv(files[0], index=False)
     shown = table.drop(columns=["median", "q25", "q75"]) if len(table) else table
     md = ["# Optimality: length against the shortest path", "", CAPTION, "", "References:", ""] + _methods() + [""]
     tex = []
@@ -73,6 +72,6 @@ def write_length_ratios(directory: Path, runs: pd.DataFrame, out: Path) -> list[
         tex.append(to_latex(g.drop(columns=["group", "split"]), caption=f"{group}: length ratio to the reference "
                             f"shortest path ({splits} split)", label=f"tab:length-ratio-{group}", note=CAPTION,
                             keys=["config"]))
-    files[2].write_text("\n".join(md))
-    files[3].write_text("\n".join(tex))
+    files[1].write_text("\n".join(md))
+    files[2].write_text("\n".join(tex))
     return files
