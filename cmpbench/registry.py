@@ -149,15 +149,15 @@ def make_scenario(id: str, **kwargs: Any):
 
 
 def make_planner(id: str, **params: Any):
-    """Instantiate a registered planner by id with its parameters, each checked against the
-    type its ``__init__`` takes (as a suite's are), so a wrong one fails here, not mid-plan."""
-    from cmpbench.suite import parameter_type_error
+    """Instantiate a registered planner by id with its parameters, each checked against its
+    ``__init__`` (names and types, as a suite's are: :mod:`cmpbench.params`), so a wrong one fails
+    here, not mid-plan."""
+    from cmpbench.params import parameter_problem
 
     cls = planners.resolve(id)
-    for name, value in params.items():
-        problem = parameter_type_error(id, cls, name, value)
-        if problem:
-            raise CmpbenchError(f"bad parameters for planner {id!r}: {problem}")
+    problem = parameter_problem(id, cls, params)
+    if problem:
+        raise CmpbenchError(f"bad parameters for planner {id!r}: {problem[1]}")
     try:
         return cls(**params)
     except TypeError as err:

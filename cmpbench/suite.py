@@ -29,21 +29,18 @@ The same checks apply to a suite built on the command line (:func:`inline_suite`
 """
 from __future__ import annotations
 
-import collections.abc
 import dataclasses
 import hashlib
-import inspect
 import itertools
 import json
 import math
 import re
-import types
-import typing
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from cmpbench.params import parameter_problem
 from cmpbench.registry import planners as planner_registry
 from cmpbench.registry import scenarios as scenario_registry
 from cmpbench.scenario import SPLITS
@@ -140,8 +137,16 @@ def select_queries(ids: list[str], selection: str) -> list[str]:
     return chosen
 
 
+class SuiteFieldError(CmpbenchError):
+    """A bad value in a suite: ``field`` (``groups[0].planners[1].grid``) and what is wrong with it."""
+
+    def __init__(self, field: str, problem: str) -> None:
+        super().__init__(f"suite field {field}: {problem}")
+        self.field, self.problem = field, problem
+
+
 def _fail(where: str, msg: str) -> None:
-    raise CmpbenchError(f"suite field {where}: {msg}")
+    raise SuiteFieldError(where, msg)
 
 
 def _number(value, where: str, kind=float, minimum=0.0, *, inclusive: bool = False):
@@ -157,125 +162,12 @@ def _number(value, where: str, kind=float, minimum=0.0, *, inclusive: bool = Fal
     return kind(value)
 
 
-_KINDS = {bool: "true or false", int: "a whole number (int)", float: "a number (float)", str: "a string",
-          list: "a list", tuple: "a list", dict: "a mapping"}
-
-
-def _matches(annotation, value) -> bool | None:
-    """Whether a YAML value fits ``annotation``; None where the annotation is not one a suite
-    value can be checked against (a class of the planner's own, say), which is then accepted."""
-    origin = typing.get_origin(annotation)
-    if annotation is typing.Any or annotation is inspect.Parameter.empty:
-        return None
-    if origin in (typing.Union, types.UnionType):
-        found = [_matches(a, value) for a in typing.get_args(annotation)]
-        return True if True in found else None if None in found else False
-    if annotation is None or annotation is type(None):
-        return value is None
-    if origin is typing.Literal:
-        return value in typing.get_args(annotation)
-    base = origin or annotation
-    if base is bool:
-        return isinstance(value, bool)
-    if base is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if base is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if base is str:
-        return isinstance(value, str)
-    if base in (list, tuple, collections.abc.Sequence):
-        return isinstance(value, (list, tuple))
-    if base in (dict, collections.abc.Mapping):
-        return isinstance(value, dict)
-    return None
-
-
-def _expected(annotation) -> str:
-    """How an error names what ``annotation`` takes: ``a number (float)``, ``true or false``, …"""
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        return " or ".join(_expected(a) for a in typing.get_args(annotation))
-    if annotation is None or annotation is type(None):
-        return "null"
-    if typing.get_origin(annotation) is typing.Literal:
-        return "one of " + ", ".join(map(repr, typing.get_args(annotation)))
-    return _KINDS.get(typing.get_origin(annotation) or annotation, getattr(annotation, "__name__", str(annotation)))
-
-
-def _parameter_types(cls) -> dict[str, Any]:
-    """The type each keyword of ``cls.__init__`` takes: its annotation (strings resolved, as
-    ``from __future__ import annotations`` leaves them), else the type of its default (any
-    value where the default is None or there is neither)."""
-    try:
-        hints = typing.get_type_hints(cls.__init__)
-    except Exception:   # an annotation that names something not importable here: fall back to defaults
-        hints = {}
-    out = {}
-    for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:
-        if p.name in hints:
-            out[p.name] = hints[p.name]
-        elif p.default is not p.empty and p.default is not None:
-            out[p.name] = type(p.default)
-    return out
-
-
-def parameter_type_error(planner_id: str, cls, name: str, value) -> str | None:
-    """Why ``value`` cannot be ``cls.__init__``'s parameter ``name`` (a string where a number
-    belongs, say), or None where it can (or the type is one a value cannot be checked against)."""
-    kinds = _parameter_types(cls)
-    if name not in kinds or _matches(kinds[name], value) is not False:
-        return None
-    expected = _expected(kinds[name])
-    hint = ("write a number without quotes" if "number" in expected else "write true or false" if "true" in expected
-            else "quote it" if "string" in expected else f"give {expected}")
-    return f"planner {planner_id!r} takes {expected} for {name!r}, got {value!r} ({type(value).__name__}); {hint}"
-
-
-def _check_types(planner_id: str, cls, params: dict, grid: dict, where: str) -> None:
-    """Every given value must be of the type the planner's ``__init__`` takes, so a string
-    where a number belongs is an error now, not a crash row per query later."""
-    given = [(f"{where}.params.{k}", k, v) for k, v in params.items()]
-    given += [(f"{where}.grid.{k}[{i}]", k, v) for k, values in grid.items() for i, v in enumerate(values)]
-    for field, name, value in given:
-        problem = parameter_type_error(planner_id, cls, name, value)
-        if problem:
-            _fail(field, problem)
-
-
 def _planner_class(planner_id: str) -> type:
     try:
         return planner_registry.resolve(planner_id)
     except ImportError as err:
         raise CmpbenchError(f"planner {planner_id!r} cannot be imported ({type(err).__name__}: {err}); "
                             "install what it needs or drop it from the suite") from None
-
-
-def _accepted_params(cls) -> tuple[set[str] | None, set[str]]:
-    """(accepted keyword names or None for any, required names) of a planner's ``__init__``."""
-    from cmpbench.planner import Planner
-
-    if cls.__init__ is Planner.__init__:
-        return set(), set()
-    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
-    if any(p.kind is p.VAR_KEYWORD for p in params):
-        return None, set()
-    named = [p for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-    return {p.name for p in named}, {p.name for p in named if p.default is p.empty}
-
-
-def _check_params(planner_id: str, params: dict, grid: dict, where: str) -> None:
-    """Every name in ``params`` and ``grid`` must be a keyword of the planner's ``__init__``
-    and every value of the type it takes, so a typo is an error now, not a crash row for every
-    query later."""
-    cls = _planner_class(planner_id)
-    accepted, required = _accepted_params(cls)
-    for field, names in (("params", params), ("grid", grid)):
-        for name in sorted(set(names) - (set(names) if accepted is None else accepted)):
-            _fail(f"{where}.{field}.{name}", f"planner {planner_id!r} has no parameter {name!r}; it accepts: "
-                  f"{', '.join(sorted(accepted)) or '(no parameters)'}")
-    missing = sorted(required - set(params) - set(grid))
-    if missing:
-        _fail(f"{where}.params", f"planner {planner_id!r} needs parameter {missing[0]!r}")
-    _check_types(planner_id, cls, params, grid, where)
 
 
 def _planner_configs(entries, where: str, defaults: dict, overrides: dict) -> list[PlannerConfig]:
@@ -299,7 +191,9 @@ def _planner_configs(entries, where: str, defaults: dict, overrides: dict) -> li
             _fail(f"{w}.params", "expected a mapping of keyword arguments")
         if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
             _fail(f"{w}.grid", "expected a mapping from parameter name to a non-empty list of values")
-        _check_params(entry["id"], params, grid, w)
+        problem = parameter_problem(entry["id"], _planner_class(entry["id"]), params, grid)
+        if problem:
+            _fail(f"{w}.{problem[0]}", problem[1])
         value = {k: overrides.get(k, entry.get(k, defaults[k])) for k in ("repetitions", "budget_s", "max_iterations")}
         reps = _number(value["repetitions"], f"{w}.repetitions", int)
         budget = _number(value["budget_s"], f"{w}.budget_s")
@@ -469,12 +363,24 @@ def parse_planner_spec(spec: str) -> dict:
 
 def inline_suite(scenarios: list[str], planner_specs: list[str], *, split: str = "test", device: str = "cpu",
                  threads: int = 1, **overrides) -> Suite:
-    """A suite from the command line: ``cmpbench run --scenario S --planner 'id[p=v]' ...``."""
+    """A suite from the command line: ``cmpbench run --scenario S --planner 'id[p=v]' ...``. Its
+    errors name the command-line flag and value they come from, not a field of a suite file."""
     if not scenarios or not planner_specs:
         raise CmpbenchError("a run without a suite file needs --scenario ID and --planner SPEC (each repeatable)")
     raw = {"name": "+".join(scenarios), "split": split, "device": device, "threads": threads,
            "scenarios": list(scenarios), "planners": [parse_planner_spec(s) for s in planner_specs]}
-    return parse_suite(raw, **overrides)
+    try:
+        return parse_suite(raw, **overrides)
+    except SuiteFieldError as err:
+        raise CmpbenchError(f"{_flag(err.field, scenarios, planner_specs)}: {err.problem}") from None
+
+
+def _flag(field: str, scenarios: list[str], planner_specs: list[str]) -> str:
+    """The command-line flag (and value) behind a field of an :func:`inline_suite`."""
+    m = re.match(r"(scenarios|planners)(?:\[(\d+)\])?", field)
+    if m and m[2] is not None:
+        return f"--scenario {scenarios[int(m[2])]!r}" if m[1] == "scenarios" else f"--planner {planner_specs[int(m[2])]!r}"
+    return {"scenarios": "--scenario", "planners": "--planner", "split": "--split"}.get(field.split(".")[0], f"--{field}")
 
 
 def _keep(shards: tuple, wanted: list[str] | None, key, message) -> tuple:

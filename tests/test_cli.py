@@ -82,7 +82,8 @@ def test_the_paper_suite_is_found_by_name():
     (["--planner", "great-circle", "--jobs", "-1"], "--jobs must be a whole number ≥ 1, got -1"),
     (["--planner", "great-circle", "--device", "tpu"], "--device: unknown device 'tpu'"),
     (["--planner", "great-circle[stp=0.1]"], "planner 'great-circle' has no parameter 'stp'; it accepts: chunk, n_via, step"),
-    (["--planner", "great-circel"], "did you mean 'great-circle'"),
+    (["--planner", "great-circel"], "--planner 'great-circel': unknown planner id 'great-circel'; did you mean"),
+    (["--planner", "great-circle", "--scenario", "sphere-v2"], "--scenario 'sphere-v2': unknown scenario id"),
     (["--planner", "great-circle", "--queries", "test-900:901"], "'test-900:901' matches no query"),
     (["--planner", "great-circle", "--budget", "-1"], "--budget must be a finite number > 0, got -1.0"),
 ])

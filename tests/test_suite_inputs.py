@@ -41,8 +41,8 @@ def test_parameters_of_the_right_type_are_accepted():
 def test_a_parameter_given_on_the_command_line_is_checked_too(tmp_path, capsys):
     code, _, err = run_cli(capsys, "run", "--scenario", "sphere-v1", "--planner", "great-circle[step=fast]",
                            "--out", tmp_path / "o")
-    one_line_error(code, err, "planners[0].params.step: planner 'great-circle' takes a number (float)")
-    assert not (tmp_path / "o").exists()
+    one_line_error(code, err, "--planner 'great-circle[step=fast]': planner 'great-circle' takes a number (float)")
+    assert "suite field" not in err and not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("content, expected", [
@@ -194,6 +194,8 @@ def test_make_planner_checks_parameter_types_too():
                                             r"number \(float\) for 'step', got 'fast'"):
         make_planner("great-circle", step="fast")
     assert make_planner("great-circle", step=1).step == 1
+    with pytest.raises(CmpbenchError, match="planner 'great-circle' has no parameter 'stpe'; it accepts: chunk, n_via"):
+        make_planner("great-circle", stpe=1)
 
 
 def test_export_of_a_directory_whose_manifest_is_not_cmpbench_s(finished, capsys):
@@ -201,3 +203,15 @@ def test_export_of_a_directory_whose_manifest_is_not_cmpbench_s(finished, capsys
     code, _, err = run_cli(capsys, "export", finished)
     one_line_error(code, err, f"{finished / 'manifest.json'} is not a cmpbench manifest")
     assert not (finished / "benchmark.db").exists()
+
+
+def test_the_registry_checks_parameters_without_importing_the_suite_parser():
+    """The parameter check has one home (cmpbench.params), which the registry and the suite
+    parser both import: no registry <-> suite import circle."""
+    import subprocess
+    import sys
+
+    code = ("import sys, cmpbench.registry as r; r.make_planner('great-circle', step=0.1); "
+            "print(sorted(m for m in ('cmpbench.suite', 'cmpbench.params') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "['cmpbench.params']"
