@@ -2,9 +2,10 @@
 
 The compute sweep (``benchmarks/cntfields_compute.py``) trains a complete recipe per budget; on
 cup-v1 its trend asked for ~2·10⁷ pair passes and more training configurations than the
-recipe's 2000. This trains one run to ``--pairs`` pair passes and, at ``--pairs``/16, /8, /4, /2
-and the end, saves the whole run (:class:`Training.save`: resumable after a kill, on another
-machine too) and records a row in ``<run dir>/milestones.csv``:
+recipe's 2000. This trains one run to ``--pairs`` pair passes, saves the whole run every
+``--save-every`` epochs (:class:`Training.save`: resumable after a kill, on another machine
+too) and, at ``--pairs``/16, /8, /4, /2 and the end, records a row in
+``<run dir>/milestones.csv``:
 
 * held-out success of the *current* weights and of the weights selected so far (the train
   queries after the first ``n_val_queries``, which selection uses; test queries are never
@@ -17,7 +18,7 @@ At the end the selected weights are written as ``<run dir>/checkpoint.pt`` (a ch
 ``cntfields`` loads with ``checkpoint=...``). Rerunning the same command resumes where the
 saved state stopped; a milestone already in the table is not measured again.
 
-    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/cntfields_long.py --scenario cup-v1 \\
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/cntfields_long.py --scenario cup-v1 \\
         --pairs 2e7 --set width=128 head_width=128 n_samples=10000 n_pairs=100000 \\
         beta_flat=0.05 beta_ramp_end=0.3
 """
@@ -85,7 +86,8 @@ def main() -> None:
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--pairs", type=float, default=2e7, help="pair passes of the whole run")
     ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="config overrides of the recipe")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (1 where other jobs share the CPU)")
+    ap.add_argument("--save-every", type=int, default=250, help="epochs between saves of the run's state")
     ap.add_argument("--out", type=Path, help="run directory (default planners/cntfields/long_run/<scenario>)")
     args = ap.parse_args()
     out = args.out or ROOT / "planners" / "cntfields" / "long_run" / args.scenario
@@ -110,8 +112,8 @@ def main() -> None:
                 done = {int(r["epoch"]) for r in csv.DictReader(f)}
         for divisor in DIVISORS:
             target = epochs // divisor
-            if run.epoch < target:
-                run.advance(target)
+            while run.epoch < target:          # saved every --save-every epochs: a kill loses little
+                run.advance(min(target, run.epoch + args.save_every))
                 run.save(out)
             if target in done or run.epoch != target:
                 continue
