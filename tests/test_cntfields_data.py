@@ -6,7 +6,7 @@ import torch
 from cmpbench import make_planner, make_scenario
 from cmpbench.types import CmpbenchError
 from cmpbench.planners.cntfields.config import PRESETS, config_for
-from cmpbench.planners.cntfields.data import _crossing_pairs, _near_obstacles, generate, speed_histogram
+from cmpbench.planners.cntfields.data import _crossing_pairs, near_obstacles, generate, speed_histogram
 from cmpbench.planners.cntfields.planner import CNTFieldsPlanner
 from cmpbench.planners.cntfields.training import load_checkpoint
 
@@ -22,7 +22,7 @@ def test_near_obstacle_samples_lie_on_the_manifold_in_the_band_and_inside_the_bo
     cfg = config_for(sc.id, "cntfields", obstacle_step=2.0)
     rng = np.random.default_rng(0)
     on = sc.sample_on_manifold(500, rng)
-    near = _near_obstacles(sc, on, 300, cfg, rng)
+    near = near_obstacles(sc, on, 300, cfg, rng)
     d_c = _box_clearance(sc, near)
     assert len(near) == 300
     assert np.all(np.abs(d_c) < cfg.obstacle_margin * cfg.epsilon)
@@ -34,7 +34,7 @@ def test_no_near_obstacle_samples_where_there_are_no_obstacles():
     sc = make_scenario("geometric-v1")
     cfg = config_for(sc.id, "cntfields")
     rng = np.random.default_rng(0)
-    assert len(_near_obstacles(sc, sc.sample_on_manifold(100, rng), 50, cfg, rng)) == 0
+    assert len(near_obstacles(sc, sc.sample_on_manifold(100, rng), 50, cfg, rng)) == 0
 
 
 def test_crossing_pairs_pass_through_an_obstacle():

@@ -1,8 +1,10 @@
 """The oracle field (graph geodesics under the eq. 7–8 speed, planned with the eq. 14 loop):
-its graph, its travel times against exact geodesics on the sphere, and that it routes
-around an obstacle where the loop with no field cannot."""
+its graph, its travel times against exact geodesics on the sphere, its lazy edge checks, and
+that it routes around an obstacle where the loop with no field cannot."""
 import numpy as np
 import pytest
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from cmpbench import Budget, Query, make_planner, make_scenario, validate
 from cmpbench.testing import check_planner
@@ -21,8 +23,11 @@ def sphere_oracle():
 
 def test_graph_is_one_component_of_valid_chords(sphere_oracle):
     graph = sphere_oracle.graph
-    assert sphere_oracle.graph_info["components"] == 1 and graph.n_edges > 4000 * 5
     i, j, w = graph.edges
+    n = len(graph.nodes)
+    assert connected_components(csr_matrix((w, (i, j)), shape=(n, n)), directed=False)[0] == 1
+    info = sphere_oracle.graph_info
+    assert info["nodes"] + info["nodes_dropped"] == info["nodes_sampled"] == 4000 and graph.n_edges > 4000 * 5
     mid = 0.5 * (graph.nodes[i] + graph.nodes[j])
     assert graph.scenario.is_valid(mid).all()
     length = np.linalg.norm(graph.nodes[i] - graph.nodes[j], axis=1)
@@ -32,12 +37,35 @@ def test_graph_is_one_component_of_valid_chords(sphere_oracle):
 def test_travel_time_matches_the_geodesic_where_speed_is_one(sphere_oracle):
     """Two points on the northern cap, far from the band (S* = 1 along the arc): graph time is
     the great-circle angle within graph discretisation error (a few %), never below it by more
-    than chord shortening (chords are shorter than arcs by < 0.1 % at this spacing)."""
+    than chord shortening (chords are shorter than arcs by < 0.1 % at this spacing); the spine
+    runs from one point to the other on the sphere."""
     a = np.array([np.sin(0.3), 0.0, np.cos(0.3)])
     b = np.array([0.0, np.sin(0.6), np.cos(0.6)])
     geodesic = np.arccos(a @ b)
-    t = sphere_oracle._value_at(a, sphere_oracle.graph.distances_from(b, sphere_oracle.attach))
-    assert 0.999 * geodesic <= t <= 1.08 * geodesic
+    spine, info = sphere_oracle.graph.spine(a, b, sphere_oracle.attach, sphere_oracle._edge_path)
+    assert 0.999 * geodesic <= info["graph_time"] <= 1.08 * geodesic
+    assert np.array_equal(spine[0], a) and np.array_equal(spine[-1], b)
+    assert np.abs(np.linalg.norm(spine, axis=1) - 1).max() < 1e-8     # interior points projected
+
+
+def test_an_edge_the_check_refuses_is_searched_around(sphere_oracle):
+    """Refuse the first edge the search asks about: the lazy search removes it and finds the next
+    best path, which takes no less time."""
+    a = np.array([np.sin(0.3), 0.0, np.cos(0.3)])
+    b = np.array([0.0, np.sin(0.6), np.cos(0.6)])
+    graph = sphere_oracle.graph
+    _, best = graph.spine(a, b, sphere_oracle.attach, sphere_oracle._edge_path)
+    refused = []
+
+    def check(p, q):
+        if not refused:
+            refused.append((p.copy(), q.copy()))
+            return None
+        return sphere_oracle._edge_path(p, q)
+
+    spine, info = graph.spine(a, b, sphere_oracle.attach, check)
+    assert info["edges_removed"] == 1 and info["searches"] == 2
+    assert info["graph_time"] >= best["graph_time"] - 1e-12 and spine is not None
 
 
 def test_pole_to_pole_goes_through_the_gap(sphere_oracle):
@@ -56,8 +84,10 @@ def test_pole_to_pole_goes_through_the_gap(sphere_oracle):
 
 
 def test_bad_parameters_are_named():
-    with pytest.raises(CmpbenchError, match="softness must be > 0"):
-        make_planner("cntfields-oracle", softness=0)
+    with pytest.raises(CmpbenchError, match="sag must be > 0"):
+        make_planner("cntfields-oracle", sag=0)
+    with pytest.raises(CmpbenchError, match="clearance_target must be > 0"):
+        make_planner("cntfields-oracle", clearance_target=-0.01)
 
 
 def test_conformance():

@@ -115,7 +115,7 @@ def _nearest(points: np.ndarray, queries: np.ndarray, k: int) -> np.ndarray:
     return cKDTree(points + jitter).query(queries, k=k)[1].reshape(len(queries), k)
 
 
-def _near_obstacles(scenario: Scenario, on: np.ndarray, n: int, config: CNTFieldsConfig,
+def near_obstacles(scenario: Scenario, on: np.ndarray, n: int, config: CNTFieldsConfig,
                     rng: np.random.Generator) -> np.ndarray:
     """Up to ``n`` manifold configurations with ``|d_c| < margin``, collisions allowed: valid
     samples moved along a random tangent direction by up to ``obstacle_step`` and projected
@@ -178,7 +178,7 @@ def generate(scenario: Scenario, config: CNTFieldsConfig, rng: np.random.Generat
     on = scenario.sample_on_manifold(config.n_samples - n_obstacle, rng)
     if len(on) < 2:
         raise CmpbenchError(f"{scenario.id}.sample_on_manifold returned {len(on)} samples; need at least 2")
-    near = _near_obstacles(scenario, on, n_obstacle, config, rng)
+    near = near_obstacles(scenario, on, n_obstacle, config, rng)
     pool = np.concatenate([on, near])
     n = config.n_pairs
     i_start = rng.integers(len(pool), size=n)

@@ -33,17 +33,19 @@ from scipy.spatial import cKDTree
 from cmpbench.scenario import Scenario
 
 
-def resample(scenario: Scenario, path: np.ndarray, spacing: float) -> np.ndarray:
-    """``path`` at even arc-length ``spacing`` (at most), interior points projected onto the
-    manifold, the two ends kept exactly."""
+def resample(scenario: Scenario, path: np.ndarray, spacing: float, *, project: bool = True) -> np.ndarray:
+    """``path`` at even arc-length ``spacing`` (at most), the two ends kept exactly and, with
+    ``project``, the interior points projected onto the manifold (Newton steps: the cost of a
+    long densification; a path already on the manifold at a fine spacing does not need it)."""
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     n = max(int(np.ceil(s[-1] / spacing)), 2)
     t = np.linspace(0.0, s[-1], n + 1)
     out = np.stack([np.interp(t, s, path[:, j]) for j in range(path.shape[1])], 1)
     out[0], out[-1] = path[0], path[-1]
-    for i in range(1, len(out) - 1):
-        out[i] = scenario.project(out[i])[0]
+    if project:
+        for i in range(1, len(out) - 1):
+            out[i] = scenario.project(out[i])[0]
     return out
 
 
@@ -81,12 +83,13 @@ def clearance_band(scenario: Scenario, path: np.ndarray, *, target: float, spaci
 class PathField:
     """The loop's ``field(q0, qT) -> (S(q0), S(qT), ∇_{q0}T, ∇_{qT}T)`` of one band (module
     docstring). ``speed(q) -> [N]`` is the labels' ``S*``; ``spacing`` the band's densification
-    (well below the loop's α); ``sigma`` the smoothing length of the distance term."""
+    (well below the loop's α), with its points projected onto the manifold unless ``project``
+    is false; ``sigma`` the smoothing length of the distance term."""
 
     def __init__(self, scenario: Scenario, band: np.ndarray, speed, *, spacing: float, sigma: float,
-                 min_speed: float = 1e-3) -> None:
+                 min_speed: float = 1e-3, project: bool = True) -> None:
         self.speed, self.sigma, self.min_speed = speed, sigma, min_speed
-        self.points = resample(scenario, band, spacing)
+        self.points = resample(scenario, band, spacing, project=project)
         seg = np.diff(self.points, axis=0)
         self.lengths = np.linalg.norm(seg, axis=1)
         self.tangents = seg / np.maximum(self.lengths, 1e-15)[:, None]
