@@ -1,13 +1,16 @@
-"""Command line: ``cmpbench list | run | report | validate | train | queries | export``.
+"""Command line: ``cmpbench list | run | check | report | validate | train | queries | export | compare``.
 
 User errors (bad suite file, unknown id, parameter or parameter type, existing results, an output
 path that is a file or cannot be created, resuming into another suite's rows, no rows to read)
 print one line and exit with code 2, before anything is written. A run in which a shard failed to set
-up exits with 1 after writing its rows; an interrupted run (Ctrl-C) exits with 130.
+up exits with 1 after writing its rows (a planner that does not apply to a scenario is not a failure:
+its rows say ``skipped``); a check with a failing check exits with 1; an interrupted run (Ctrl-C)
+exits with 130.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -21,17 +24,41 @@ def _list(args) -> None:
     from cmpbench.registry import import_target, planners, scenarios
 
     for title, reg in (("scenarios", scenarios), ("planners", planners)):
-        print(f"{title}:")
+        lines = []
         for id in reg.ids():
             target = reg.target(id)
             try:
-                obj = import_target(target)
+                with _native_output_silenced():   # pybullet's build banner, printed by C code on import
+                    obj = import_target(target)
                 doc = (obj.__doc__ or sys.modules[obj.__module__].__doc__ or "").strip()
-                doc = doc.splitlines()[0] if doc else ""
-                caps = ",".join(sorted(obj.capabilities))
-                print(f"  {id:<24} {caps:<34} {doc[:70]}")
+                lines.append((id, ",".join(sorted(obj.capabilities)), doc.splitlines()[0] if doc else ""))
             except Exception as err:  # a broken entry is listed, not fatal
-                print(f"  {id:<24} (cannot import {target}: {type(err).__name__}: {err})")
+                lines.append((id, "", f"(cannot import {target}: {type(err).__name__}: {err})"))
+        width = max(len(caps) for _, caps, _ in lines)
+        print(f"{title}:")
+        for id, caps, doc in lines:
+            print(f"  {id:<24} {caps:<{width}} {doc[:70]}")
+
+
+@contextlib.contextmanager
+def _native_output_silenced():
+    """File descriptors 1 and 2 to /dev/null meanwhile: what native code prints on import
+    (not Python's own output, which is flushed first)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
 
 
 def _suite_for(args):
@@ -73,6 +100,43 @@ def _run(args) -> None:
         shard, failure = result.setup_failures[0]
         print(f"cmpbench: {len(result.setup_failures)} shard(s) failed to set up; first, {shard.config.label} on "
               f"{shard.scenario_id}: {failure.reason}", file=sys.stderr)
+        sys.exit(1)
+
+
+def _check(args) -> None:
+    planner_options = {"--scenario": args.scenario, "--queries": args.queries, "--budget": args.budget,
+                       "--seed": args.seed, "--not-deterministic": args.not_deterministic or None}
+    if args.kind == "scenario":
+        given = [flag for flag, value in planner_options.items() if value is not None]
+        if given:
+            raise CmpbenchError(f"{given[0]} applies to `cmpbench check planner`; `cmpbench check scenario ID` takes "
+                                "only the scenario id")
+        from cmpbench.registry import make_scenario
+        from cmpbench.testing import scenario_checks
+
+        print(f"scenario {args.id!r}:", flush=True)
+        results = scenario_checks(make_scenario(args.id))
+    else:
+        from cmpbench.planner_checks import planner_checks
+        from cmpbench.registry import make_planner
+        from cmpbench.suite import parse_planner_spec
+
+        entry = parse_planner_spec(args.id)
+        if entry.get("grid"):
+            raise CmpbenchError(f"planner spec {args.id!r} is a grid; check one configuration at a time")
+        planner = make_planner(entry["id"], **entry["params"]) if entry.get("params") else entry["id"]
+        scenario, queries, budget = args.scenario or "sphere-v1", args.queries or 2, args.budget or 5.0
+        if queries < 1 or not budget > 0:
+            raise CmpbenchError(f"--queries must be ≥ 1 and --budget > 0, got {queries} and {budget:g}")
+        print(f"planner {args.id!r} on {scenario!r} ({queries} test queries, each planned twice, budget {budget:g} s; "
+              "beside cbirrt):", flush=True)
+        results = planner_checks(planner, scenario, n_queries=queries, budget_s=budget, seed=args.seed or 0,
+                                 deterministic=not args.not_deterministic)
+    for result in results:
+        print(result.line())
+    failed = sum(bool(r.problem) for r in results)
+    print(f"{failed} of {len(results)} checks fail" if failed else f"all {len(results)} checks pass")
+    if failed:
         sys.exit(1)
 
 
@@ -184,6 +248,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--split", help="query split of a run without a suite file (default test)")
     r.add_argument("--max-queries", type=int, help="at most this many queries per scenario (a quick subset)")
     r.set_defaults(fn=_run)
+    ch = sub.add_parser("check", help="conformance kit: check a planner (run and judged beside cbirrt) or a scenario",
+                        description="cmpbench check planner ID [--scenario S] | cmpbench check scenario ID: one line "
+                                    "per check; exit status 1 when one fails")
+    ch.add_argument("kind", choices=["planner", "scenario"])
+    ch.add_argument("id", help="planner spec (`id` or `id[param=value,...]`) or scenario id")
+    ch.add_argument("--scenario", help="scenario to check the planner on (default sphere-v1)")
+    ch.add_argument("--queries", type=int, help="test queries to plan, each twice (default 2)")
+    ch.add_argument("--budget", type=float, help="time budget per query in seconds (default 5)")
+    ch.add_argument("--seed", type=int, help="base seed of the queries' seeds (default 0)")
+    ch.add_argument("--not-deterministic", action="store_true",
+                    help="skip the seeded-determinism check (a planner whose threads race, like OMPL's PRM)")
+    ch.set_defaults(fn=_check)
     rep = sub.add_parser("report", help="tables and figures from a results directory")
     rep.add_argument("results")
     rep.add_argument("--paper", action="store_true", help="add the paper's reported values beside ours")

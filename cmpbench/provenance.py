@@ -7,6 +7,8 @@ batch record, so a resumed run keeps the history of every machine and commit tha
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
+import importlib.util
 import json
 import os
 import platform
@@ -23,9 +25,9 @@ PACKAGES = ("cmpbench", "torch", "numpy", "scipy", "pandas", "ompl", "pybullet",
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _git(*args: str) -> str | None:
+def _git(*args: str, cwd: Path = REPO) -> str | None:
     try:
-        return subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True, timeout=10,
+        return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10,
                               check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
@@ -69,10 +71,40 @@ def _distribution_of(module: str) -> tuple[str, str] | None:
     return None
 
 
+#: The files of a plugin's package that :func:`source_digest` hashes: its code, not its data.
+SOURCE_SUFFIXES = {".py", ".pyx", ".pxd", ".c", ".cc", ".cpp", ".h", ".hpp"}
+
+
+def source_digest(module: str) -> dict:
+    """What the code of ``module``'s top-level package was when the rows were made, where its
+    version alone does not say (an editable install changes with every edit):
+    ``source_sha256`` over its source files (relative path and content of each, sorted),
+    ``source_files`` their count, and where the package is in a git work tree, ``vcs_commit`` and
+    ``vcs_dirty`` (uncommitted changes under it)."""
+    spec = importlib.util.find_spec(module.split(".")[0])
+    if spec is None or not (spec.submodule_search_locations or spec.origin):
+        return {}
+    roots = [Path(p) for p in spec.submodule_search_locations or []] or [Path(spec.origin)]
+    files = sorted({f for root in roots for f in ([root] if root.is_file() else root.rglob("*"))
+                    if f.is_file() and f.suffix in SOURCE_SUFFIXES and "__pycache__" not in f.parts})
+    digest = hashlib.sha256()
+    for f in files:
+        digest.update(f"{f.relative_to(roots[0].parent).as_posix()}\0{file_sha256(f)}\n".encode())
+    out = {"source_sha256": digest.hexdigest(), "source_files": len(files)}
+    where, pathspec = (roots[0], ".") if roots[0].is_dir() else (roots[0].parent, roots[0].name)
+    commit = _git("rev-parse", "HEAD", cwd=where)
+    if commit:
+        dirty = _git("status", "--porcelain", "--untracked-files=no", "--", pathspec, cwd=where)
+        out.update(vcs_commit=commit, vcs_dirty=bool(dirty))
+    return out
+
+
 def entry_point_origins(suite) -> dict:
     """``{"planners"|"scenarios": {id: {target, distribution, version}}}`` for every id the
-    suite uses: a third-party plugin's rows are tied to the package version that made them.
-    Built-in ids belong to cmpbench; ids registered at run time name their module's package."""
+    suite uses: a third-party plugin's rows are tied to the package version that made them, and
+    (:func:`source_digest`) to a hash of its source files and its git commit where it has one.
+    Built-in ids belong to cmpbench (whose commit the batch records); ids registered at run time
+    name their module's package."""
     from importlib.metadata import entry_points
 
     used = {"planners": {s.config.planner_id: s.config.target for s in suite.shards},
@@ -91,6 +123,8 @@ def entry_point_origins(suite) -> dict:
                 origin = _distribution_of(target.partition(":")[0])
             out[kind][id] = {"target": target, "distribution": origin[0] if origin else None,
                              "version": origin[1] if origin else None}
+            if target.split(".")[0] != "cmpbench":
+                out[kind][id].update(source_digest(target.partition(":")[0]))
     return out
 
 

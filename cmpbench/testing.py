@@ -2,42 +2,68 @@
 
 ``check_scenario(scenario)`` and ``check_planner(planner, scenario)`` run every check and raise
 one :class:`ConformanceError` listing *all* failures, each with what was expected and how to
-fix it, so an adapter's author sees the whole list before running a benchmark::
+fix it, so an adapter's author sees the whole list before running a benchmark. On the command
+line, ``cmpbench check planner ID --scenario S`` and ``cmpbench check scenario S`` print one line
+per check and exit with 1 when one fails::
 
     from cmpbench.testing import check_planner
     check_planner("my-planner", "sphere-v1")
+
+The planner kit runs the planner as a benchmark does (:mod:`cmpbench.planner_checks`): in a
+worker process under the runner's hard timeout, every path judged by the validator, and beside
+``cbirrt`` on the same queries.
 """
 from __future__ import annotations
 
-import json
-import time
+import dataclasses
 from typing import Callable
 
 import numpy as np
 import torch
 
-from cmpbench.planner import Planner
-from cmpbench.registry import make_planner, make_scenario
+from cmpbench.registry import make_scenario
 from cmpbench.scenario import Scenario
-from cmpbench.types import Budget, PlanResult
-from cmpbench.validator import check_query, validate
+from cmpbench.validator import check_query
 
 
 class ConformanceError(AssertionError):
     """One or more conformance checks failed; the message lists each with a fix."""
 
 
-def _run_checks(subject: str, checks: list[tuple[str, Callable[[], None]]]) -> None:
-    failures = []
+@dataclasses.dataclass(frozen=True)
+class CheckResult:
+    """One check of a kit: its name and, when it failed, why (what was expected, how to fix it)."""
+    name: str
+    problem: str | None = None
+    note: str = ""           # a remark on a passed check (what it could not compare, say)
+
+    def line(self) -> str:
+        if self.problem:
+            return f"  FAIL  {self.name}: {self.problem}"
+        return f"  ok    {self.name}" + (f" ({self.note})" if self.note else "")
+
+
+def run_checks(checks: list[tuple[str, Callable[[], str | None]]]) -> list[CheckResult]:
+    """Run every check (each returns a note or None, or raises with what is wrong), collecting
+    all failures rather than stopping at the first."""
+    results = []
     for name, check in checks:
         try:
-            check()
+            results.append(CheckResult(name, note=check() or ""))
         except Exception as err:  # every failure is collected, not just the first
-            failures.append(f"  - {name}: {type(err).__name__}: {err}")
+            problem = str(err) if isinstance(err, AssertionError) and str(err) else f"{type(err).__name__}: {err}"
+            results.append(CheckResult(name, problem.replace("\n", " ")))
+    return results
+
+
+def raise_on_failure(subject: str, results: list[CheckResult]) -> None:
+    """The Python API's verdict: a :class:`ConformanceError` listing every failure, else one
+    line saying what passed (a silent pass reads like nothing ran)."""
+    failures = [r for r in results if r.problem]
     if failures:
-        raise ConformanceError(f"{subject} fails {len(failures)} of {len(checks)} checks:\n" + "\n".join(failures))
-    # A silent pass reads like nothing ran: say what passed.
-    print(f"{subject} passes all {len(checks)} checks: {', '.join(name for name, _ in checks)}")
+        raise ConformanceError(f"{subject} fails {len(failures)} of {len(results)} checks:\n"
+                               + "\n".join(f"  - {r.name}: {r.problem}" for r in failures))
+    print(f"{subject} passes all {len(results)} checks: {', '.join(r.name for r in results)}")
 
 
 def finite_difference_jacobian(scenario: Scenario, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
@@ -69,6 +95,11 @@ def _expect(cond: bool, msg: str) -> None:
 def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> None:
     """Check a scenario against the interface of :class:`cmpbench.Scenario`."""
     sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
+    raise_on_failure(f"scenario {sc.id!r}", scenario_checks(sc, n=n, seed=seed))
+
+
+def scenario_checks(sc: Scenario, *, n: int = 8, seed: int = 0) -> list[CheckResult]:
+    """Every check of :func:`check_scenario`, run, one result each."""
     rng = np.random.default_rng(seed)
     state: dict = {}
 
@@ -196,7 +227,7 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
             reason = check_query(sc, q)
             _expect(reason is None, f"test query {q.id}: {reason}")
 
-    _run_checks(f"scenario {sc.id!r}", [
+    return run_checks([
         ("declared attributes", declared), ("declared capabilities", capabilities_match_overrides),
         ("on-manifold samples", samples),
         ("manifold distance numpy/torch", distance_numpy_torch), ("constraint shapes", constraint_rows),
@@ -206,70 +237,12 @@ def check_scenario(scenario: Scenario | str, *, n: int = 8, seed: int = 0) -> No
 
 
 # ---------------------------------------------------------------------------- planners
-def check_planner(planner: Planner | str, scenario: Scenario | str = "sphere-v1", *, n_queries: int = 2,
-                  budget_s: float = 5.0, deterministic: bool = True, seed: int = 0) -> None:
-    """Check a planner against the interface of :class:`cmpbench.Planner` on a few of ``scenario``'s queries."""
-    pl = make_planner(planner) if isinstance(planner, str) else planner
-    sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
-    budget = Budget(time_s=budget_s)
-    queries = [q.with_seed(seed + i) for i, q in enumerate(sc.queries("test")[:n_queries])]
-    results: list[PlanResult] = []
-    elapsed_s: list[float] = []
+def check_planner(planner, scenario: Scenario | str = "sphere-v1", *, n_queries: int = 2, budget_s: float = 5.0,
+                  deterministic: bool = True, seed: int = 0, reference: str | None = "cbirrt") -> None:
+    """Check a planner (a registered id or an instance) on ``n_queries`` of ``scenario``'s test
+    queries (:func:`cmpbench.planner_checks.planner_checks`)."""
+    from cmpbench.planner_checks import planner_checks, subject
 
-    def declared():
-        _expect(isinstance(type(pl).id, str) and type(pl).id, "set the class attribute `id` to the registered id")
-        _expect(isinstance(pl.capabilities, frozenset), "`capabilities` must be a frozenset of scenario capabilities")
-
-    def params_roundtrip():
-        params = pl.get_params()
-        _expect(isinstance(params, dict), "get_params() must return a dict")
-        json.dumps(params, default=str)
-        clone = type(pl)(**params)
-        _expect(clone.get_params() == params, "__init__ must store each parameter unchanged under its own name "
-                "(so type(p)(**p.get_params()) reproduces p); do work in setup(), not __init__")
-
-    def supports():
-        ok, reason = pl.supports(sc)
-        _expect(isinstance(ok, bool) and (ok or isinstance(reason, str)),
-                "supports() must return (bool, reason) with a reason string when False")
-        _expect(ok, f"planner does not support {sc.id}: {reason}; pick a scenario it supports for the check")
-
-    def setup_and_solve():
-        pl.setup(sc, seed=seed, device="cpu")
-        for q in queries:
-            start, goal = q.start.copy(), q.goal.copy()
-            t0 = time.perf_counter()
-            res = pl.solve(q, budget)
-            elapsed = time.perf_counter() - t0
-            _expect(isinstance(res, PlanResult), "solve() must return a cmpbench.PlanResult")
-            _expect(np.array_equal(q.start, start) and np.array_equal(q.goal, goal), "solve() must not modify the query")
-            _expect(elapsed <= budget.time_s * 1.5 + 1.0, f"solve() took {elapsed:.2f} s for a {budget.time_s} s "
-                    "budget; stop by yourself at budget.time_s")
-            _expect(isinstance(res.claimed_solved, bool), "PlanResult.claimed_solved must be a bool")
-            if res.waypoints is not None:
-                wp = np.asarray(res.waypoints)
-                _expect(wp.ndim == 2 and wp.shape[1] == sc.dim, f"waypoints must be [T, {sc.dim}], got {wp.shape}")
-            json.dumps(res.extras, default=float)
-            validate(sc, q, res.waypoints, res.claimed_solved)
-            results.append(res)
-            elapsed_s.append(elapsed)
-
-    def seeded():
-        # A run that spent its budget stopped wherever the clock cut it, so only a query
-        # finished well inside the budget has a path that the seed alone decides.
-        finished = [i for i, (res, t) in enumerate(zip(results, elapsed_s))
-                    if res.claimed_solved and t < 0.5 * budget.time_s]
-        if not deterministic or not finished:
-            return
-        i = finished[0]
-        t0 = time.perf_counter()
-        again = pl.solve(queries[i], budget)
-        if again.waypoints is None and time.perf_counter() - t0 >= budget.time_s:
-            return  # a loaded machine cut the rerun off: the clock, not the seed, decided it
-        a, b = results[i].waypoints, again.waypoints
-        _expect(b is not None and np.array_equal(a, b),
-                "the same query.seed must give the same path; seed every random generator from query.seed")
-
-    _run_checks(f"planner {type(pl).id!r} on {sc.id!r}", [
-        ("declared attributes", declared), ("parameters stored in __init__", params_roundtrip),
-        ("supports()", supports), ("setup() and solve()", setup_and_solve), ("seeded determinism", seeded)])
+    results = planner_checks(planner, scenario, n_queries=n_queries, budget_s=budget_s, deterministic=deterministic,
+                             seed=seed, reference=reference)
+    raise_on_failure(subject(planner, scenario), results)

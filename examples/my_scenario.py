@@ -10,9 +10,11 @@ Register it in your package's pyproject.toml (and ship the query file as package
     [tool.setuptools.package-data]
     my_package = ["queries/*.json"]
 
-then write the queries, pin their sha256 and check the scenario before benchmarking:
-``cmpbench queries my-circle-v1 --write`` and ``python -c "from cmpbench.testing import
-check_scenario; check_scenario('my-circle-v1')"``.
+then install the package into cmpbench's environment (``.venv/bin/pip install -e .``), write the
+queries, pin their sha256 and check the scenario before benchmarking::
+
+    .venv/bin/cmpbench queries my-circle-v1 --write
+    .venv/bin/cmpbench check scenario my-circle-v1
 """
 import numpy as np
 import torch

@@ -78,3 +78,99 @@ class CheckpointPlanner(Planner):
 
     def solve(self, query, budget):
         return PlanResult(_arc(query), True)
+
+
+class ChordPlanner(Planner):
+    """Claims the straight chord start → goal: through the sphere, off the manifold."""
+    id = "test-chord"
+
+    def solve(self, query, budget):
+        t = np.linspace(0.0, 1.0, 30)[:, None]
+        return PlanResult(query.start + t * (query.goal - query.start), True)
+
+
+class NaNPlanner(Planner):
+    """Claims the arc with one waypoint NaN."""
+    id = "test-nan"
+
+    def solve(self, query, budget):
+        path = _arc(query)
+        path[len(path) // 2] = np.nan
+        return PlanResult(path, True)
+
+
+class ArrayPlanner(Planner):
+    """Returns the arc as a bare array instead of a PlanResult."""
+    id = "test-array"
+
+    def solve(self, query, budget):
+        return _arc(query)
+
+
+class GivesUpPlanner(Planner):
+    """Never finds a path, and says why in its own words."""
+    id = "test-gives-up"
+
+    def solve(self, query, budget):
+        return PlanResult.failure("budget exhausted", iterations=7)
+
+
+class ThroughObstaclesPlanner(Planner):
+    """The projected chord, never looking at obstacles: claims paths that cross them."""
+    id = "test-through-obstacles"
+
+    def solve(self, query, budget):
+        t = np.linspace(0.0, 1.0, 400)[:, None]
+        path = np.array([self.scenario.project(q)[0] for q in query.start + t * (query.goal - query.start)])
+        path[0], path[-1] = query.start, query.goal
+        return PlanResult(path, True)
+
+
+class Unseeded(SleepPlanner):
+    """Returns the arc less one waypoint, picked by a count it keeps across calls instead of by
+    the query's seed: the bug of a generator seeded once in setup()."""
+    id = "test-unseeded"
+    calls = 0
+
+    def __init__(self, on=(), sleep_s=0.0):
+        super().__init__(on, sleep_s)
+
+    def solve(self, query, budget):
+        res = super().solve(query, budget)
+        type(self).calls += 1
+        return type(res)(np.delete(res.waypoints, 1 + self.calls % 5, axis=0), True)
+
+
+class BrokenParams(SleepPlanner):
+    """Does not store its parameter unchanged."""
+    id = "test-broken-params"
+
+    def __init__(self, on=("none",), sleep_s=0.0):
+        self.on = list(on) + ["x"]
+        self.sleep_s = sleep_s
+
+
+class MovesGoalPlanner(Planner):
+    """Moves the query's goal onto the end of a short arc, then claims the arc: the judge must
+    still compare the path with the query's own goal."""
+    id = "test-moves-goal"
+
+    def solve(self, query, budget):
+        path = _arc(query)[:3]
+        query.goal[:] = path[-1]
+        return PlanResult(path, True)
+
+
+#: Every planner of this module under its id, for a test to register.
+TEST_PLANNERS = {cls.id: f"bench_test_planners:{cls.__name__}" for cls in
+                 (SleepPlanner, AbortPlanner, RaisePlanner, SlowPlanner, CheckpointPlanner, ChordPlanner, NaNPlanner,
+                  ArrayPlanner, GivesUpPlanner, ThroughObstaclesPlanner, Unseeded, BrokenParams, MovesGoalPlanner)}
+
+
+def register_all() -> None:
+    """Register every planner of this module (those already registered are left as they are)."""
+    from cmpbench.registry import planners
+
+    for pid, target in TEST_PLANNERS.items():
+        if pid not in planners.ids():
+            planners.register(pid, target)

@@ -149,8 +149,10 @@ def test_euclid_tangent_straight_line_is_exact_on_a_great_circle():
 @pytest.mark.parametrize("planner_id, params", [("euclid-tangent", {}), ("cntfields", {}), ("cntfields-proj", {}),
                                                ("pntfields", {}), ("pntfields", {"steps": "plain"})])
 def test_conformance(planner_id, params):
-    """On the committed sphere-v1 checkpoints; a short iteration cap keeps failing queries fast."""
-    check_planner(make_planner(planner_id, max_iterations=60, **params), "sphere-v1")
+    """On the committed sphere-v1 checkpoints; a short iteration cap keeps failing queries fast, so
+    these capped planners are not compared with cbirrt (test_conformance.py checks each planner at
+    its defaults beside cbirrt)."""
+    check_planner(make_planner(planner_id, max_iterations=60, **params), "sphere-v1", reference=None)
 
 
 def test_speed_is_clamped_to_one_in_the_step():

@@ -38,35 +38,28 @@ def test_planner_conformance(planner_id):
 
 
 def test_the_kit_reports_every_broken_part_with_a_fix():
-    from bench_test_planners import SleepPlanner
-
-    class Broken(SleepPlanner):
-        id = "broken"
-
-        def __init__(self, on=("none",), sleep_s=0.0):
-            self.on = list(on) + ["x"]   # does not store its parameter unchanged
-            self.sleep_s = sleep_s
+    from bench_test_planners import BrokenParams
 
     with pytest.raises(ConformanceError, match=r"__init__ must store each parameter unchanged"):
-        check_planner(Broken(), "sphere-v1")
+        check_planner(BrokenParams(), "sphere-v1")
 
 
 def test_the_kit_catches_a_planner_that_ignores_the_query_seed():
-    from bench_test_planners import SleepPlanner
-
-    class Unseeded(SleepPlanner):
-        """Returns the arc less one waypoint, picked by a count it keeps across calls instead of
-        by the query's seed: the bug of a generator seeded once in setup()."""
-        id = "unseeded"
-        calls = 0
-
-        def solve(self, query, budget):
-            res = super().solve(query, budget)
-            type(self).calls += 1
-            return type(res)(np.delete(res.waypoints, 1 + self.calls % 5, axis=0), True)
+    from bench_test_planners import Unseeded
 
     with pytest.raises(ConformanceError, match=r"the same query.seed must give the same path"):
-        check_planner(Unseeded(on=()), "sphere-v1")
+        check_planner(Unseeded(), "sphere-v1")
+
+
+def test_the_kit_refuses_a_planner_class_the_worker_cannot_import():
+    from bench_test_planners import SleepPlanner
+    from cmpbench.types import CmpbenchError
+
+    class Local(SleepPlanner):
+        id = "local"
+
+    with pytest.raises(CmpbenchError, match="define it at the top level of a module"):
+        check_planner(Local(), "sphere-v1")
 
 
 def test_make_planner_rejects_unknown_parameters_clearly():

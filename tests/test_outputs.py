@@ -68,3 +68,29 @@ def test_a_rerun_of_deterministic_planners_gives_identical_non_time_columns(resu
     first, second = (pd.read_csv(d / "runs.csv", keep_default_na=False)[cols].sort_values(cols[:3]).reset_index(drop=True)
                      for d in (results, tmp_path))
     pd.testing.assert_frame_equal(first, second)
+
+
+def test_a_plugin_s_source_hash_changes_with_its_code_and_names_its_commit(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+
+    from cmpbench.provenance import source_digest
+
+    package = tmp_path / "my_plugin"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "planner.py").write_text("X = 1\n")
+    (package / "weights.bin").write_bytes(b"data is not code")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = source_digest("my_plugin.planner")
+    assert first["source_files"] == 2 and "vcs_commit" not in first
+    (package / "planner.py").write_text("X = 2\n")
+    assert source_digest("my_plugin")["source_sha256"] != first["source_sha256"]
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(git + ["init", "-q", str(tmp_path)], check=True)
+    subprocess.run(git + ["-C", str(tmp_path), "add", "my_plugin"], check=True)
+    subprocess.run(git + ["-C", str(tmp_path), "commit", "-qm", "plugin"], check=True)
+    committed = source_digest("my_plugin")
+    assert len(committed["vcs_commit"]) == 40 and committed["vcs_dirty"] is False
+    (package / "planner.py").write_text("X = 3\n")
+    assert source_digest("my_plugin")["vcs_dirty"] is True

@@ -79,3 +79,33 @@ def test_the_path_figure_draws_paper_0_else_the_hard_query_most_planners_solved(
         == ("hard", "hard-1")                                                             # most solvers, first on a tie
     assert figure_query(rows(*test)) == ("test", "test-0")
     assert figure_query(rows()) is None
+
+
+def test_a_configuration_whose_every_run_failed_keeps_its_place(tmp_path):
+    from cmpbench.report.tables import summarize
+
+    runs = _runs()
+    crashed = runs[runs["config"] == "a"].assign(config="crashed", status="crash", time_s=np.nan)
+    runs = pd.concat([runs.iloc[:20], crashed, runs.iloc[20:]], ignore_index=True).assign(
+        group="g", planner=lambda r: r["config"], repetition=0, length=1.0, margin=0.0, setup_s=0.1, reason="",
+        query_id=lambda r: [f"q{i % 20}" for i in range(len(r))])
+    labels = []
+    real_subplots = plt.subplots
+
+    def spy(*args, **kwargs):
+        fig, ax = real_subplots(*args, **kwargs)
+        labels.append(ax)
+        return fig, ax
+
+    import cmpbench.report.figures as figures
+
+    figures.plt.subplots = spy
+    try:
+        time_distributions(runs, "s", tmp_path / "time")
+        ticks = [t.get_text() for t in labels[-1].get_xticklabels()]
+        success_vs_budget(runs, "s", tmp_path / "ecdf")
+        legend = [t.get_text() for t in labels[-1].get_legend().get_texts()]
+    finally:
+        figures.plt.subplots = real_subplots
+    assert ticks == ["a", "crashed", "b", "c"] and "crashed (0 %)" in legend
+    assert summarize(runs).set_index("config").loc["crashed", "n"] == 20

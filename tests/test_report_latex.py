@@ -161,6 +161,24 @@ def test_every_table_fits_a_portrait_article_page_at_small_without_shrinking_bel
     assert problems == []
 
 
+@needs_pdflatex
+def test_each_fragment_compiles_input_alone_into_a_plain_article(published, tmp_path):
+    """A paper that \\inputs the paired tables (57 floats in results/paper) stopped with "Too many
+    unprocessed floats": each fragment now flushes its floats every FLOATS_PER_BARRIER."""
+    from cmpbench.report.tables import FLOATS_PER_BARRIER
+
+    fragments = report_fragments(published)
+    most = max(f.read_text().count(r"\begin{table") for f in fragments)
+    assert most > 18, "the sample no longer has a fragment with more floats than LaTeX holds"
+    for fragment in fragments:
+        text = fragment.read_text()
+        assert text.count(r"\clearpage") == (text.count(r"\begin{table") - 1) // FLOATS_PER_BARRIER
+        plain = "\n".join([r"\documentclass{article}", r"\usepackage{booktabs,graphicx}", r"\begin{document}",
+                            rf"\input{{{fragment.resolve().as_posix()}}}", r"\end{document}", ""])
+        pdf, pages, _ = pdflatex(plain, tmp_path / f"{fragment.stem}.pdf")
+        assert pages >= 1, fragment.name
+
+
 def _tabulars(tex: str) -> list[str]:
     return re.findall(r"\\toprule\n(.*?)\\bottomrule", tex, flags=re.S)
 

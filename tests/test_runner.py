@@ -15,15 +15,13 @@ from cmpbench.registry import planners
 from cmpbench.scenario import file_sha256
 from cmpbench.execution import run_suite
 from cmpbench.suite import parse_suite
+from bench_test_planners import register_all
 from test_cli import run_cli
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 
-for cls, pid in (("SleepPlanner", "test-sleep"), ("AbortPlanner", "test-abort"), ("RaisePlanner", "test-raise"),
-                 ("SlowPlanner", "test-slow"), ("CheckpointPlanner", "test-checkpoint")):
-    if pid not in planners.ids():
-        planners.register(pid, f"bench_test_planners:{cls}")
+register_all()
 
 
 def rows(out):
@@ -64,6 +62,34 @@ def test_unsupported_scenario_gives_skipped_rows_with_the_reason(tmp_path):
               tmp_path, progress=False)
     got = rows(tmp_path)
     assert len(got) == 2 and all(r["status"] == "skipped" and "sphere" in r["reason"] for r in got)
+
+
+def test_a_solve_that_returns_a_bare_array_is_a_crash_row_naming_the_type_with_no_traceback(tmp_path, capfd):
+    run_suite(suite({"id": "test-array"}, max_queries=2, budget_s=5), tmp_path, progress=False)
+    got = rows(tmp_path)
+    assert [r["status"] for r in got] == ["crash", "crash"] and all(r["time_s"] for r in got)
+    assert got[0]["reason"].startswith("solve returned numpy.ndarray, not a cmpbench.PlanResult; return PlanResult(")
+    assert "Traceback" not in capfd.readouterr().err
+
+
+def test_the_planner_s_own_failure_reason_goes_into_reason(tmp_path):
+    run_suite(suite({"id": "test-gives-up"}, max_queries=1, budget_s=5), tmp_path, progress=False)
+    row = rows(tmp_path)[0]
+    assert (row["status"], row["reason"]) == ("no_solution", "planner reported no solution: budget exhausted")
+    assert json.loads(row["planner_extras"]) == {"reason": "budget exhausted", "iterations": 7}
+
+
+def test_a_planner_that_moves_the_query_s_goal_is_judged_against_the_real_one(tmp_path):
+    run_suite(suite({"id": "test-moves-goal"}, max_queries=2, budget_s=5), tmp_path, progress=False)
+    assert all(r["status"] == "invalid_path" and "from the query's goal" in r["reason"] for r in rows(tmp_path))
+
+
+def test_an_inapplicable_pair_is_skipped_and_the_run_exits_0(tmp_path, capsys):
+    code, out, err = run_cli(capsys, "run", "--scenario", "sphere-v1", "--planner", "heat-method", "--planner",
+                             "great-circle", "--max-queries", "2", "--out", tmp_path / "o")
+    statuses = {(r["planner"], r["status"]) for r in rows(tmp_path / "o")}
+    assert code == 0 and statuses == {("heat-method", "skipped"), ("great-circle", "success")}, (out, err)
+    assert "failed to set up" not in err
 
 
 def _entry_point_dir(tmp_path):
@@ -109,8 +135,11 @@ def test_sigkill_in_the_middle_then_resume_gives_exactly_one_row_per_key(tmp_pat
     assert len(keys) == 24 and len(set(keys)) == 24
     assert all(r["status"] in ("success", "invalid_path") for r in rows(out)), {(r["status"], r["reason"]) for r in rows(out)}
     plugin = json.loads((out / "manifest.json").read_text())["batches"][-1]["entry_points"]["planners"]["test-slow-ep"]
+    from cmpbench.provenance import source_digest
+
     assert plugin == {"target": "bench_test_planners:SlowPlanner", "distribution": "cmpbench-testplanners",
-                      "version": "0.0"}
+                      "version": "0.0", **source_digest("bench_test_planners")}
+    assert plugin["source_files"] == 1 and len(plugin["source_sha256"]) == 64
 
 
 @pytest.mark.parametrize("content, field", [

@@ -11,7 +11,7 @@ REPO = Path(__file__).resolve().parent.parent
 TEMPLATE = REPO / "examples" / "my_scenario.py"
 COMMANDS = [
     "cmpbench queries my-circle-v1 --write",
-    "python -c \"from cmpbench.testing import check_scenario; check_scenario('my-circle-v1')\"",
+    "cmpbench check scenario my-circle-v1",
     "cmpbench run --scenario my-circle-v1 --planner straight-projection --budget 5 --queries 0:3 --out build/circle",
 ]
 
@@ -45,11 +45,13 @@ def test_a_scenario_package_ships_its_queries_passes_the_kit_and_runs(tmp_path):
     module = package / "my_scenario.py"
     module.write_text(module.read_text().replace("query_sha256 = None", f"query_sha256 = {digest!r}"))
 
-    assert "passes all" in _shell(COMMANDS[1], env, work).stdout
+    assert "all 10 checks pass" in _shell(COMMANDS[1], env, work).stdout
     assert "3 rows -> build/circle/runs.csv" in _shell(COMMANDS[2], env, work).stdout
     batch = json.loads((work / "build" / "circle" / "manifest.json").read_text())["batches"][0]
-    assert batch["entry_points"]["scenarios"]["my-circle-v1"] == {
+    origin = batch["entry_points"]["scenarios"]["my-circle-v1"]
+    assert {k: origin[k] for k in ("target", "distribution", "version")} == {
         "target": "my_package.my_scenario:MyCircleScenario", "distribution": "my-package", "version": "1.2"}
+    assert origin["source_files"] == 2 and len(origin["source_sha256"]) == 64     # its code, hashed
     assert "my-circle-v1.json" in batch["query_files"]
 
 

@@ -12,6 +12,7 @@ import dataclasses
 import datetime as dt
 import multiprocessing as mp
 import signal
+import sys
 import threading
 import time
 from typing import Callable
@@ -91,7 +92,8 @@ class ShardRunner:
 
     def _start(self):
         parent, child = self.ctx.Pipe()
-        proc = self.ctx.Process(target=worker_main, args=(child, self.shard, self.suite.threads, self.suite.device),
+        proc = self.ctx.Process(target=worker_main, args=(child, self.shard, self.suite.threads, self.suite.device,
+                                                          list(sys.path)),
                                 daemon=True)
         proc.start()
         with _live_lock:
@@ -159,7 +161,8 @@ class ShardRunner:
             status = msg.status
         else:
             status = msg.status
-        self.setup_failure = msg
+        # A pair the planner declares inapplicable is not a failure: its rows say `skipped`.
+        self.setup_failure = None if msg.kind == "unsupported" else msg
         for qid, seed in tasks[i:]:
             self.emit(self._row(qid, seed, status, msg.reason), None)
         return len(tasks)

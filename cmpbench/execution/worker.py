@@ -12,19 +12,45 @@ parent decides how a run stops, so an interrupted query gets no row at all.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
+import pickle
 import signal
+import sys
 import time
 import traceback
 
 from cmpbench.execution.messages import Ready, RowReady, SetupFailed, Solved, Task
-from cmpbench.types import Budget, CmpbenchError
+from cmpbench.types import Budget, CmpbenchError, PlanResult
 
 
 def one_line(err: BaseException) -> str:
     last = traceback.extract_tb(err.__traceback__)[-1:] if err.__traceback__ else []
     where = f" (at {os.path.basename(last[0].filename)}:{last[0].lineno})" if last else ""
     return f"{type(err).__name__}: {err}".replace("\n", " ")[:400] + where
+
+
+def _unusable(result) -> str | None:
+    """Why what ``solve`` returned cannot be judged or sent back to be stored (not why its path
+    is invalid: the validator says that), or None. A one-line reason for a ``crash`` row."""
+    if not isinstance(result, PlanResult):
+        return (f"solve returned {type(result).__module__}.{type(result).__qualname__}, not a cmpbench.PlanResult; "
+                "return PlanResult(waypoints, claimed_solved, extras)")
+    solved = result.claimed_solved
+    if not (isinstance(solved, bool) or type(solved).__name__ == "bool_"):      # numpy's bool too
+        return f"solve returned claimed_solved={solved!r} ({type(solved).__name__}); give True or False"
+    if not isinstance(result.extras, dict):
+        return f"solve returned extras of type {type(result.extras).__name__}; give a dict"
+    try:
+        pickle.dumps(result.extras)
+        if result.waypoints is not None:
+            import numpy as np
+
+            np.asarray(result.waypoints, dtype=np.float64)
+    except Exception as err:
+        return (f"solve returned a PlanResult that cannot be judged and stored ({type(err).__name__}: {err}); "
+                "give waypoints as a [T, m] array of numbers and extras of numbers, strings, lists and dicts")
+    return None
 
 
 def _set_up(shard, device: str):
@@ -52,8 +78,12 @@ def _set_up(shard, device: str):
     return planner, judge, queries, Ready(setup_s, seen, dict(checkpoints))
 
 
-def worker_main(conn, shard, threads: int, device: str) -> None:
+def worker_main(conn, shard, threads: int, device: str, sys_path: list[str] | None = None) -> None:
+    """Serve one shard. ``sys_path``: the parent's import path now (the forkserver's is the one
+    it had when it started), so that the worker imports every planner the parent can."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys_path is not None:
+        sys.path[:] = list(dict.fromkeys([*sys_path, *sys.path]))
     os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = str(threads)
     import numpy as np
     import torch
@@ -84,23 +114,32 @@ def worker_main(conn, shard, threads: int, device: str) -> None:
         if cuda:
             torch.cuda.synchronize()
         t0 = time.perf_counter()
-        try:
-            result = planner.solve(query, budget)
-            error = None
+        try:   # the planner gets its own copy of the query: whatever it does to it, the judge's stays
+            result, raised = planner.solve(dataclasses.replace(query, start=query.start.copy(),
+                                                               goal=query.goal.copy()), budget), None
         except Exception as err:
-            result, error = None, one_line(err)
+            result, raised = None, err
         if cuda:
             torch.cuda.synchronize()
         time_s = time.perf_counter() - t0
         conn.send(Solved(time_s))
-        if error is not None:
-            conn.send(RowReady({"status": "crash", "reason": f"solve raised {error}", "time_s": time_s}, None))
+        problem = f"solve raised {one_line(raised)}" if raised is not None else _unusable(result)
+        if problem:
+            conn.send(RowReady({"status": "crash", "reason": problem, "time_s": time_s}, None))
             continue
         t1 = time.perf_counter()
         waypoints = snap(result.waypoints, judge)      # the judged path is the stored one
-        verdict = validate(judge, query, waypoints, result.claimed_solved)
+        try:
+            verdict = validate(judge, query, waypoints, result.claimed_solved)
+        except Exception as err:   # a bug of the scenario's checks, not of the planner: a row, not a dead worker
+            conn.send(RowReady({"status": "crash", "reason": f"the validator raised {one_line(err)}",
+                                "time_s": time_s}, None))
+            continue
         row = {**verdict.as_row(), "time_s": time_s, "validate_s": time.perf_counter() - t1,
                "claimed_solved": bool(result.claimed_solved), "planner_extras": result.extras}
+        own = result.extras.get("reason")
+        if verdict.status == "no_solution" and isinstance(own, str) and own:
+            row["reason"] = f"{verdict.reason}: {own}"        # the planner's own words: why it stopped
         if time_s > budget.time_s:
             row["status"], row["reason"] = "timeout", f"solve took {time_s:.3g} s > budget {budget.time_s:g} s"
         waypoints = None if waypoints is None else np.asarray(waypoints, dtype=np.float64)

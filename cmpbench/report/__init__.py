@@ -19,7 +19,7 @@ from cmpbench.report.paired import write_paired
 from cmpbench.report.scaling import FIGURE_CAPTION as SCALING_CAPTION, write_scaling
 from cmpbench.report.figures import (ECDF_CAPTION, FIGURE_FORMATS, compact_png, figure_files, success_vs_budget,
                                      time_distributions)
-from cmpbench.report.tables import display_table, flag_note, summarize, to_latex, to_markdown
+from cmpbench.report.tables import display_table, flag_note, summarize, tex_fragment, to_latex, to_markdown
 from cmpbench.report.verdicts import write_verdicts
 from cmpbench.results import read_runs
 
@@ -52,7 +52,7 @@ def results_tables(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]
         tex.append(to_latex(g, caption=f"{group}: planning results (time in s, over successful runs).",
                             label=f"tab:{group}", note=note))
     written[1].write_text("\n".join(md))
-    written[2].write_text("\n".join(tex))
+    written[2].write_text(tex_fragment(tex))
     return written
 
 

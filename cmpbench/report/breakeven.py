@@ -21,7 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from cmpbench.report.paper import CHECKPOINTS, PAPER_NAME, SCENARIOS, SCENARIO_GROUP, _find, paper_costs, paper_tables
-from cmpbench.report.tables import EXCLUDED, sig, to_latex, to_markdown
+from cmpbench.report.tables import EXCLUDED, sig, tex_fragment, to_latex, to_markdown
 
 LEARNED_PAPER = ("C-NTFields", "P-NTFields", "CoMPNetX")
 CLASSICAL_PAPER = ("CBiRRT", "HM")
@@ -198,5 +198,5 @@ def write_breakeven(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path
         tex.append(to_latex(shown, caption=f"What learning costs before it pays ({split} split)",
                             label="tab:breakeven" if not tex else f"tab:breakeven-{split}", note=CAPTION,
                             keys=["planner"]))
-    files[2].write_text("\n".join(tex))
+    files[2].write_text(tex_fragment(tex))
     return files + cumulative_figure(records, out / "figures" / "breakeven")

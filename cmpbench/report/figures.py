@@ -75,12 +75,17 @@ def legend_outside(ax, **kwargs) -> None:
 def time_distributions(runs: pd.DataFrame, scenario: str, stem: Path, name: str | None = None) -> list[Path]:
     """Planning time of every attempted run per planner, log scale; failures in grey. ``name``
     (default: the scenario) heads the figure."""
-    cell = runs[(runs["scenario"] == scenario) & ~runs["status"].isin(EXCLUDED) & runs["time_s"].notna()]
-    configs = list(dict.fromkeys(cell["config"]))
+    attempted = runs[(runs["scenario"] == scenario) & ~runs["status"].isin(EXCLUDED)]
+    configs = list(dict.fromkeys(attempted["config"]))     # every configuration keeps its place, timed or not
+    cell = attempted[attempted["time_s"].notna()]
     fig, ax = plt.subplots(figsize=(max(3.4, 0.9 * len(configs) + 1.2), 2.8))
     rng = np.random.default_rng(0)
     for i, cfg in enumerate(configs):
         rows = cell[cell["config"] == cfg]
+        if rows.empty:   # every run crashed before its time was taken (a setup failure, a dead worker)
+            ax.text(i, 0.5, "no timed run", transform=ax.get_xaxis_transform(), rotation=90, ha="center",
+                    va="center", fontsize=6, color="0.4")
+            continue
         ok = rows["status"] == "success"
         jitter = rng.uniform(-0.18, 0.18, len(rows))
         ax.scatter(i + jitter[~ok.to_numpy()], rows.loc[~ok, "time_s"], s=7, c="0.6", label="failed" if i == 0 else None)

@@ -20,14 +20,13 @@ from pathlib import Path
 from cmpbench.report.tables import tex_escape
 from cmpbench.types import CmpbenchError
 
-#: A portrait ``article`` page at its own (10 pt, default) text width: the page every table
-#: must fit at ``\small`` (:func:`cmpbench.report.tables.to_latex`).
+#: A plain portrait ``article`` at its own (10 pt, default) text width with the two packages the
+#: tables need: the page every table must fit at ``\small`` (:func:`cmpbench.report.tables.to_latex`)
+#: and the paper every fragment must compile in (each flushes its floats itself:
+#: :func:`cmpbench.report.tables.tex_fragment`).
 PREAMBLE = r"""\documentclass[10pt]{article}
 \usepackage{booktabs}
 \usepackage{graphicx}
-% A split table is many floats in a row with no text between them to flush them: let LaTeX hold
-% more than its default 18 (\extrafloats is in the LaTeX kernel since 2015).
-\extrafloats{500}
 \begin{document}
 """
 

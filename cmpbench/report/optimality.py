@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from cmpbench.references import REFERENCE_DIR, load_references
-from cmpbench.report.tables import sig, to_latex, to_markdown
+from cmpbench.report.tables import sig, tex_fragment, to_latex, to_markdown
 
 CELL = ["group", "scenario", "split", "config"]
 
@@ -73,5 +73,5 @@ def write_length_ratios(directory: Path, runs: pd.DataFrame, out: Path) -> list[
                             f"shortest path ({splits} split)", label=f"tab:length-ratio-{group}", note=CAPTION,
                             keys=["config"]))
     files[1].write_text("\n".join(md))
-    files[2].write_text("\n".join(tex))
+    files[2].write_text(tex_fragment(tex))
     return files

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from cmpbench.report.tables import EXCLUDED, sig, to_latex, to_markdown
+from cmpbench.report.tables import EXCLUDED, sig, tex_fragment, to_latex, to_markdown
 from cmpbench.types import CmpbenchError
 
 KEY = ["scenario", "split", "query_id"]
@@ -165,7 +165,7 @@ def write_paired(directory: Path, runs: pd.DataFrame, out: Path) -> list[Path]:
         tex.append(to_latex(shown, caption=f"{scenario} ({split}): paired comparisons",
                             label=f"tab:paired-{scenario}-{split}", note=CAPTION, group_column="A"))
     files[1].write_text("\n".join(md))
-    files[2].write_text("\n".join(tex))
+    files[2].write_text(tex_fragment(tex))
     return files
 
 

@@ -13,7 +13,8 @@ from pathlib import Path
 import pandas as pd
 
 import cmpbench.planners
-from cmpbench.report.tables import QUERY_FLAG, QUERY_FLAG_NOTE, pm, sig, summarize, to_latex, to_markdown
+from cmpbench.report.tables import (QUERY_FLAG, QUERY_FLAG_NOTE, pm, sig, summarize, tex_fragment, to_latex,
+                                    to_markdown)
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCENARIOS = {"bunny": "bunny-v1", "geometric-no-obstacles": "geometric-v1",
@@ -178,7 +179,7 @@ def write_paper_comparison(runs: pd.DataFrame, out: Path, costs: pd.DataFrame | 
         files.append(out / "costs.csv")
         costs.to_csv(files[-1], index=False)
     files[1].write_text("\n".join(md))
-    files[2].write_text("\n".join(tex))
+    files[2].write_text(tex_fragment(tex))
     return files
 
 

@@ -28,6 +28,11 @@ EXCLUDED = ("skipped", "invalid_query")
 #: Attempted runs that did not succeed (every status but success and the excluded ones).
 FAILURES = tuple(s for s in STATUSES if s != "success" and s not in EXCLUDED)
 CELL = ["group", "scenario", "config"]
+#: LaTeX holds at most 18 floats it has not placed yet ("Too many unprocessed floats" stops a
+#: paper that inputs more at once): a fragment flushes them with ``\clearpage`` after every
+#: this many, so that every fragment compiles in a plain ``article``.
+FLOATS_PER_BARRIER = 12
+TABLE_MARK = r"% cmpbench table: "
 _STATS = ("mean", "std", "median", "q25", "q75")
 #: The columns of ``summary.csv``, always all of them and in this order.
 SUMMARY_COLUMNS = list(dict.fromkeys([
@@ -333,7 +338,7 @@ def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str 
     for n, (rows, part) in enumerate(pieces):
         env = "table*" if len(part) > WIDE else "table"
         align = "".join("l" if text[c] else "r" for c in part)
-        lines = [r"% cmpbench table: needs \usepackage{booktabs,graphicx}", rf"\begin{{{env}}}[t]", r"\centering",
+        lines = [TABLE_MARK + r"needs \usepackage{booktabs,graphicx}", rf"\begin{{{env}}}[t]", r"\centering",
                  r"\small", r"\resizebox{\ifdim\width>\linewidth\linewidth\else\width\fi}{!}{%",
                  rf"\begin{{tabular}}{{{align}}}", r"\toprule",
                  " & ".join(_stacked(heads[c], "l" if text[c] else "r", "b") for c in part) + r" \\", r"\midrule"]
@@ -355,6 +360,18 @@ def to_latex(table: pd.DataFrame, caption: str = "", label: str = "", note: str 
         lines.append(rf"\end{{{env}}}")
         out.append("\n".join(lines) + "\n")
     return "\n".join(out)
+
+
+def tex_fragment(tables: list[str]) -> str:
+    """The tables of one ``.tex`` file (each :func:`to_latex`'s output), with a float barrier
+    (``\\clearpage``) after every :data:`FLOATS_PER_BARRIER` floats."""
+    first, *floats = "\n".join(tables).split(TABLE_MARK)
+    out = [first]
+    for k, body in enumerate(floats):
+        if k and k % FLOATS_PER_BARRIER == 0:
+            out.append("\\clearpage  % cmpbench: flush the floats above (LaTeX holds at most 18)\n\n")
+        out.append(TABLE_MARK + body)
+    return "".join(out)
 
 
 def latex_label(name: str) -> str:
