@@ -8,6 +8,10 @@ from cmpbench.registry import make_scenario, scenarios
 from cmpbench.scenario import file_sha256
 
 IDS = [s for s in scenarios.ids() if s.startswith(("chain-", "parallel-"))]
+#: One id per geometry (the versions differ only in their queries).
+GEOMETRIES = list({s.rsplit("-v", 1)[0]: s for s in sorted(IDS, reverse=True)}.values())
+#: The ids whose queries are drawn by their family's rule (version 2).
+RULE_IDS = [s for s in IDS if not s.endswith("-v1")]
 
 
 # ------------------------------------------------------------- the demos' formulation, ported
@@ -184,6 +188,59 @@ def test_query_file_is_pinned(scenario_id):
     assert len(sc.queries("hard")) == sc.hard_count
 
 
+# ----------------------------------------------------------------------- the family and its rule
+@pytest.mark.parametrize("scenario_id", IDS)
+def test_each_registered_variant_is_the_family_with_the_dials_its_id_names(scenario_id):
+    sc = make_scenario(scenario_id)
+    assert sc.id == scenario_id and type(sc) is type(make_scenario(scenario_id))     # one class per variant
+    assert f"l{sc.links}-" in scenario_id and scenario_id.endswith(f"-v{sc.version}")
+
+
+def test_a_family_variant_is_one_registration_with_keyword_arguments():
+    from cmpbench.registry import _Registry, import_target
+    from cmpbench.scenarios.implicit_chain import ChainScenario
+    from cmpbench.types import CmpbenchError
+
+    registry = _Registry("scenario", "cmpbench.test-none", {})
+    registry.register("chain-l7-w1-e1-v2", ChainScenario, links=7, n_walls=1, extra=1, version=2)
+    cls = registry.resolve("chain-l7-w1-e1-v2")
+    assert cls.id == "chain-l7-w1-e1-v2" and issubclass(cls, ChainScenario) and cls().dim == 21
+    assert len(cls().walls) == 1 and cls.query_sha256 is None               # no frozen file yet
+    with pytest.raises(CmpbenchError, match="key=literal"):
+        import_target("cmpbench.scenarios.implicit_chain:ChainScenario(links=seven)")
+
+
+@pytest.mark.parametrize("links", [4, 5, 8, 20])
+def test_the_crossing_rule(links):
+    """The demo's query crosses both walls; a pair that stays beyond one wall, or ends between
+    them, does not; the wall-free chain draws as if the two walls stood."""
+    from cmpbench.scenarios.implicit_chain import ChainScenario
+    from cmpbench.registry import import_target
+
+    walled, free = (import_target(f"cmpbench.scenarios.implicit_chain:ChainScenario(links={links}, n_walls={w}, "
+                                  "extra=1, version=2)")() for w in (2, 0))
+    assert isinstance(walled, ChainScenario) and walled.crossing_edges == free.crossing_edges
+    lo, hi = walled.crossing_edges
+    assert hi == pytest.approx(walled.radius / 3 + walled.radius / 8 + 0.2) and lo == pytest.approx(-hi)
+    start, goal = walled.demo_start_goal()
+    assert walled.meets_query_rule(start, goal) and walled.meets_query_rule(goal, start) and free.meets_query_rule(start, goal)
+    beside = start.copy()
+    beside[-3] = 0.0                                # end ball between the walls
+    assert not walled.meets_query_rule(start, beside) and not walled.meets_query_rule(start, start)
+
+
+@pytest.mark.parametrize("scenario_id", RULE_IDS)
+def test_every_split_of_a_rule_drawn_id_meets_its_rule(scenario_id):
+    sc = make_scenario(scenario_id)
+    for split in ("test", "train", "warmup", "hard"):
+        queries = sc.queries(split)
+        assert queries and all(sc.meets_query_rule(q.start, q.goal) for q in queries), split
+    test = sc.queries("test")
+    assert test[0].id == "ompl-0" and [q.id for q in test[1:]] == [f"test-{k}" for k in range(len(test) - 1)]
+    drawn = [q.meta["candidate"] for q in test[1:]]
+    assert drawn == sorted(drawn) and len(set(drawn)) == len(drawn)
+
+
 # ------------------------------------------------------------------------ certification
 def _pin_end(sc, q, target, iterations=60):
     """Newton on ``F = 0`` plus ``end ball = target`` from ``q``."""
@@ -251,7 +308,7 @@ def test_planted_short_residual_violations_are_refused(scenario_id):
     assert all(sc.certify_segments(a, b))
 
 
-@pytest.mark.parametrize("scenario_id", IDS)
+@pytest.mark.parametrize("scenario_id", GEOMETRIES)
 def test_certified_segments_pass_a_dense_check(scenario_id):
     """1000 random short segments near the manifold (some ends pushed off it, towards the
     tolerance): every certified one is valid at 1e-4 steps; a good share is certified."""
