@@ -9,7 +9,7 @@ JOBS   ?= 1
 # Test workers (pytest-xdist, one test file per worker at a time: its module fixtures are built once).
 TEST_JOBS ?= 2
 
-.PHONY: install test smoke bench bench-all publish publish-suite report paper-pdf perf train clean
+.PHONY: install test smoke bench bench-all publish publish-suite report paper-pdf perf train docs clean
 
 install: $(STAMP)
 
@@ -37,7 +37,7 @@ bench: install
 
 publish:
 	$(MAKE) --no-print-directory publish-suite SUITE=paper FROM=$(BENCH_DIR)
-	$(PY) scripts/readme_tables.py results/paper README.md
+	$(PY) scripts/readme_tables.py
 
 # `make bench-all`: every shipped suite (cmpbench/suites/*.yaml but the installation check
 # `smoke`), each planned into build/<suite> (resumable) and published under results/<suite>/:
@@ -70,6 +70,11 @@ report: install
 REPORT_DIR ?= results/paper
 paper-pdf: install
 	$(PY) -m cmpbench.report.latex $(REPORT_DIR)
+
+# The documentation (docs/ and the API reference from the docstrings) -> build/site/; --strict
+# makes every warning an error (tests/test_docs.py builds it the same way).
+docs: install
+	$(VENV)/bin/mkdocs build --strict --quiet --site-dir build/site
 
 # Throughput and overhead benchmarks (timings: ratios within one run; see each script's docstring).
 PERF_SCRIPTS ?= harness_overhead bunny_distance ur5e_clearance ompl_profile

@@ -1,20 +1,29 @@
-"""Put the reproduced tables of a results directory at the top of the README.
+"""Write the numbers of the README and docs/ from the published results, so prose never drifts.
 
-Replaces what stands between the README's ``<!-- REPRODUCED-TABLES -->`` and
-``<!-- /REPRODUCED-TABLES -->`` markers with ``report/paper_comparison.md`` (without its title)
-and the machine and wall time from ``manifest.json``, so the README never drifts from results/.
+Each generated block stands between ``<!-- GENERATED: name -->`` and ``<!-- /GENERATED: name -->``
+in a Markdown file; this script replaces its content with what :data:`BLOCKS` makes of the
+results under ``results/``. A test regenerates every block and fails where a file differs, and
+fails on a result-like number (a percentage, a time) written into prose outside a block.
 
-    python scripts/readme_tables.py results/paper README.md
+    python scripts/readme_tables.py            # rewrite the blocks of README.md and docs/*.md
+    python scripts/readme_tables.py --check    # exit 1, naming the block, if any is out of date
 """
 from __future__ import annotations
 
+import argparse
 import datetime as dt
 import json
 import re
 import sys
 from pathlib import Path
 
-START, END = "<!-- REPRODUCED-TABLES -->", "<!-- /REPRODUCED-TABLES -->"
+import pandas as pd
+
+REPO = Path(__file__).resolve().parent.parent
+RESULTS = REPO / "results"
+BLOCK = re.compile(r"(<!-- GENERATED: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /GENERATED: (?P=name) -->)", re.S)
+#: The paper suite's headline scenarios, in the paper's order (test split, main group of each).
+PAPER_SCENARIOS = ("bunny-v1", "geometric-v1", "geometric-obstacles-v1", "cup-v1", "door-v1")
 
 
 def wall_time(manifest: dict) -> float:
@@ -25,29 +34,106 @@ def wall_time(manifest: dict) -> float:
     return total
 
 
-def block(results: Path) -> str:
-    manifest = json.loads((results / "manifest.json").read_text())
+def _machine(suite: str) -> str:
+    manifest = json.loads((RESULTS / suite / "manifest.json").read_text())
     last = manifest["batches"][-1]
     machine = last["machine"]
-    body = (results / "report" / "paper_comparison.md").read_text().split("\n", 2)[2]
-    body = re.sub(r"^## ", "#### ", body, flags=re.M)
-    return (f"{START}\n## Reproduced tables (from `results/paper/`)\n\n"
-            f"Measured on {machine['cpu']} ({machine['cores']} cores, {last['threads']} thread(s) per worker, "
-            f"GPU: {machine['gpu'] or 'none'}), commit `{(last['git_sha'] or '')[:10]}`; planning wall time of "
-            f"`make bench` here: {wall_time(manifest) / 60:.0f} min over {len(manifest['batches'])} batch(es). "
-            "The paper's numbers were measured on an RTX 3090 GPU. Every planner's success is judged by the "
-            "same validator; see `results/paper/report/` for all tables and figures.\n\n" + body + f"\n{END}")
+    return (f"{machine['cpu']} ({machine['cores']} cores, {last['threads']} thread(s) per worker, GPU: "
+            f"{machine['gpu'] or 'none'}), commit `{(last['git_sha'] or '')[:10]}`; planning wall time "
+            f"{wall_time(manifest) / 60:.0f} min over {len(manifest['batches'])} batch(es)")
 
 
-def main(results: str, readme: str) -> None:
-    path = Path(readme)
-    text = path.read_text()
-    if START not in text:
-        raise SystemExit(f"{readme} has no {START} marker")
-    head, rest = text.split(START, 1)
-    tail = rest.split(END, 1)[1] if END in rest else rest
-    path.write_text(head + block(Path(results)) + tail)
+def paper_tables() -> str:
+    """The paper's tables beside ours (``results/paper/report/paper_comparison.md``)."""
+    body = (RESULTS / "paper" / "report" / "paper_comparison.md").read_text().split("\n", 2)[2]
+    body = re.sub(r"^## ", "### ", body, flags=re.M)
+    return (f"Measured on {_machine('paper')}. The paper's numbers were measured on an RTX 3090 GPU.\n\n"
+            + body.strip() + "\n")
+
+
+def _summary(suite: str) -> pd.DataFrame:
+    return pd.read_csv(RESULTS / suite / "report" / "summary.csv")
+
+
+def _cell(row) -> str:
+    if row is None or not row["n"]:
+        return "–"
+    time = f", {row['time_s_median']:.3g} s" if row["n_success"] else ""
+    return f"{row['n_success']}/{row['n']}{time}"
+
+
+def paper_summary() -> str:
+    """README: C-NTFields and CBiRRT on the paper's scenarios (test split), with the paper's rate."""
+    summary, paper = _summary("paper"), pd.read_csv(RESULTS / "paper" / "report" / "paper_comparison.csv")
+    lines = ["| scenario | C-NTFields, paper | C-NTFields here | `cbirrt` here |", "|---|---|---|---|"]
+    for sid in PAPER_SCENARIOS:
+        rows = summary[(summary["scenario"] == sid) & ~summary["group"].str.startswith("hard-")]
+        mine = {cfg: r for cfg, r in zip(rows["config"], rows.to_dict("records"))}
+        theirs = paper[(paper["scenario"] == sid) & (paper["planner"] == "C-NTFields")]
+        rate = f"{theirs['paper sr (%)'].iloc[0]:g} %" if len(theirs) else "–"
+        lines.append(f"| `{sid}` | {rate} | {_cell(mine.get('cntfields'))} | {_cell(mine.get('cbirrt'))} |")
+    return ("Successes / attempts on the test queries, median time to success (ours: "
+            f"{_machine('paper')}).\n\n" + "\n".join(lines) + "\n")
+
+
+def suite_table(suite: str) -> str:
+    """One suite's successes / attempts and median time to success, per configuration and scenario."""
+    summary = _summary(suite)
+    summary = summary[~summary["group"].str.startswith("hard-")]
+    scenarios = list(dict.fromkeys(summary["scenario"]))
+    lines = ["| planner | " + " | ".join(f"`{s}`" for s in scenarios) + " |", "|---" * (len(scenarios) + 1) + "|"]
+    for cfg, rows in summary.groupby("config", sort=False):
+        cells = {s: r for s, r in zip(rows["scenario"], rows.to_dict("records"))}
+        lines.append(f"| `{cfg}` | " + " | ".join(_cell(cells.get(s)) for s in scenarios) + " |")
+    return f"Successes / attempts, median time to success; measured on {_machine(suite)}.\n\n" + "\n".join(lines) + "\n"
+
+
+def placeholder(issue: int, what: str):
+    """A block another issue fills: it stays empty (and so checked) until its generator is written."""
+    def empty() -> str:
+        return f"<!-- issue {issue}: {what}; generate it here (scripts/readme_tables.py) -->\n"
+    return empty
+
+
+BLOCKS = {
+    "paper-summary": paper_summary,
+    "paper-tables": paper_tables,
+    "manipulation-table": lambda: suite_table("manipulation"),
+    "imacs-table": lambda: suite_table("imacs"),
+    "scaling-table": lambda: suite_table("scaling"),
+    "cntfields-arms": placeholder(29, "a few sentences on C-NTFields on the arms, from results/"),
+    "imacs-scaling-notes": placeholder(30, "a few sentences on the IMACS and scaling suites, from results/"),
+}
+
+
+def documents() -> list[Path]:
+    return [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+
+def regenerate(text: str, where: str) -> str:
+    def fill(m: re.Match) -> str:
+        if m["name"] not in BLOCKS:
+            raise SystemExit(f"{where}: no generator for block {m['name']!r} (known: {', '.join(BLOCKS)})")
+        return m.group(1) + BLOCKS[m["name"]]() + m.group(4)
+    return BLOCK.sub(fill, text)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="only say which blocks are out of date")
+    args = ap.parse_args()
+    stale = []
+    for path in documents():
+        text = path.read_text()
+        new = regenerate(text, path.name)
+        if new != text:
+            stale.append(path.relative_to(REPO).as_posix())
+            if not args.check:
+                path.write_text(new)
+    if args.check and stale:
+        print(f"out of date: {', '.join(stale)}; run `python scripts/readme_tables.py`", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    main()

@@ -1,4 +1,4 @@
-"""The README's "Adding a planner" template passes the conformance kit, and the README shows it verbatim."""
+"""The planner template passes the conformance kit, and docs/adding-a-planner.md shows it verbatim."""
 from pathlib import Path
 
 from cmpbench.testing import check_planner
@@ -14,6 +14,6 @@ def test_template_planner_passes_the_kit_and_says_so(capsys, monkeypatch):
     assert "planner 'my-planner' on 'sphere-v1' passes all 9 checks" in capsys.readouterr().out
 
 
-def test_readme_shows_the_template():
+def test_the_docs_show_the_template():
     body = (REPO / "examples" / "my_planner.py").read_text().split('"""', 2)[2].strip()
-    assert body in (REPO / "README.md").read_text()
+    assert body in (REPO / "docs" / "adding-a-planner.md").read_text()

@@ -1,4 +1,4 @@
-"""The README's "Adding a scenario", followed literally: the template scenario in a distribution
+"""docs/adding-a-scenario.md, followed literally: the template scenario in a distribution
 of its own ships its query file, passes the kit and runs, and the manifest names its package."""
 import json
 import os
@@ -9,15 +9,17 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 TEMPLATE = REPO / "examples" / "my_scenario.py"
+PAGE = REPO / "docs" / "adding-a-scenario.md"
 COMMANDS = [
-    "cmpbench queries my-circle-v1 --write",
-    "cmpbench check scenario my-circle-v1",
-    "cmpbench run --scenario my-circle-v1 --planner straight-projection --budget 5 --queries 0:3 --out build/circle",
+    ".venv/bin/cmpbench queries my-circle-v1 --write",
+    ".venv/bin/cmpbench check scenario my-circle-v1",
+    ".venv/bin/cmpbench run --scenario my-circle-v1 --planner straight-projection --budget 5 --queries 0:3 "
+    "--out build/circle",
 ]
 
 
 def _shell(command: str, env, cwd) -> subprocess.CompletedProcess:
-    command = re.sub(r"^cmpbench ", f"{sys.executable} -m cmpbench ", command)
+    command = re.sub(r"^\.venv/bin/cmpbench ", f"{sys.executable} -m cmpbench ", command)
     command = re.sub(r"^python ", f"{sys.executable} ", command)
     done = subprocess.run(command, shell=True, env=env, cwd=cwd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, f"{command}\n{done.stderr}"
@@ -55,8 +57,8 @@ def test_a_scenario_package_ships_its_queries_passes_the_kit_and_runs(tmp_path):
     assert "my-circle-v1.json" in batch["query_files"]
 
 
-def test_readme_shows_the_scenario_template_and_these_commands():
-    readme = (REPO / "README.md").read_text()
-    assert TEMPLATE.read_text().split('"""', 2)[2].strip() in readme
+def test_the_docs_show_the_scenario_template_and_these_commands():
+    page = PAGE.read_text()
+    assert TEMPLATE.read_text().split('"""', 2)[2].strip() in page
     for command in COMMANDS:
-        assert command in readme, command
+        assert command in page, command
