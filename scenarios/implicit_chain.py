@@ -50,6 +50,7 @@ QUERY_SHA256 = {
     "chain-l5-w2-e4-v2": "84a173238c8ae1b870e1546373cf30c0cfce814dc2b18f17b78c38b5e8045fbf",
     "chain-l4-w2-e1-v2": "21f32933e30e7f130f7c85bac1122485d197727c33ca03607e178f27f1519bf6",
     "chain-l6-w2-e1-v2": "27bf8f8836f731d62b6405e28fd0f8a00382cedddecf3949493bed2986b732ec",
+    "chain-l5-w2-e3-v2": "eed1c9127ddaaf42176cc8d07bd2c7c0ee397bf75f161735c896804811c1bb3e",
 }
 #: The class names the version-1 files were frozen under (part of their pinned bytes).
 FROZEN_CLASS_NAMES = {"chain-l4-w2-e1-v1": "ChainL4", "chain-l5-w2-e1-v1": "ChainL5", "chain-l5-w2-e2-v1": "ChainL5E2",
