@@ -1,20 +1,19 @@
-"""The arm scenarios' compiled sphere model against the pybullet-only code it replaced, in one
-process: each measurement runs the current code and then the former one (pybullet for every
-state, and the certifier proving every piece on pybullet's bounds), and prints the ratio.
+"""The arm scenarios' compiled sphere model against pybullet, the exact checker it stands in
+for, in one process: each measurement runs the current code and then pybullet alone for every
+state, and prints the ratio.
 
-Measures on cup-v1 and door-v1: agreement of ``is_valid`` with pybullet's verdict on random
-configurations, the sphere bound's slack below pybullet's distance, ``is_valid`` per state
-(batched and one at a time), the judge per path (reference paths of test queries), cbirrt's
-first solution (``shortcut_iterations=0``), OMPL atlas RRT-Connect (cup) and C-NTFields data
-generation (small configuration).
+Measures on cup-v1 and door-v1 (``--scenario`` for the others): agreement of ``is_valid`` with
+pybullet's verdict on random configurations, the sphere bound's slack below pybullet's distance,
+``is_valid`` per state (batched, and one at a time: the ratio the 50× goal is about) and C-NTFields
+data generation (small configuration). The judge and the planners against an earlier checkout of
+this code are ``benchmarks/arm_profile.py --baseline``'s.
 
-    .venv/bin/python benchmarks/arm_collision.py [--states 100000] [--queries 10] [--skip-planners]
+    .venv/bin/python benchmarks/arm_collision.py [--states 100000] [--skip-cntfields]
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
-import statistics
 import time
 import types
 
@@ -22,40 +21,22 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from cmpbench import Budget, make_planner, make_scenario, validate
+from cmpbench import make_scenario
 from cmpbench.scenario import Scenario, as_batch
-
-
-def former_certifier_class():
-    """The certifier as before the sphere model: every piece proven on pybullet's bounds."""
-    from cmpbench.scenarios.arm.motion import MotionCertifier
-
-    class PybulletOnly(MotionCertifier):
-        def proven(self, qa, qb, va, vb):
-            va, vb = va.copy(), vb.copy()
-            self._exact_bounds(qa, va)
-            self._exact_bounds(qb, vb)
-            return self._proven(qa, qb, va, vb, False)
-
-    return PybulletOnly
+from cmpbench.scenarios.arm import collision, motion
 
 
 @contextlib.contextmanager
-def former(sc, certifier_class):
-    """Run ``sc`` as before the sphere model: pybullet for every validity check, distance and
-    segment."""
-    cert = certifier_class(sc)
-    saved = getattr(sc, "_motion", None)
+def former(sc):
+    """Run ``sc`` as before the sphere model: pybullet for every validity check and distance."""
     sc.collision_free = sc.collision_free_exact
     sc.is_valid = types.MethodType(Scenario.is_valid, sc)          # bounds in numpy, then pybullet
-    sc.obstacle_distance = lambda q, cap: cert.signed_distances(as_batch(q, sc.dim), cap)
-    sc._motion = cert
+    sc.obstacle_distance = lambda q, cap: sc.motion_certifier.signed_distances(as_batch(q, sc.dim), cap)
     try:
         yield
     finally:
         for name in ("collision_free", "is_valid", "obstacle_distance"):
             del sc.__dict__[name]
-        sc._motion = saved
 
 
 def per_state(fn, q, repeat=1):
@@ -66,7 +47,7 @@ def per_state(fn, q, repeat=1):
 
 
 def verdicts(sc, n, rng):
-    q = rng.uniform(sc.bounds[:, 0], sc.bounds[:, 1], (n, 6))
+    q = rng.uniform(sc.bounds[:, 0], sc.bounds[:, 1], (n, sc.dim))
     fast = np.concatenate([sc.is_valid(q[i:i + 5000]) for i in tqdm(range(0, n, 5000), desc="fast", leave=False)])
     exact = np.concatenate([sc.collision_free_exact(q[i:i + 5000])
                             for i in tqdm(range(0, n, 5000), desc="pybullet", leave=False)])
@@ -75,69 +56,38 @@ def verdicts(sc, n, rng):
           f"(band share {np.mean(codes == 2):.2%}, free {exact.mean():.1%})")
     m = min(n, 20000)
     d_exact = sc.motion_certifier.signed_distances(q[:m], 0.05)
-    d_sph = np.minimum(sc.spheres.distances(q[:m], 0.05).min(axis=1), 0.05)
+    values, sharp = collision.distances_batch(q[:m], 0.05, 0.05, *sc.spheres.buffers)
+    nearest = np.argmin(values[:, :2], axis=1)
+    d_sph = np.minimum(values[np.arange(m), nearest], 0.05)
+    boxes = sharp[np.arange(m), nearest].astype(bool)          # the model's nearest pair: a box link and a box
     free = d_exact > 0
     below = free & (d_exact < 0.05 - 2e-5)      # pybullet answers cap − 10 µm where boxes are near
-    slack = (d_exact - d_sph)[below]
+    slack = d_exact - d_sph
+    allowed = np.where(boxes, motion.PYBULLET_ABOVE, motion.ROUNDING_ABOVE + motion.ROUNDING_RELATIVE * np.maximum(d_sph, 0))
     print(f"  sphere distance above pybullet's on {int((d_sph[below] > d_exact[below] + 1e-12).sum())} of {int(below.sum())} "
-          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack) * 1000:.3f} mm, "
-          f"pybullet above it by at most {slack.max() * 1000:.3f} mm; "
+          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack[below]) * 1000:.3f} mm; "
+          f"pybullet above it by at most {slack[below & ~boxes].max(initial=0) * 1000:.3f} mm, where the nearest pair is a "
+          f"box link and a box ({int((below & boxes).sum())} states) {slack[below & boxes].max(initial=0) * 1000:.3f} mm; "
+          f"beyond the certifier's allowance on {int((slack > allowed)[below].sum())} states; "
           f"sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
 
 
-def timing_is_valid(sc, cls, rng):
-    q = rng.uniform(sc.bounds[:, 0], sc.bounds[:, 1], (2000, 6))
-    new_b = per_state(sc.is_valid, q, 5)
-    new_1 = per_state(lambda x: [sc.is_valid(s[None]) for s in x], q)
-    with former(sc, cls):
-        old_b = per_state(sc.is_valid, q)
-        old_1 = per_state(lambda x: [sc.is_valid(s[None]) for s in x], q[:500])
-    print(f"  is_valid batched: {old_b * 1e6:.1f} → {new_b * 1e6:.2f} µs/state ({old_b / new_b:.0f}×); "
+def timing_is_valid(sc, rng, rounds: int = 3):
+    """Per state, the best of ``rounds`` alternations (a shared machine's load varies)."""
+    q = rng.uniform(sc.bounds[:, 0], sc.bounds[:, 1], (2000, sc.dim))
+    times = {"new_b": [], "new_1": [], "old_b": [], "old_1": []}
+    for _ in range(rounds):
+        times["new_b"].append(per_state(sc.is_valid, q, 5))
+        times["new_1"].append(per_state(lambda x: [sc.is_valid(s[None]) for s in x], q))
+        with former(sc):
+            times["old_b"].append(per_state(sc.is_valid, q[:500]))
+            times["old_1"].append(per_state(lambda x: [sc.is_valid(s[None]) for s in x], q[:500]))
+    new_b, new_1, old_b, old_1 = (min(times[k]) for k in ("new_b", "new_1", "old_b", "old_1"))
+    print(f"  is_valid batched: pybullet {old_b * 1e6:.1f} → {new_b * 1e6:.2f} µs/state ({old_b / new_b:.0f}×); "
           f"one at a time: {old_1 * 1e6:.1f} → {new_1 * 1e6:.2f} µs ({old_1 / new_1:.0f}×)")
 
 
-def timing_judge(sc, cls, n):
-    cases = [(q, sc.reference_path(q)) for q in sc.queries("test")[:n]]
-    cases = [(q, p) for q, p in cases if p is not None]
-
-    def judge():
-        out, times = [], []
-        for q, p in cases:
-            sc.motion_certifier.forget()
-            t = time.perf_counter()
-            out.append(validate(sc, q, p).status)
-            times.append(time.perf_counter() - t)
-        return out, statistics.median(times)
-
-    new_v, new_t = judge()
-    with former(sc, cls):
-        old_v, old_t = judge()
-    print(f"  judge per path ({len(cases)} reference paths): {old_t * 1e3:.1f} → {new_t * 1e3:.2f} ms "
-          f"({old_t / new_t:.0f}×); same verdicts: {new_v == old_v}")
-
-
-def timing_planner(sc, cls, planner_id, params, n, budget, label):
-    def run():
-        planner = make_planner(planner_id, **params)
-        planner.setup(sc, seed=0)
-        times, ok = [], 0
-        for i, q in enumerate(sc.queries("test")[:n]):
-            sc.motion_certifier.forget()
-            t = time.perf_counter()
-            res = planner.solve(q.with_seed(i), Budget(time_s=budget))
-            elapsed = time.perf_counter() - t
-            times.append(res.extras.get("first_solution_s", elapsed) if res.waypoints is not None else elapsed)
-            ok += validate(sc, q.with_seed(i), res.waypoints, res.claimed_solved).status == "success"
-        return statistics.median(times), ok
-
-    new_t, new_ok = run()
-    with former(sc, cls):
-        old_t, old_ok = run()
-    print(f"  {label}: median {old_t * 1e3:.0f} → {new_t * 1e3:.1f} ms ({old_t / new_t:.1f}×); "
-          f"valid {old_ok} → {new_ok} of {n}")
-
-
-def timing_cntfields(sc, cls):
+def timing_cntfields(sc):
     from cmpbench.planners.cntfields.config import CNTFieldsConfig
     from cmpbench.planners.cntfields.data import generate
 
@@ -149,7 +99,7 @@ def timing_cntfields(sc, cls):
         return time.perf_counter() - t
 
     new_t = run()
-    with former(sc, cls):
+    with former(sc):
         old_t = run()
     print(f"  C-NTFields data generation (300 samples, 2000 pairs): {old_t:.1f} → {new_t:.2f} s ({old_t / new_t:.1f}×)")
 
@@ -157,27 +107,19 @@ def timing_cntfields(sc, cls):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=100_000)
-    parser.add_argument("--queries", type=int, default=10)
-    parser.add_argument("--skip-planners", action="store_true")
+    parser.add_argument("--skip-cntfields", action="store_true")
     parser.add_argument("--scenario", nargs="*", default=["cup-v1", "door-v1"])
     args = parser.parse_args()
     torch.set_num_threads(1)
-    cls = former_certifier_class()
     for sid in args.scenario:
         sc = make_scenario(sid)
         print(sid)
         rng = np.random.default_rng(0)
         if args.states:
             verdicts(sc, args.states, rng)
-        timing_is_valid(sc, cls, rng)
-        timing_judge(sc, cls, min(args.queries, 5))
-        if not args.skip_planners:
-            timing_planner(sc, cls, "cbirrt", {"shortcut_iterations": 0}, args.queries, 10.0,
-                           "cbirrt[shortcut_iterations=0] first solution")
-            if sid == "cup-v1":
-                timing_planner(sc, cls, "ompl-rrtconnect", {"space": "atlas"}, args.queries, 10.0,
-                               "OMPL atlas RRT-Connect solve")
-            timing_cntfields(sc, cls)
+        timing_is_valid(sc, rng)
+        if not args.skip_cntfields:
+            timing_cntfields(sc)
 
 
 if __name__ == "__main__":

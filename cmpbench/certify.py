@@ -32,6 +32,12 @@ Evaluate = Callable[[np.ndarray], tuple[list[str], np.ndarray]]
 Proven = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
+def uncertifiable(max_depth: int, max_pieces: int) -> str:
+    """The verdict on a segment still unproven at the caps."""
+    return (f"could not be certified within {max_depth} bisections or {max_pieces} pieces "
+            "(it grazes an obstacle or the tolerance)")
+
+
 def certify_by_bisection(a: np.ndarray, b: np.ndarray, evaluate: Evaluate, proven: Proven, *,
                          initial_step: float, step_norm: Callable[[np.ndarray], np.ndarray] | None = None,
                          max_depth: int = MAX_DEPTH, max_pieces: int = MAX_PIECES) -> list[str]:
@@ -69,8 +75,7 @@ def certify_by_bisection(a: np.ndarray, b: np.ndarray, evaluate: Evaluate, prove
             break
         stuck = (np.bincount(p_seg, minlength=n_seg) > max_pieces // 2)[p_seg] | (depth == max_depth)
         for s in np.unique(p_seg[stuck]):
-            verdict[s] = (f"could not be certified within {max_depth} bisections or {max_pieces} pieces "
-                          "(it grazes an obstacle or the tolerance)")
+            verdict[s] = uncertifiable(max_depth, max_pieces)
         p_seg, t0, t1, v0, v1 = p_seg[~stuck], t0[~stuck], t1[~stuck], v0[~stuck], v1[~stuck]
         if not len(p_seg):
             break

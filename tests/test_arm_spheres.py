@@ -77,10 +77,10 @@ def test_the_simplex_step_ignores_unused_scratch_rows():
     """GJK's nearest point on a segment must not read the scratch rows of edges the face does
     not have: with NaN left there (what an unset buffer may hold) the edge's interior point was
     discarded for a vertex, and the same state was judged differently from run to run."""
-    from cmpbench.scenarios.arm.collision import _closest_on_simplex
+    from cmpbench.scenarios.arm.gjk import closest_on_simplex
 
     w = np.zeros((4, 3))
     w[0], w[1] = (1.0, -1.0, 0.0), (1.0, 1.0, 0.0)
     tmp, e = np.zeros(4), np.full((3, 4), np.nan)
-    assert _closest_on_simplex(w, 2, tmp, e) == 2
+    assert closest_on_simplex(w, 2, tmp, e) == 2
     assert tmp.tolist() == [1.0, 0.0, 0.0, 1.0]

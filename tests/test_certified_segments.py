@@ -185,12 +185,15 @@ def test_arm_verdicts_do_not_depend_on_the_states_checked_before(cup):
     assert cup.certify_segments(a[None], b[None]) == make_scenario("cup-v1").certify_segments(a[None], b[None])
 
 
-def test_arm_state_cache_survives_evicting_this_calls_own_hits(cup, monkeypatch):
+def test_arm_pybullet_answers_are_kept_and_a_small_cache_changes_no_verdict(cup, monkeypatch):
     import cmpbench.scenarios.arm.motion as motion
 
-    monkeypatch.setattr(motion, "CACHE_SIZE", 8)
+    q = np.linspace(_NEAR_A, _NEAR_B, 9)
     certifier = motion.MotionCertifier(cup)
-    q = np.linspace(_NEAR_A, _NEAR_B, 20)
-    certifier.evaluate(q[:8])
-    reasons, values = certifier.evaluate(np.concatenate([q[:3], q[10:20]]))   # 3 hits, 10 misses
-    assert len(reasons) == 13 and np.isfinite(values[:, certifier.sphere]).all()   # the sphere bound (pybullet's is lazy)
+    first = certifier.certify(q[:-1], q[1:])
+    asked = certifier.calls["exact_bounds"]
+    assert asked > 0                 # 0.13-0.73 mm from a board: only pybullet's bounds prove some pieces
+    assert certifier.certify(q[:-1], q[1:]) == first and certifier.calls["exact_bounds"] == asked   # kept
+    monkeypatch.setattr(motion, "CACHE_SIZE", 2)
+    small = motion.MotionCertifier(cup)
+    assert small.certify(q[:-1], q[1:]) == first and len(small._exact) <= 2

@@ -104,3 +104,20 @@ def test_single_state_rows_equal_batched_rows(door):
     batch_f, batch_j = door.constraint(q), door.constraint_jacobian(q)
     for x, f, j in zip(q, batch_f, batch_j):      # OMPL's per-state calls take a separate scalar path
         assert np.abs(door.constraint(x) - f).max() < 1e-12 and np.abs(door.constraint_jacobian(x) - j).max() < 1e-12
+
+
+def test_compiled_certified_distance_is_d_m_or_a_bound_that_proves_the_tolerance(door):
+    """The motion check's compiled d_M: the closed-form bound where it proves the tolerance (then
+    ≥ d_M and ≤ tolerance), the exact minimisation over the arc elsewhere (then = d_M)."""
+    from cmpbench.scenarios.arm import task_kernels
+
+    rng = np.random.default_rng(10)
+    q = np.concatenate([door.arc[::8] + rng.normal(scale=s, size=(20, 6)) for s in (1e-3, 1e-2, 0.1)])
+    tips = door.kin.frames(q)[2]
+    exact = door.task.distance(tips)
+    task = door.task
+    got = np.array([task_kernels.distance(task.kind, task.params, door.kin.packed, x, t, door.tolerance)
+                    for x, t in zip(q, tips)])
+    same = np.abs(got - exact) <= 1e-12
+    assert (same | ((got >= exact) & (got <= door.tolerance))).all()
+    assert (got - exact > 1e-9).sum() >= 10 and same.sum() >= 10          # both branches are exercised

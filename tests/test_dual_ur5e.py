@@ -90,9 +90,7 @@ def test_d_m_is_the_residual_norm_and_its_motion_bound_holds(dual):
     for x in q:
         step = rng.normal(size=(50, 12)) * 0.02
         moved = np.abs(dual.manifold_distance(x + step) - dual.manifold_distance(x[None]))
-        _, values = cert.evaluate(np.stack([x, x]))
-        tip_r = cert._piece_radii(np.abs(step), np.repeat(values[:1], 50, 0), np.repeat(values[:1], 50, 0))[1]
-        turn, move = cert._tip_motion(np.abs(step), tip_r)
+        turn, move, _ = cert.tip_motion(np.repeat(x[None], 50, 0), x + step)
         assert (moved <= dual.task.motion_bound(turn, move) + 1e-12).all()
 
 

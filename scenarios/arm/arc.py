@@ -26,7 +26,7 @@ import torch
 
 from cmpbench.scenarios.arm import so3
 from cmpbench.scenarios.arm.kinematics import frames, moves
-from cmpbench.scenarios.arm.task import TaskConstraint, newton_step
+from cmpbench.scenarios.arm.task import POSE_ON_ARC, TaskConstraint
 
 _TWO_PI = 2.0 * math.pi
 
@@ -35,7 +35,7 @@ _TWO_PI = 2.0 * math.pi
 def _rows(params, chain, q, f, jac, with_jacobian):
     """``F`` into ``f [5]`` and, if ``with_jacobian``, ``∂F/∂q`` into ``jac [5, J]``; returns
     whether a root here is a true one (``θ(q)`` within ``[0, θ_max]``). ``params``:
-    ``[hinge_x, hinge_y, φ₀, radius, z, θ_max, R₀ (9, row-major)]``."""
+    ``[hinge_x, hinge_y, φ₀, radius, z, θ_max, R₀ (9, row-major), offset (2), ℓ]``."""
     n_j = q.shape[0]
     origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((chain.shape[0] - n_j, 4, 4))
     frames(q, chain, origins, axes, tips)
@@ -75,32 +75,57 @@ def _rows(params, chain, q, f, jac, with_jacobian):
 
 
 @numba.njit(cache=True)
-def _one(params, chain, q, k, with_jacobian):
-    f, jac = np.empty(k), np.zeros((k, q.shape[0]))
-    _rows(params, chain, q, f, jac, with_jacobian)
-    return f, jac
+def _pose_error(params, t, theta):
+    """Position error (m) and rotation angle (rad) between the tip frame ``t`` and ``H(θ)``."""
+    c, s = math.cos(theta), math.sin(theta)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    h_rot = rz @ params[6:15].reshape(3, 3)
+    hx = params[0] + (c * params[15] - s * params[16])
+    hy = params[1] + (s * params[15] + c * params[16])
+    dx, dy, dz = t[0, 3] - hx, t[1, 3] - hy, t[2, 3] - params[4]
+    return math.sqrt(dx * dx + dy * dy + dz * dz), so3.angle_of(h_rot.T @ np.ascontiguousarray(t[:3, :3]))
 
 
 @numba.njit(cache=True)
-def _batch(params, chain, qs, k, with_jacobian):
-    n = qs.shape[0]
-    f, jac = np.empty((n, k)), np.zeros((n, k, qs.shape[1]))
-    for i in range(n):
-        _rows(params, chain, qs[i], f[i], jac[i], with_jacobian)
-    return f, jac
+def _cost(params, t, theta):
+    pos, ang = _pose_error(params, t, theta)
+    return pos ** 2 + (params[17] * ang) ** 2
 
 
 @numba.njit(cache=True)
-def _project(params, chain, q0, lo, hi, k, tol, max_iter):
-    q = np.minimum(np.maximum(q0.copy(), lo), hi)
-    f, jac = np.empty(k), np.empty((k, q.shape[0]))
-    for _ in range(max_iter):
-        true_root = _rows(params, chain, q, f, jac, True)
-        if f @ f < tol * tol:
-            return q, true_root
-        newton_step(q, f, jac, lo, hi)
-    true_root = _rows(params, chain, q, f, jac, False)
-    return q, (f @ f < tol * tol) and true_root
+def _nearest_angle(params, t):
+    """θ* ∈ [0, θ_max] minimising the pose distance to the tip frame ``t`` (a grid of 33, then 40
+    golden-section steps; :meth:`PoseOnArc.nearest_angle` on one frame)."""
+    theta_max = params[5]
+    step = theta_max / 32
+    best, best_cost = 0.0, np.inf
+    for i in range(33):
+        theta = i * step if i < 32 else theta_max
+        cost = _cost(params, t, theta)
+        if cost < best_cost:
+            best, best_cost = theta, cost
+    lo, hi = min(max(best - step, 0.0), theta_max), min(max(best + step, 0.0), theta_max)
+    g = (math.sqrt(5) - 1) / 2
+    for _ in range(40):
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        if _cost(params, t, a) < _cost(params, t, b):
+            hi = b
+        else:
+            lo = a
+    return (lo + hi) / 2
+
+
+@numba.njit(cache=True)
+def _distance(params, tips, f, tol):
+    """The certified ``d_M`` at one state (``f``: its ``F``): the closed-form bound of the module
+    docstring where it proves ``tol``, the exact minimisation elsewhere."""
+    t = tips[0]
+    bound = math.sqrt(f[0] ** 2 + f[1] ** 2 + (params[17] * math.sqrt(f[2] ** 2 + f[3] ** 2 + f[4] ** 2)) ** 2)
+    theta = (math.atan2(t[1, 3] - params[1], t[0, 3] - params[0]) - params[2] + math.pi) % _TWO_PI - math.pi
+    if 0.0 <= theta <= params[5] and bound <= tol:
+        return bound
+    pos, ang = _pose_error(params, t, _nearest_angle(params, t))
+    return math.sqrt(pos ** 2 + (params[17] * ang) ** 2)
 
 
 class PoseOnArc(TaskConstraint):
@@ -109,7 +134,7 @@ class PoseOnArc(TaskConstraint):
     ``lever`` (m) weights the rotation error in ``d_M``."""
 
     rows = 5
-    _one, _batch, _project = staticmethod(_one), staticmethod(_batch), staticmethod(_project)
+    kind = POSE_ON_ARC
 
     def __init__(self, tip: str, hinge, offset, z: float, R0, theta_max: float, lever: float) -> None:
         self.tips = (tip,)
@@ -117,7 +142,9 @@ class PoseOnArc(TaskConstraint):
         self.z, self.R0, self.theta_max, self.lever = float(z), np.asarray(R0, float), float(theta_max), float(lever)
         self.radius = float(np.linalg.norm(self.offset))
         self.phi0 = float(np.arctan2(self.offset[1], self.offset[0]))
-        self.params = np.concatenate([self.hinge, [self.phi0, self.radius, self.z, self.theta_max], self.R0.reshape(9)])
+        self.params = np.concatenate([self.hinge, [self.phi0, self.radius, self.z, self.theta_max], self.R0.reshape(9),
+                                      self.offset, [self.lever]])
+        self.motion_coefficients = np.array([[1.0, 0.0], [0.0, self.lever]])     # hypot(move, ℓ · turn)
 
     def angle(self, p: np.ndarray) -> np.ndarray:
         """θ implied by tip positions ``[N, 3]`` (unclamped, wrapped to [−π, π))."""
@@ -170,15 +197,3 @@ class PoseOnArc(TaskConstraint):
         pos2 = ((t[:, :3, 3] - h[:, :3, 3]) ** 2).sum(1)
         return torch.sqrt(pos2 + (self.lever * ang) ** 2 + 1e-30)
 
-    def certified_distance(self, tips: np.ndarray, f: np.ndarray, tolerance: float) -> np.ndarray:
-        """The closed-form bound of the module docstring where it proves ``tolerance``, the exact
-        minimisation elsewhere."""
-        bound = np.sqrt(f[:, 0] ** 2 + f[:, 1] ** 2 + (self.lever * np.linalg.norm(f[:, 2:], axis=1)) ** 2)
-        theta = self.angle(tips[:, 0, :3, 3])
-        exact = ~((theta >= 0) & (theta <= self.theta_max) & (bound <= tolerance))
-        if exact.any():
-            bound[exact] = self.distance(tips[exact])
-        return bound
-
-    def motion_bound(self, turn: np.ndarray, move: np.ndarray) -> np.ndarray:
-        return np.hypot(move[:, 0], self.lever * turn[:, 0])

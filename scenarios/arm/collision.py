@@ -1,5 +1,7 @@
 """A compiled, conservative model of an arm and its scene, the fast path of every collision
-query (numba; a few microseconds per state).
+query (numba; about a microsecond per free state far from contact): its kernels. The model's
+arrays are built by :class:`cmpbench.scenarios.arm.sphere_model.SphereModel` and handed over in two
+flat buffers (:mod:`cmpbench.scenarios.arm.packed`).
 
 Each geometry link carries *outer* spheres whose union contains the surface of its collision
 shape as pybullet collides it, and *inner* spheres inside it (:mod:`cmpbench.scenarios.arm.spheres`
@@ -10,20 +12,27 @@ angle of the tool centre point about it, clamped to ``[0, θ_max]``. Forward kin
 link frames runs in the same kernel (:class:`cmpbench.scenarios.arm.chain.Chain`).
 
 Per state and per checked pair (a link and an obstacle, or one of the self-collision pairs the
-exact checker tests):
+exact checker tests), cheapest first:
 
 * the link's bounding ball, then its ``COARSE`` balls (each holding a run of outer spheres),
   miss the other side, and neither holds the other ⇒ the pair is free;
 * one of its largest inner spheres overlaps the other side by more than ``DEPTH`` ⇒ it collides;
-* otherwise an exact test decides: Gilbert–Johnson–Keerthi on the cores (Gilbert, Johnson &
-  Keerthi, IEEE J. Robotics and Automation 1988) brackets their distance; pybullet's shapes
-  touch when it is at most twice the margin, and between two boxes Bullet's contact test takes
-  the boxes sharp, so there the sharp boxes' distance decides freedom. A pair within ``EPS`` of
-  contact is in the *band* and the state is left to the exact checker.
+* the outer spheres of every run whose coarse ball is near miss the other side (and neither
+  holds the other) ⇒ free; an inner sphere of a run near the other side overlaps it by more than
+  ``DEPTH`` ⇒ it collides (each run's spheres are placed in the world only when a test needs them);
+* otherwise, once every pair has had these tests (so a state colliding somewhere stops before
+  any exact test), an exact test decides: Gilbert–Johnson–Keerthi on the cores
+  (:mod:`cmpbench.scenarios.arm.gjk`) brackets their distance; pybullet's shapes touch when it is at
+  most twice the margin, and between two boxes Bullet's contact test takes the boxes sharp, so
+  there the sharp boxes' distance decides freedom. A pair within ``EPS`` of contact is in the
+  *band* and the state is left to the exact checker.
 
 So ``classify`` never contradicts the exact checker, and hardly any state needs it.
 ``distances`` is the exact test's lower bound less ``SLACK``: below the exact checker's distance
-wherever that is ≥ 0, ≤ 0 where the shapes touch.
+wherever that is ≥ 0, ≤ 0 where the shapes touch. It visits the pairs in a fixed order, each
+against the least distance found so far in its slot (a sphere bound that proves a pair farther
+than that, with room for ``SLACK`` and ``DISTANCE_TOL``, spares its exact test), so the value is
+the minimum over the pairs' exact tests whatever the sphere levels spare.
 """
 from __future__ import annotations
 
@@ -31,6 +40,9 @@ import math
 
 import numba
 import numpy as np
+
+from cmpbench.scenarios.arm import packed
+from cmpbench.scenarios.arm.gjk import gjk
 
 FREE, COLLIDING, BAND, OUT_OF_BOUNDS = 0, 1, 2, 3
 #: Coarse balls per link: its outer spheres, ordered along its long axis, in this many runs, each
@@ -58,6 +70,23 @@ _HALF = np.concatenate([np.eye(3), np.stack([np.sqrt(1 - (1 - (2 * np.arange(64)
                                              * np.sin(np.pi * (1 + 5 ** 0.5) * (np.arange(64) + 0.5)),
                                              1 - (2 * np.arange(64) + 1) / 64], axis=1)])
 DIRECTIONS = np.ascontiguousarray(np.concatenate([_HALF, -_HALF]))
+#: The model's arrays, in the order :class:`~cmpbench.scenarios.arm.sphere_model.SphereModel` packs them.
+FIELDS = ("jparent", "jorigin", "jaxis", "lparent", "loffset", "lbound", "coarse", "deep", "centroid", "boxes",
+          "box_mask", "hinged", "hinged_mask", "pairs", "hverts", "hstart", "nstart", "nbr", "seeds", "cube", "lbox",
+          "dirs", "hsup", "hout", "osph", "orun", "isph", "irun", "ibound", "lslot", "margin", "n_slots")
+
+
+@numba.njit(cache=True)
+def unpack(fb, ib):
+    """The model's arrays (:data:`FIELDS`) as views of its two buffers."""
+    return (packed.i1(fb, ib, 0), packed.f3(fb, ib, 1), packed.f2(fb, ib, 2), packed.i1(fb, ib, 3),
+            packed.f3(fb, ib, 4), packed.f2(fb, ib, 5), packed.f3(fb, ib, 6), packed.f3(fb, ib, 7),
+            packed.f2(fb, ib, 8), packed.f2(fb, ib, 9), packed.i2(fb, ib, 10), packed.f2(fb, ib, 11),
+            packed.i2(fb, ib, 12), packed.i2(fb, ib, 13), packed.f2(fb, ib, 14), packed.i1(fb, ib, 15),
+            packed.i1(fb, ib, 16), packed.i1(fb, ib, 17), packed.i3(fb, ib, 18), packed.f3(fb, ib, 19),
+            packed.i1(fb, ib, 20), packed.f2(fb, ib, 21), packed.f2(fb, ib, 22), packed.f1(fb, ib, 23),
+            packed.f2(fb, ib, 24), packed.i3(fb, ib, 25), packed.f2(fb, ib, 26), packed.i3(fb, ib, 27),
+            packed.f3(fb, ib, 28), packed.i1(fb, ib, 29), packed.scalar(fb, ib, 30), int(packed.scalar(fb, ib, 31)))
 
 
 @numba.njit(cache=True)
@@ -122,13 +151,17 @@ def _box_sd(p, box):
 
 
 @numba.njit(cache=True)
-def _outside_hull(p, rot, pos, link, dirs, hsup):
+def _outside_hull(p, rot, pos, link, dirs, hsup, hout):
     """Whether the point ``p`` (world; the first three entries) is outside the link's outer
     polytope ``{x : g·x ≤ h(g)}`` over the directions ``dirs`` (``hsup`` = the hull's supports),
-    which holds the hull. A link with no hull data is never proven outside."""
+    which holds the hull. A link with no hull data is never proven outside. A point farther from
+    the link's origin than ``hout[link]`` (the polytope's circumradius bound) is outside without
+    the directions: some direction lies within the set's covering angle of it."""
     if hsup.shape[1] == 0 or hsup[link, 0] == -np.inf:
         return False
     dx, dy, dz = p[0] - pos[link, 0], p[1] - pos[link, 1], p[2] - pos[link, 2]
+    if dx * dx + dy * dy + dz * dz > hout[link] * hout[link]:
+        return True
     lx = rot[link, 0, 0] * dx + rot[link, 1, 0] * dy + rot[link, 2, 0] * dz
     ly = rot[link, 0, 1] * dx + rot[link, 1, 1] * dy + rot[link, 2, 1] * dz
     lz = rot[link, 0, 2] * dx + rot[link, 1, 2] * dy + rot[link, 2, 2] * dz
@@ -157,175 +190,61 @@ def _hinged_box(hinged, h, rot, pos, box):
     box[12], box[13], box[14] = p[7], p[8], p[9]
 
 
-@numba.njit(cache=True)
-def _support_link(rot, pos, link, verts, nstart, nbr, seeds, cube, sharp, start, dx, dy, dz, out):
-    """The vertex of the link's core farthest along the world direction ``d`` (written to
-    ``out``, world), by hill climbing on the hull's edge graph from vertex ``start`` (< 0: from
-    ``seeds``, per octant and main axis of the direction): a linear
-    function on a convex polytope has no local maximum on its graph that is not global, so the
-    walk ends at the maximum. ``sharp``: the core grown by the link's ``cube`` (a box link's
-    margin along its axes: the sharp box). Returns the vertex (the next call's start)."""
-    lx = rot[link, 0, 0] * dx + rot[link, 1, 0] * dy + rot[link, 2, 0] * dz
-    ly = rot[link, 0, 1] * dx + rot[link, 1, 1] * dy + rot[link, 2, 1] * dz
-    lz = rot[link, 0, 2] * dx + rot[link, 1, 2] * dy + rot[link, 2, 2] * dz
-    v = start
-    if v < 0:                  # start at the vertex precomputed for the direction's octant and main axis
-        axis = 0 if abs(lx) >= abs(ly) and abs(lx) >= abs(lz) else (1 if abs(ly) >= abs(lz) else 2)
-        v = seeds[link, (lx < 0.0) * 4 + (ly < 0.0) * 2 + (lz < 0.0), axis]
-    best = lx * verts[v, 0] + ly * verts[v, 1] + lz * verts[v, 2]
-    moved = True
-    while moved:
-        moved = False
-        for k in range(nstart[v], nstart[v + 1]):
-            u = nbr[k]
-            t = lx * verts[u, 0] + ly * verts[u, 1] + lz * verts[u, 2]
-            if t > best:
-                best, v, moved = t, u, True
-    x, y, z = verts[v, 0], verts[v, 1], verts[v, 2]
-    if sharp:
-        for k in range(3):
-            sgn = 1.0 if lx * cube[link, k, 0] + ly * cube[link, k, 1] + lz * cube[link, k, 2] >= 0.0 else -1.0
-            x, y, z = x + sgn * cube[link, k, 0], y + sgn * cube[link, k, 1], z + sgn * cube[link, k, 2]
-    for k in range(3):
-        out[k] = rot[link, k, 0] * x + rot[link, k, 1] * y + rot[link, k, 2] * z + pos[link, k]
-    return v
+def scratch_arrays(n_links: int, n_boxes: int, n_hinged: int, n_pairs: int, n_outer: int, n_inner: int,
+                   n_slots: int) -> list[np.ndarray]:
+    """The arrays a kernel over the model writes, for :func:`cmpbench.scenarios.arm.packed.pack`:
+    kept by the model and reused by every call (a one-state call would otherwise spend as long
+    allocating them as checking the state). Kernels hold the GIL, so calls never overlap."""
+    n_c = COARSE
+    return [np.zeros((n_links, 3, 3)), np.zeros((n_links, 3)), np.zeros((n_links, 3)), np.zeros((n_links, n_c, 3)),
+            np.zeros((n_links, n_c, 3)), np.zeros((n_links, 3)), np.zeros((max(n_boxes + n_hinged, 1), 15)),
+            np.zeros((10, 4)), np.zeros((max(n_outer, 1), 3)), np.zeros((max(n_inner, 1), 3)),
+            np.zeros((n_links, n_c), np.int64), np.zeros((n_links, n_c), np.int64), np.zeros(1, np.int64),
+            np.zeros((n_links * (n_boxes + n_hinged) + n_pairs, 2), np.int64), np.zeros(n_slots),
+            np.zeros(n_slots, np.int64), np.zeros(3)]
 
 
 @numba.njit(cache=True)
-def _support_box(box, margin, dx, dy, dz, out):
-    """The corner of the box's core (half extents less ``margin``) farthest along ``d``."""
-    out[0], out[1], out[2] = box[0], box[1], box[2]
-    for k in range(3):
-        ax, ay, az = box[3 + k], box[6 + k], box[9 + k]
-        h = box[12 + k] - margin
-        if ax * dx + ay * dy + az * dz < 0.0:
-            h = -h
-        out[0] += h * ax
-        out[1] += h * ay
-        out[2] += h * az
+def scratch(sf, si, boxes):
+    """Views of the scratch buffers (:func:`scratch_arrays`), the exact test's zeroed and the
+    static boxes in place, so a call's verdicts never depend on the calls before it. The sphere
+    runs' world positions are read only after a state has placed them: a run's stamp equals the
+    state's tick then (the tick grows with every state, so the stamps never need resetting)."""
+    w = (packed.f3(sf, si, 0), packed.f2(sf, si, 1), packed.f2(sf, si, 2), packed.f3(sf, si, 3),
+         packed.f3(sf, si, 4), packed.f2(sf, si, 5), packed.f2(sf, si, 6), packed.f2(sf, si, 7),
+         packed.f2(sf, si, 8), packed.f2(sf, si, 9), packed.i2(sf, si, 10), packed.i2(sf, si, 11),
+         packed.i1(sf, si, 12), packed.i2(sf, si, 13), packed.f1(sf, si, 14), packed.i1(sf, si, 15),
+         packed.f1(sf, si, 16))
+    w[7][:] = 0.0
+    w[6][:boxes.shape[0]] = boxes
+    return w
 
 
 @numba.njit(cache=True)
-def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):
-    return a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+def _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
+           rot, pos, bc, wc, wd, wcent, allb, tick):
+    """Pose the links and the hinged boxes at ``q``, and the balls every test starts from."""
+    _poses(q, jparent, jorigin, jaxis, lparent, loffset, rot, pos)
+    for link in range(lparent.shape[0]):
+        _world(rot, pos, link, lbound[link], bc[link])
+        _world(rot, pos, link, centroid[link], wcent[link])
+        for c in range(coarse.shape[1]):
+            _world(rot, pos, link, coarse[link, c], wc[link, c])
+            _world(rot, pos, link, deep[link, c], wd[link, c])
+    for h in range(hinged.shape[0]):
+        _hinged_box(hinged, h, rot, pos, allb[boxes.shape[0] + h])
+    tick[0] += 1
 
 
 @numba.njit(cache=True)
-def _closest_on_simplex(w, n, tmp, e):
-    """Reduce the simplex ``w[:n]`` to the smallest face holding its point nearest the origin
-    (every face whose affine nearest point lies strictly inside it is a candidate; single points
-    always are, so the minimum over candidates is the nearest point of the simplex). Returns the
-    new size; the point and its squared norm are left in ``tmp``. ``e`` is scratch."""
-    best, best_mask = 1e300, 1
-    bx, by, bz = 0.0, 0.0, 0.0
-    for mask in range(1, 1 << n):
-        o, k = -1, 0
-        for i in range(n):
-            if mask & (1 << i):
-                if o < 0:
-                    o = i
-                else:
-                    e[k, 0], e[k, 1], e[k, 2] = w[i, 0] - w[o, 0], w[i, 1] - w[o, 1], w[i, 2] - w[o, 2]
-                    k += 1
-        cx, cy, cz = w[o, 0], w[o, 1], w[o, 2]
-        if k > 0:
-            # edges e_j from w[o]; the affine nearest point: (EᵀE) μ = −Eᵀ w[o]
-            g00 = e[0, 0] * e[0, 0] + e[0, 1] * e[0, 1] + e[0, 2] * e[0, 2]
-            r0 = -(e[0, 0] * cx + e[0, 1] * cy + e[0, 2] * cz)
-            m0 = m1 = m2 = 0.0
-            if k == 1:
-                if g00 <= 1e-30:
-                    continue
-                m0 = r0 / g00
-            else:
-                g01 = e[0, 0] * e[1, 0] + e[0, 1] * e[1, 1] + e[0, 2] * e[1, 2]
-                g11 = e[1, 0] * e[1, 0] + e[1, 1] * e[1, 1] + e[1, 2] * e[1, 2]
-                r1 = -(e[1, 0] * cx + e[1, 1] * cy + e[1, 2] * cz)
-                if k == 2:
-                    det = g00 * g11 - g01 * g01
-                    if det <= 1e-14 * g00 * g11 or det <= 1e-60:
-                        continue
-                    m0 = (r0 * g11 - g01 * r1) / det
-                    m1 = (g00 * r1 - g01 * r0) / det
-                else:
-                    g02 = e[0, 0] * e[2, 0] + e[0, 1] * e[2, 1] + e[0, 2] * e[2, 2]
-                    g12 = e[1, 0] * e[2, 0] + e[1, 1] * e[2, 1] + e[1, 2] * e[2, 2]
-                    g22 = e[2, 0] * e[2, 0] + e[2, 1] * e[2, 1] + e[2, 2] * e[2, 2]
-                    r2 = -(e[2, 0] * cx + e[2, 1] * cy + e[2, 2] * cz)
-                    det = _det3(g00, g01, g02, g01, g11, g12, g02, g12, g22)
-                    if det <= 1e-14 * g00 * g11 * g22 or det <= 1e-90:
-                        continue
-                    m0 = _det3(r0, g01, g02, r1, g11, g12, r2, g12, g22) / det
-                    m1 = _det3(g00, r0, g02, g01, r1, g12, g02, r2, g22) / det
-                    m2 = _det3(g00, g01, r0, g01, g11, r1, g02, g12, r2) / det
-            if m0 + m1 + m2 >= 1.0 or m0 <= 0.0 or (k > 1 and m1 <= 0.0) or (k > 2 and m2 <= 0.0):
-                continue
-            # only the face's own edges: the rows of ``e`` beyond ``k`` are stale or unset scratch,
-            # and 0 · NaN would discard the candidate (the same sums as before where they are finite)
-            dx, dy, dz = m0 * e[0, 0], m0 * e[0, 1], m0 * e[0, 2]
-            if k > 1:
-                dx, dy, dz = dx + m1 * e[1, 0], dy + m1 * e[1, 1], dz + m1 * e[1, 2]
-            if k > 2:
-                dx, dy, dz = dx + m2 * e[2, 0], dy + m2 * e[2, 1], dz + m2 * e[2, 2]
-            cx, cy, cz = cx + dx, cy + dy, cz + dz
-        nn = cx * cx + cy * cy + cz * cz
-        if nn < best:
-            best, best_mask, bx, by, bz = nn, mask, cx, cy, cz
-    k = 0
-    for i in range(n):
-        if best_mask & (1 << i):
-            w[k, 0], w[k, 1], w[k, 2] = w[i, 0], w[i, 1], w[i, 2]
-            k += 1
-    tmp[0], tmp[1], tmp[2], tmp[3] = bx, by, bz, best
-    return k
-
-
-@numba.njit(cache=True)
-def _gjk(rot, pos, a, b, box, verts, nstart, nbr, seeds, cube, sharp, margin, stop_below, stop_above, tol, scratch):
-    """Gilbert–Johnson–Keerthi distance between link ``a``'s core and link ``b``'s core (``b ≥
-    0``) or the core of ``box`` (``b < 0``): ``(lower, upper)`` bounds on it. ``upper`` is the
-    norm of a point of the Minkowski difference, ``lower`` the support bound ``v·w / ‖v‖`` (no
-    point of the difference is nearer the origin than the plane through its support ``w``
-    normal to ``v``); both are exact up to rounding. Stops once ``upper < stop_below``,
-    ``lower > stop_above`` or ``upper − lower ≤ tol``. ``sharp``: between the sharp boxes (a box
-    link's core grown by its cube, the whole box) instead. ``scratch``: ``[10, 4]``."""
-    w, e, tmp = scratch[0:4], scratch[4:7], scratch[7]
-    pa, pb = scratch[8], scratch[9]
-    # start along the centres' difference
-    cx, cy, cz = pos[a, 0] - (pos[b, 0] if b >= 0 else box[0]), pos[a, 1] - (pos[b, 1] if b >= 0 else box[1]), \
-        pos[a, 2] - (pos[b, 2] if b >= 0 else box[2])
-    if cx * cx + cy * cy + cz * cz < 1e-24:
-        cx = 1.0
-    n = 0
-    vx, vy, vz = cx, cy, cz
-    lower, upper = 0.0, 1e300
-    sa, sb = -1, -1
-    for it in range(128):
-        sa = _support_link(rot, pos, a, verts, nstart, nbr, seeds, cube, sharp, sa, -vx, -vy, -vz, pa)
-        if b >= 0:
-            sb = _support_link(rot, pos, b, verts, nstart, nbr, seeds, cube, sharp, sb, vx, vy, vz, pb)
-        else:
-            _support_box(box, 0.0 if sharp else margin, vx, vy, vz, pb)
-        wx, wy, wz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
-        vv = vx * vx + vy * vy + vz * vz
-        if n > 0:
-            vw = vx * wx + vy * wy + vz * wz
-            norm = math.sqrt(vv)
-            if vw / norm > lower:
-                lower = vw / norm
-            if lower > stop_above or upper - lower <= tol or vv - vw <= 1e-13 * vv:
-                break
-        w[n, 0], w[n, 1], w[n, 2] = wx, wy, wz
-        n = _closest_on_simplex(w, n + 1, tmp, e)
-        if tmp[3] >= vv and n > 0 and it > 0:       # no progress: converged up to rounding
-            break
-        vx, vy, vz = tmp[0], tmp[1], tmp[2]
-        upper = min(upper, math.sqrt(tmp[3]))
-        if n == 4 or tmp[3] < 1e-24:                 # the origin is in the difference: the cores meet
-            return 0.0, 0.0
-        if upper < stop_below or upper - lower <= tol:
-            break
-    return lower, upper
+def _run(link, c, sph, run, stamp, world, rot, pos, tick):
+    """The range of run ``c`` of the link's spheres, placed in the world once per state."""
+    s0, s1 = run[link, c, 0], run[link, c, 1]
+    if stamp[link, c] != tick:
+        for s in range(s0, s1):
+            _world(rot, pos, link, sph[s], world[s])
+        stamp[link, c] = tick
+    return s0, s1
 
 
 @numba.njit(cache=True)
@@ -348,299 +267,205 @@ def _near_pair(wc, coarse, a, b):
 
 
 @numba.njit(cache=True)
-def _state(q, mode, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
-           boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-           lslot, rot, pos, bc, wc, wd, wcent, allb, gs, bs, out):
-    """mode 0: return FREE / COLLIDING / BAND. mode 1: ``out[0]`` = a lower bound on the exact
-    checker's distance to the static boxes and between the pairs (capped at ``cap``), ``out[1]``
-    = to the hinged boxes (capped at ``cap_hinged``) and, with several slots (``bs``), ``out[2:]``
-    the bound of each slot: the static boxes' distance to the links of slot ``lslot[link]``,
-    then, last, the pairs'. With one slot the pairs and the boxes share it, so each pruning
-    limit is the least distance found so far. The rest are the model's arrays and per-batch scratch."""
-    n_l = lparent.shape[0]
-    _poses(q, jparent, jorigin, jaxis, lparent, loffset, rot, pos)
-    for link in range(n_l):
-        _world(rot, pos, link, lbound[link], bc[link])
-        _world(rot, pos, link, centroid[link], wcent[link])
-        for c in range(coarse.shape[1]):
-            _world(rot, pos, link, coarse[link, c], wc[link, c])
-            _world(rot, pos, link, deep[link, c], wd[link, c])
-    n_b, n_h = boxes.shape[0], hinged.shape[0]
-    for h in range(n_h):
-        _hinged_box(hinged, h, rot, pos, allb[n_b + h])
-    code = FREE
-    for k in range(bs.shape[0]):
-        bs[k] = cap
-    pair_slot = bs.shape[0] - 1
-    best1 = cap_hinged
-    contact = 2.0 * margin                   # core distance at which the grown shapes touch
-    for link in range(n_l):
+def _box_fine(link, box, limit, room, coarse, deep, dirs, hsup, hout, osph, orun, isph, irun, ibound,
+              rot, pos, wc, wd, wo, wi, ostamp, istamp, tick, centre):
+    """The sphere levels of a link against a box whose coarse balls did not clear it (called
+    rarely, so its many arguments cost little): FREE when the outer spheres of the near runs
+    prove the link farther than ``limit`` with ``room`` to spare (and the box is not inside the
+    link), COLLIDING when an inner sphere is ``DEPTH`` inside the box, else BAND (the exact test
+    decides)."""
+    for c in range(deep.shape[1]):                   # the largest inner spheres
+        if _box_sd(wd[link, c], box) - deep[link, c, 3] < -DEPTH:
+            return COLLIDING
+    clear = True
+    for c in range(coarse.shape[1]):
+        if _box_sd(wc[link, c], box) - coarse[link, c, 3] - room > limit:
+            continue
+        s0, s1 = _run(link, c, osph, orun, ostamp, wo, rot, pos, tick)
+        for s in range(s0, s1):
+            if _box_sd(wo[s], box) - osph[s, 3] - room <= limit:
+                clear = False
+                break
+        if not clear:
+            break
+    if clear and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
+        return FREE
+    for c in range(ibound.shape[1]):                 # inner spheres of the runs deep enough in the box
+        _world(rot, pos, link, ibound[link, c], centre)
+        if _box_sd(centre, box) - ibound[link, c, 3] >= -DEPTH:
+            continue
+        s0, s1 = _run(link, c, isph, irun, istamp, wi, rot, pos, tick)
+        for s in range(s0, s1):
+            if _box_sd(wi[s], box) - isph[s, 3] < -DEPTH:
+                return COLLIDING
+    return BAND
+
+
+@numba.njit(cache=True)
+def _pair_deep(wd, deep, a, b):
+    """Whether the two links' largest inner spheres overlap by more than ``DEPTH`` somewhere."""
+    for c in range(deep.shape[1]):
+        for e in range(deep.shape[1]):
+            if _gap(wd[a, c], deep[a, c, 3], wd[b, e], deep[b, e, 3]) < -DEPTH:
+                return True
+    return False
+
+
+@numba.njit(cache=True)
+def _classify(q, m, w):
+    """FREE, COLLIDING or BAND at ``q`` (the model ``m``, scratch ``w``)."""
+    (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
+     pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
+     margin, n_slots) = m
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, bsharp, centre = w
+    _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
+           rot, pos, bc, wc, wd, wcent, allb, tick)
+    t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
+    n = 0
+    for link in range(hstart.shape[0] - 1):
         if hstart[link] == hstart[link + 1]:
             continue
         for b in range(n_b + n_h):
             if (b < n_b and not box_mask[link, b]) or (b >= n_b and not hinged_mask[link, b - n_b]):
                 continue
             box = allb[b]
-            limit = 0.0 if mode == 0 else (bs[lslot[link]] if b < n_b else best1)
-            if _box_sd(bc[link], box) - lbound[link, 3] > limit:        # the ball holds the whole hull
+            if _box_sd(bc[link], box) - lbound[link, 3] > 0.0:       # the ball holds the whole hull
                 continue
-            if _near_box(wc, coarse, link, box) > limit and _outside_hull(box, rot, pos, link, dirs, hsup):
+            if _near_box(wc, coarse, link, box) > 0.0 and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
                 continue                     # the balls hold the surface, and the box is not inside the link
-            if mode == 1:
-                if lbox[link]:           # two boxes: the sharp boxes' distance is the smaller
-                    lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0,
-                                 limit + SLACK, DISTANCE_TOL, gs)
-                    lo += contact
-                else:
-                    lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
-                                 limit + contact + SLACK, DISTANCE_TOL, gs)
-                if b < n_b:
-                    bs[lslot[link]] = min(bs[lslot[link]], lo - contact - SLACK)
-                else:
-                    best1 = min(best1, lo - contact - SLACK)
-                continue
-            for c in range(deep.shape[1]):              # an inner sphere deep in the box
-                if _box_sd(wd[link, c], box) - deep[link, c, 3] < -DEPTH:
-                    return COLLIDING
-            lo, hi = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, contact - EPS, contact + EPS,
-                          0.5 * EPS, gs)
-            if hi < contact - EPS:
+            code = _box_fine(link, box, 0.0, 0.0, coarse, deep, dirs, hsup, hout, osph, orun, isph, irun, ibound,
+                             rot, pos, wc, wd, wo, wi, ostamp, istamp, t, centre)
+            if code == COLLIDING:
                 return COLLIDING
-            if lo <= contact + EPS:
-                code = BAND
-            elif lbox[link]:             # two boxes: Bullet's contacts take the sharp boxes
-                lo, _ = _gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0, EPS, 0.5 * EPS, gs)
-                if lo <= EPS:
-                    code = BAND
+            if code == BAND:
+                cand[n, 0], cand[n, 1] = link, b
+                n += 1
+    n_box = n
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
-        limit = 0.0 if mode == 0 else bs[pair_slot]
-        if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
+        if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > 0.0:
             continue
-        if _near_pair(wc, coarse, a, b) > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup) \
-                and _outside_hull(wcent[b], rot, pos, a, dirs, hsup):   # neither link holds the other
+        if _near_pair(wc, coarse, a, b) > 0.0 and _outside_hull(wcent[a], rot, pos, b, dirs, hsup, hout) \
+                and _outside_hull(wcent[b], rot, pos, a, dirs, hsup, hout):   # neither link holds the other
             continue
-        if mode == 1:
-            lo, _ = _gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0, limit + contact + SLACK,
-                         DISTANCE_TOL, gs)
-            bs[pair_slot] = min(bs[pair_slot], lo - contact - SLACK)
-            continue
-        for c in range(deep.shape[1]):                  # inner spheres overlapping deeply
-            for e in range(deep.shape[1]):
-                if _gap(wd[a, c], deep[a, c, 3], wd[b, e], deep[b, e, 3]) < -DEPTH:
-                    return COLLIDING
-        lo, hi = _gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, contact - EPS, contact + EPS,
-                      0.5 * EPS, gs)
+        if _pair_deep(wd, deep, a, b):
+            return COLLIDING
+        cand[n, 0], cand[n, 1] = a, b
+        n += 1
+    contact = 2.0 * margin                   # core distance at which the grown shapes touch
+    code = FREE
+    for k in range(n):                       # the exact test of the pairs the spheres left undecided
+        a, b = cand[k, 0], cand[k, 1]
+        lo, hi = gjk(rot, pos, a, -1 if k < n_box else b, allb[b] if k < n_box else allb[0], hverts, nstart, nbr, seeds,
+                     cube, False, margin, contact - EPS, contact + EPS, 0.5 * EPS, gs)
         if hi < contact - EPS:
             return COLLIDING
         if lo <= contact + EPS:
             code = BAND
-    out[0], out[1] = bs.min(), best1
-    if out.shape[0] > 2:
-        out[2:] = bs
+        elif k < n_box and lbox[a]:          # two boxes: Bullet's contacts take the sharp boxes
+            lo, _ = gjk(rot, pos, a, -1, allb[b], hverts, nstart, nbr, seeds, cube, True, margin, -1.0, EPS, 0.5 * EPS, gs)
+            if lo <= EPS:
+                code = BAND
     return code
 
 
 @numba.njit(cache=True)
-def _scratch(n_l, n_c, n_b, n_h, boxes, n_slots):
-    """Per-batch scratch, zeroed: a kernel that read a cell before writing it would otherwise see
-    whatever the allocator left there, and judge the same state differently from run to run."""
-    allb = np.zeros((max(n_b + n_h, 1), 15))
-    allb[:n_b] = boxes
-    return np.zeros((n_l, 3, 3)), np.zeros((n_l, 3)), np.zeros((n_l, 3)), np.zeros((n_l, n_c, 3)), np.zeros((n_l, n_c, 3)), \
-        np.zeros((n_l, 3)), \
-        allb, np.zeros((10, 4)), np.zeros(n_slots)
+def _distances(q, cap, cap_hinged, m, w, out, sharp):
+    """``out[0]`` = a lower bound on the exact checker's distance to the static boxes and between
+    the pairs (capped at ``cap``), ``out[1]`` = to the hinged boxes (capped at ``cap_hinged``) and,
+    with several slots, ``out[2:]`` the bound of each slot: the static boxes' distance to the links
+    of slot ``lslot[link]``, then, last, the pairs'. With one slot the pairs and the boxes share
+    it, so each pruning limit is the least distance found so far. ``sharp[k]``: whether the pair
+    giving ``out[k]`` is a box link against a box, whose distance the exact checker rounds by its
+    margin (there it can lie up to 2(√3 − 1) margins above this bound)."""
+    (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
+     pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
+     margin, n_slots) = m
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, bsharp, centre = w
+    _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
+           rot, pos, bc, wc, wd, wcent, allb, tick)
+    t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
+    for k in range(bs.shape[0]):
+        bs[k], bsharp[k] = cap, 0
+    pair_slot = bs.shape[0] - 1
+    best1, sharp1 = cap_hinged, 0
+    contact = 2.0 * margin
+    room = SLACK + DISTANCE_TOL              # how far below a sphere bound the exact bound can lie
+    for link in range(hstart.shape[0] - 1):
+        if hstart[link] == hstart[link + 1]:
+            continue
+        for b in range(n_b + n_h):
+            if (b < n_b and not box_mask[link, b]) or (b >= n_b and not hinged_mask[link, b - n_b]):
+                continue
+            box = allb[b]
+            limit = bs[lslot[link]] if b < n_b else best1
+            if _box_sd(bc[link], box) - lbound[link, 3] > limit:
+                continue
+            if _near_box(wc, coarse, link, box) > limit and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
+                continue
+            if _box_fine(link, box, limit, room, coarse, deep, dirs, hsup, hout, osph, orun, isph, irun, ibound,
+                         rot, pos, wc, wd, wo, wi, ostamp, istamp, t, centre) == FREE:
+                continue
+            if lbox[link]:               # two boxes: the sharp boxes' distance is the smaller
+                lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0,
+                            limit + SLACK, DISTANCE_TOL, gs)
+                lo += contact
+            else:
+                lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
+                            limit + contact + SLACK, DISTANCE_TOL, gs)
+            value = lo - contact - SLACK
+            if b < n_b and value < bs[lslot[link]]:
+                bs[lslot[link]], bsharp[lslot[link]] = value, lbox[link]
+            elif b >= n_b and value < best1:
+                best1, sharp1 = value, lbox[link]
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        limit = bs[pair_slot]
+        if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
+            continue
+        if _near_pair(wc, coarse, a, b) > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup, hout) \
+                and _outside_hull(wcent[b], rot, pos, a, dirs, hsup, hout):
+            continue
+        lo, _ = gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0, limit + contact + SLACK,
+                    DISTANCE_TOL, gs)
+        if lo - contact - SLACK < bs[pair_slot]:
+            bs[pair_slot], bsharp[pair_slot] = lo - contact - SLACK, 0
+    k = np.argmin(bs)
+    out[0], out[1], sharp[0], sharp[1] = bs[k], best1, bsharp[k], sharp1
+    if out.shape[0] > 2:
+        out[2:] = bs
+        sharp[2:] = bsharp
 
 
 @numba.njit(cache=True)
-def classify_batch(qs, lo, hi, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
-                   boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-                   lslot, n_slots):
-    """``[N] int8``: FREE, COLLIDING, BAND or OUT_OF_BOUNDS per state of ``qs [N, J]``."""
-    n = qs.shape[0]
-    codes = np.empty(n, np.int8)
-    out = np.empty(2)
-    rot, pos, bc, wc, wd, wcent, allb, gs, bs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0],
-                                                         hinged.shape[0], boxes, n_slots)
-    for i in range(n):
+def classify_batch(qs, lo, hi, fb, ib, sf, si):
+    """``[N] int8``: FREE, COLLIDING, BAND or OUT_OF_BOUNDS per state of ``qs [N, J]`` (the model's
+    buffers ``fb, ib``, its scratch ``sf, si``), and how many are BAND."""
+    m = unpack(fb, ib)
+    w = scratch(sf, si, m[9])
+    codes = np.empty(qs.shape[0], np.int8)
+    n_band = 0
+    for i in range(qs.shape[0]):
         inside = True
         for j in range(qs.shape[1]):
             if not (lo[j] <= qs[i, j] <= hi[j]):
                 inside = False
-        if not inside:
-            codes[i] = OUT_OF_BOUNDS
-            continue
-        codes[i] = _state(qs[i], 0, 0.0, 0.0, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse,
-                          deep, centroid, boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-                          lslot, rot, pos, bc, wc, wd, wcent, allb, gs, bs, out)
-    return codes
+        codes[i] = _classify(qs[i], m, w) if inside else OUT_OF_BOUNDS
+        n_band += codes[i] == BAND
+    return codes, n_band
 
 
 @numba.njit(cache=True)
-def distances_batch(qs, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
-                    boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-                    lslot, n_slots):
+def distances_batch(qs, cap, cap_hinged, fb, ib, sf, si):
     """``[N, 2]`` (one slot) or ``[N, 2 + n_slots]``: lower bounds on the exact checker's distance
     to the static boxes and link pairs, capped at ``cap``, to the hinged boxes, capped at
-    ``cap_hinged``, and per slot (:func:`_state`)."""
-    n = qs.shape[0]
-    res = np.empty((n, 2 + (n_slots if n_slots > 1 else 0)))
-    rot, pos, bc, wc, wd, wcent, allb, gs, bs = _scratch(lparent.shape[0], coarse.shape[1], boxes.shape[0],
-                                                         hinged.shape[0], boxes, n_slots)
-    for i in range(n):
-        _state(qs[i], 1, cap, cap_hinged, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid,
-               boxes, box_mask, hinged, hinged_mask, pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, margin,
-               lslot, rot, pos, bc, wc, wd, wcent, allb, gs, bs, res[i])
-    return res
-
-
-class SphereModel:
-    """The kernels bound to one robot and scene.
-
-    ``chain``: :class:`cmpbench.scenarios.arm.chain.Chain`; ``links``: ``{name: (outer [K, 4],
-    inner [K, 4])}`` in link frames (a link with no spheres, e.g. the tool centre point, is a
-    frame only); ``boxes``: static ``(centre [3], rotation [3, 3], half [3])``; ``static_links``:
-    the links tested against them; ``hinged``: ``(hinge [2], φ₀, θ_max, centre at θ = 0 relative
-    to the hinge [2], centre z, half [3], tcp link name)`` per hinged box, tested against every
-    link; ``pairs``: the self-collision pairs (link names); ``hulls``: ``{name: [V, 3]}``, each
-    link's *core* as the exact checker collides it (the hull's vertices for a mesh; for a box the
-    corners of the box shrunk by ``margin``), which it grows by ``margin``; obstacle boxes are
-    given at full size and collide as their core shrunk by ``margin``, grown by it (Bullet's
-    convention). ``box_links``: ``{name: rotation [3, 3]}`` of the links whose shape is a box
-    (columns: its axes in the link frame): Bullet's contacts between two boxes take them sharp.
-    ``groups``: ``{name: g}`` for a tree with several independently moving subtrees (two arms),
-    ``g`` in ``0 … G − 1``: :meth:`distances` then also bounds each group's distance to the static
-    boxes and the pairs' on their own, so a motion check can pay each group's motion against its
-    own clearance (links not named join group 0)."""
-
-    def __init__(self, chain, links: dict, boxes, static_links, hinged, pairs, hulls: dict,
-                 margin: float = MARGIN, box_links: dict | None = None, groups: dict | None = None) -> None:
-        self.margin = float(margin)
-        self.names = list(links)
-        index = {n: i for i, n in enumerate(self.names)}
-        frames = [chain.frame(n) for n in self.names]
-        self.lparent = np.array([k for k, _ in frames], dtype=np.int64)
-        self.loffset = np.ascontiguousarray(np.stack([off for _, off in frames]))
-        self.jparent, self.jorigin, self.jaxis = chain.parent.copy(), np.ascontiguousarray(chain.origin), chain.axis.copy()
-
-        def pack(which):
-            sph = [np.asarray(links[n][which], float).reshape(-1, 4) for n in self.names]
-            start = np.concatenate([[0], np.cumsum([len(x) for x in sph])]).astype(np.int64)
-            return np.ascontiguousarray(np.concatenate(sph)), start
-
-        self.osph, self.ostart = pack(0)
-        self.coarse = np.zeros((len(self.names), COARSE, 4))
-        for i in range(len(self.names)):
-            o = self.osph[self.ostart[i]:self.ostart[i + 1]]
-            if len(o) > 1:                        # order along the principal axis
-                o = o[np.argsort(o[:, :3] @ np.linalg.svd(o[:, :3] - o[:, :3].mean(0))[2][0])]
-            runs = [r for r in np.array_split(o, COARSE) if len(r)]
-            for c in range(COARSE if runs else 0):
-                run = runs[min(c, len(runs) - 1)]
-                centre = (run[:, :3].min(0) + run[:, :3].max(0)) / 2
-                self.coarse[i, c] = (*centre, (np.linalg.norm(run[:, :3] - centre, axis=1) + run[:, 3]).max() + 1e-9)
-        self.isph, self.istart = pack(1)
-        self.deep = np.zeros((len(self.names), COARSE, 4))   # the largest inner sphere of each run
-        for i in range(len(self.names)):
-            inner = self.isph[self.istart[i]:self.istart[i + 1]]
-            if len(inner) > 1:
-                inner = inner[np.argsort(inner[:, :3] @ np.linalg.svd(inner[:, :3] - inner[:, :3].mean(0))[2][0])]
-            runs = [r for r in np.array_split(inner, COARSE) if len(r)]
-            for c in range(COARSE if runs else 0):
-                run = runs[min(c, len(runs) - 1)]
-                self.deep[i, c] = run[np.argmax(run[:, 3])]
-        bound = np.zeros((len(self.names), 4))
-        for i in range(len(self.names)):          # a ball around each link's outer spheres
-            o = self.osph[self.ostart[i]:self.ostart[i + 1]]
-            if len(o):
-                c = (o[:, :3].min(0) + o[:, :3].max(0)) / 2
-                bound[i] = (*c, (np.linalg.norm(o[:, :3] - c, axis=1) + o[:, 3]).max() + 1e-9)
-        self.lbound = bound
-        self.boxes = np.array([np.concatenate([c, np.asarray(r, float).reshape(9), h]) for c, r, h in boxes]).reshape(-1, 15)
-        self.box_mask = np.zeros((len(self.names), len(self.boxes)), dtype=np.bool_)
-        for n in static_links:
-            self.box_mask[index[n]] = True
-        self.hinged = np.array([[*h[0], h[1], h[2], *h[3], h[4], *h[5], index[h[6]]] for h in hinged],
-                               dtype=np.float64).reshape(-1, 11)
-        self.hinged_mask = np.ones((len(self.names), len(self.hinged)), dtype=np.bool_)
-        self.pairs = np.array([[index[a], index[b]] for a, b in pairs], dtype=np.int64).reshape(-1, 2)
-        verts, graphs = [], []
-        for n in self.names:
-            v, nbrs = _hull_graph(np.asarray(hulls[n], float).reshape(-1, 3) if n in hulls else np.zeros((0, 3)))
-            graphs.append([np.asarray(x, np.int64) + sum(len(w) for w in verts) for x in nbrs])
-            verts.append(v)
-        self.hverts = np.ascontiguousarray(np.concatenate(verts))
-        self.hstart = np.concatenate([[0], np.cumsum([len(v) for v in verts])]).astype(np.int64)
-        flat = [x for g in graphs for x in g]
-        self.nstart = np.concatenate([[0], np.cumsum([len(x) for x in flat])]).astype(np.int64)
-        self.nbr = np.concatenate(flat + [np.zeros(0, np.int64)]).astype(np.int64)
-        self.seeds = np.zeros((len(self.names), 8, 3), np.int64)   # hill-climbing starts
-        for i in range(len(self.names)):
-            v = self.hverts[self.hstart[i]:self.hstart[i + 1]]
-            for o in range(8) if len(v) else ():
-                signs = np.array([-1.0 if o & 4 else 1.0, -1.0 if o & 2 else 1.0, -1.0 if o & 1 else 1.0])
-                for axis in range(3):
-                    self.seeds[i, o, axis] = self.hstart[i] + np.argmax(v @ (signs * (1.0 + np.eye(3)[axis])))
-        self.lbox = np.array([n in (box_links or {}) for n in self.names], dtype=np.bool_)
-        self.cube = np.zeros((len(self.names), 3, 3))         # rows: a box link's axes times the margin
-        for i, n in enumerate(self.names):
-            if self.lbox[i]:
-                self.cube[i] = self.margin * np.asarray(box_links[n], float).T
-        self.dirs = DIRECTIONS
-        self.hsup = np.stack([(v @ DIRECTIONS.T).max(0) if len(v) else np.full(len(DIRECTIONS), -np.inf)
-                              for v in verts])
-        self.centroid = np.stack([v.mean(0) if len(v) else np.zeros(3) for v in verts])   # inside each core
-        self._args = (self.jparent, self.jorigin, self.jaxis, self.lparent, self.loffset, self.lbound, self.coarse,
-                      self.deep, self.centroid, self.boxes, self.box_mask, self.hinged, self.hinged_mask,
-                      self.pairs, self.hverts, self.hstart, self.nstart, self.nbr, self.seeds, self.cube, self.lbox, self.dirs, self.hsup, self.margin)
-        n_groups = max(groups.values()) + 1 if groups else 1
-        #: slots of :meth:`distances`' per-group columns: each group's, then the pairs' (one slot
-        #: for everything when there is one group)
-        self.n_slots = n_groups + 1 if n_groups > 1 else 1
-        lslot = np.array([(groups or {}).get(n, 0) for n in self.names], dtype=np.int64)
-        self._args += (lslot, self.n_slots)
-        #: how far the shapes whose distance :meth:`distances` bounds reach beyond the cores' vertices
-        #: (a sharp box's corner lies √3 margins out; 10 µm for the cores' float rounding)
-        self.reach = math.sqrt(3.0) * self.margin + 1e-5
-        self._free_lo, self._free_hi = np.full(chain.parent.shape[0], -np.inf), np.full(chain.parent.shape[0], np.inf)
-        q = np.zeros((2, chain.parent.shape[0]))
-        self.classify(q)                            # compile now (cached on disk)
-        self.distances(q, 1.0)
-
-    def classify(self, q: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> np.ndarray:
-        """``[N] int8`` codes (FREE, COLLIDING, BAND, OUT_OF_BOUNDS) for ``q [N, J]``."""
-        lo = self._free_lo if lo is None else np.ascontiguousarray(lo, dtype=np.float64)
-        hi = self._free_hi if hi is None else np.ascontiguousarray(hi, dtype=np.float64)
-        return classify_batch(_writable(q), lo, hi, *self._args)
-
-    def distances(self, q: np.ndarray, cap: float, cap_hinged: float | None = None) -> np.ndarray:
-        """``[N, 2]``: lower bounds on the exact checker's distance to the static boxes and link
-        pairs, capped at ``cap``, and to the hinged boxes, capped at ``cap_hinged`` (default
-        ``cap``); ≤ 0 where the shapes touch. With ``groups``, ``[N, 2 + G + 1]``: then each
-        group's distance to the static boxes and the pairs', each capped at ``cap``."""
-        return distances_batch(_writable(q), float(cap), float(cap if cap_hinged is None else cap_hinged), *self._args)
-
-
-def _hull_graph(points: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
-    """The extreme points of ``points`` and each one's neighbours on the hull's edge graph (the
-    support of a convex set is attained at its extreme points)."""
-    from scipy.spatial import ConvexHull
-
-    if len(points) < 4:
-        return points, [np.delete(np.arange(len(points)), i) for i in range(len(points))]
-    hull = ConvexHull(points)
-    keep = hull.vertices
-    new = np.full(len(points), -1)
-    new[keep] = np.arange(len(keep))
-    edges = {(int(new[a]), int(new[b])) for tri in hull.simplices for a in tri for b in tri if a != b}
-    nbrs = [[] for _ in keep]
-    for a, b in edges:
-        nbrs[a].append(b)
-    return points[keep], [np.array(sorted(x), np.int64) for x in nbrs]
-
-
-def _writable(q: np.ndarray) -> np.ndarray:
-    """``q`` as a C-contiguous float array numba has compiled for (OMPL hands states over
-    read-only, which would be a second specialisation and its compile time)."""
-    q = np.ascontiguousarray(q, dtype=np.float64)
-    return q if q.flags.writeable else q.copy()
+    ``cap_hinged``, and per slot (:func:`_distances`); and ``[N, ·] int``, whether each is a box
+    link's against a box."""
+    m = unpack(fb, ib)
+    w = scratch(sf, si, m[9])
+    n_slots = m[-1]
+    width = 2 + (n_slots if n_slots > 1 else 0)
+    res, sharp = np.empty((qs.shape[0], width)), np.empty((qs.shape[0], width), np.int64)
+    for i in range(qs.shape[0]):
+        _distances(qs[i], cap, cap_hinged, m, w, res[i], sharp[i])
+    return res, sharp

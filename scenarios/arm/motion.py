@@ -35,6 +35,11 @@ distal frames by ``|Δq_i|``; angles of rotations are subadditive) and its origi
 ``Σ r_i |Δq_i|``; the constraint turns these into a bound ``L`` on the change of ``d_M``
 (:meth:`TaskConstraint.motion_bound`), and on a piece with end values ``d_a, d_b`` the maximum
 is ``≤ (d_a + d_b + L) / 2``.
+
+**Compiled.** The bisection and every bound above run in one compiled kernel per batch of segments
+(:mod:`cmpbench.scenarios.arm.motion_kernel`); this class gives it its arrays and answers its two
+calls back into pybullet, for states in the sphere model's band and for pieces only pybullet's
+bounds could prove, keeping what pybullet answered per configuration.
 """
 from __future__ import annotations
 
@@ -43,12 +48,15 @@ from collections import OrderedDict
 import numpy as np
 import pybullet as p
 
-from cmpbench.certify import certify_by_bisection
+from cmpbench.certify import MAX_DEPTH, uncertifiable
+from cmpbench.scenarios.arm import motion_kernel, packed
+from cmpbench.scenarios.arm.obstacles import HingedPanel
+from cmpbench.types import CmpbenchError
 
 #: Distances up to this are computed by pybullet; beyond it, the lower bound is this (or the
 #: boxes' gap). Pieces with both ends this clear are proven when they move at most 2·PROBE.
 PROBE = 0.03
-#: Configurations whose bounds are kept (a validated path's chunk fits, with its bisections).
+#: Configurations whose pybullet answers are kept (a validated path's chunk fits, with its bisections).
 CACHE_SIZE = 4096
 #: Subtracted from every pybullet distance: room for its float rounding (10 µm; planners'
 #: shortcut paths touch boards at tens of µm, which is free by the judge's own test).
@@ -61,12 +69,22 @@ SPHERE_CAP = 2 * PROBE
 #: radius times its swing).
 SPHERE_CAP_MOVING = 1.0
 #: How far pybullet's distance bound can lie above the sphere model's (m): both bound the
-#: distance between the same shapes, the model's 10 µm lower, with rounding; but between two
-#: boxes pybullet's distance rounds their edges by its margin (1 mm) where its contact test
-#: takes them sharp, as the model's bound does, up to 2(√3 − 1) mm apart.
-PYBULLET_ABOVE = 2 * (3 ** 0.5 - 1) * 0.001 + 1e-4
+#: distance between the same shapes, the model's to 1 µm, but pybullet's GJK stops short of the
+#: exact distance by up to 0.02 mm within 5 mm of contact and up to 0.14 mm at 2–6 cm (0.08 % of
+#: the distance; measured on 50 000 states of the four arm scenarios, random and on stored paths:
+#: ``benchmarks/arm_collision.py``), covered by ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d``;
+#: between a box link and a box pybullet's distance rounds their edges by its margin (1 mm) where
+#: its contact test takes them sharp, as the model's bound does, up to 2(√3 − 1) mm apart
+#: (``PYBULLET_ABOVE``, measured ≤ 1.15 mm). The model says which of its bounds is a box link's
+#: against a box. A piece is handed to pybullet only where these margins could prove it.
+ROUNDING_ABOVE = 1e-4
+ROUNDING_RELATIVE = 2e-3
+PYBULLET_ABOVE = 2 * (3 ** 0.5 - 1) * 0.001 + ROUNDING_ABOVE
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
+#: The first samples' spacing (m of robot motion, ``δ``): a piece this long is proven when both
+#: ends are ~PROBE clear.
+INITIAL_STEP = 1.9 * PROBE
 
 
 def _gaps(a: np.ndarray, b: np.ndarray, paired: bool = False) -> np.ndarray:
@@ -80,14 +98,10 @@ def _gaps(a: np.ndarray, b: np.ndarray, paired: bool = False) -> np.ndarray:
 
 
 class MotionCertifier:
-    """Certified segments of an :class:`cmpbench.scenarios.arm.scenario.ArmScenario`.
-
-    Per configuration it keeps one row of values, in the column ranges named by the attributes
-    ``exact`` (pybullet's distance bounds: static obstacles and link pairs, then each moving
-    obstacle; NaN until a piece needs them), ``d_m``, ``radii`` (per joint, the farthest robot
-    point from it), ``tip_radii`` (per tip and joint, the tip's distance from it), ``states``
-    (the moving obstacles' :meth:`~MovingObstacle.state` s) and ``sphere`` (the sphere model's
-    distances: static and pairs, moving)."""
+    """Certified segments of an :class:`cmpbench.scenarios.arm.scenario.ArmScenario`: the
+    configuration-free bounds of the chain (``radius``, ``tip_radius``, the subtrees), packed for the
+    compiled kernel (:attr:`buffers`), and pybullet's side: its distance bounds (:meth:`_distances`)
+    and state verdicts, kept per configuration, which the kernel calls back for."""
 
     def __init__(self, scenario) -> None:
         self.sc = scenario
@@ -139,26 +153,92 @@ class MotionCertifier:
         self.static_boxes = np.array([p.getAABB(b, physicsClientId=self.client) for b in self.static])
         #: how far the shapes whose distance the sphere model bounds reach beyond the hulls' vertices
         self.sphere_excess = scenario.spheres.reach
-        # the value columns
-        widths = [("exact", 1 + len(self.movers) + self.n_split), ("d_m", 1), ("radii", n_j), ("tip_radii", n_t * n_j)]
-        widths += [("states", sum(m.state_width for m in self.movers)), ("sphere", 2 + self.n_split)]
-        start = 0
-        for name, width in widths:
-            setattr(self, name, slice(start, start + width))
-            start += width
-        self.width = start
-        self._cache: OrderedDict[bytes, tuple[str, np.ndarray]] = OrderedDict()
+        if any(not isinstance(m, HingedPanel) for m in self.movers):
+            raise CmpbenchError(f"{scenario.id}: the compiled motion check knows hinged panels only as moving obstacles")
+        movers = np.array([[*m.hinge, m.phi0, m.theta_max, m.radius, m.tip] for m in self.movers], float).reshape(-1, 6)
+        task = scenario.task
+        constants = [task.kind, scenario.tolerance, self.n_split, self.sphere_excess, INITIAL_STEP, MAX_PIECES, MAX_DEPTH,
+                     SPHERE_CAP, SPHERE_CAP_MOVING, PYBULLET_ABOVE, ROUNDING_ABOVE, ROUNDING_RELATIVE]
+        #: the kernel's arrays (:func:`cmpbench.scenarios.arm.motion_kernel.unpack`)
+        self.buffers = packed.pack([kin.packed, task.params, scenario.bounds[:, 0], scenario.bounds[:, 1], self.radius,
+                                    self.tip_radius, self.moves_tip, self.after, self.groups, self.link_joint,
+                                    self.link_reach, self.distal.astype(np.int64), movers, task.motion_coefficients,
+                                    np.array(constants, float)])
+        self._exact: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._free: OrderedDict[bytes, bool] = OrderedDict()
+        #: work since the last :meth:`forget`: states the kernel evaluated, and pybullet's bound rows
+        #: and state verdicts computed for it (answers kept per configuration count once)
+        self.calls = {"states": 0, "exact_bounds": 0, "exact_free": 0}
+        self.certify(scenario.bounds[None, :, 0], scenario.bounds[None, :, 0])     # compile (or load) now
 
     def forget(self) -> None:
-        """Drop the cached per-configuration values (they are keyed by the exact state, so a
-        planner's consecutive edges share their common end; benchmarks reset between runs)."""
-        self._cache.clear()
+        """Drop what pybullet answered per configuration (keyed by the exact state, so a planner's
+        consecutive edges share their common end; benchmarks reset between runs) and the counts."""
+        self._exact.clear()
+        self._free.clear()
+        self.calls = dict.fromkeys(self.calls, 0)
 
-    # ------------------------------------------------------------------ bounds
-    def motion(self, dq: np.ndarray) -> np.ndarray:
-        """``δ``: the most any robot point moves along ``Δq [P, J]`` (m)."""
-        return np.abs(dq) @ self.radius
+    # ------------------------------------------------------------------ the kernel and its calls
+    def certify(self, a: np.ndarray, b: np.ndarray) -> list[str]:
+        """``''`` per proven segment ``a[s] → b[s]``, else why not (the first invalid state found on
+        it, or that it could not be certified within the caps)."""
+        a, b = np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64)
+        n = len(a)
+        verdict, fail_t, fail_reason, fail_dm = np.empty(n, np.int64), np.empty(n), np.empty(n, np.int64), np.empty(n)
+        motion_kernel.CALLBACKS.append(self)
+        try:
+            self.calls["states"] += motion_kernel.certify(a, b, *self.sc.spheres.buffers, *self.buffers, verdict, fail_t,
+                                                          fail_reason, fail_dm)
+        finally:
+            motion_kernel.CALLBACKS.pop()
+        out = []
+        for v, t, r, d in zip(verdict.tolist(), fail_t.tolist(), fail_reason.tolist(), fail_dm.tolist()):
+            if v == motion_kernel.PROVEN:
+                out.append("")
+            elif v == motion_kernel.UNCERTIFIABLE:
+                out.append(uncertifiable(MAX_DEPTH, MAX_PIECES))
+            else:
+                why = {motion_kernel.OUT_OF_BOUNDS: "out of bounds", motion_kernel.IN_COLLISION: "in collision"}.get(
+                    r, f"leaves the manifold: d_M {d:.3g} > tolerance {self.sc.tolerance:.3g}")
+                out.append(f"at t = {t:.4g}: {why}")
+        return out
 
+    def exact_bounds(self, q: np.ndarray) -> np.ndarray:
+        """pybullet's distance bounds at ``q`` (the exact columns), moving obstacles posed; kept."""
+        key = q.tobytes()
+        if key not in self._exact:
+            self.calls["exact_bounds"] += 1
+            if self.movers:
+                tips = self.sc.kin.frames(q[None])[2][0]
+                for mover in self.movers:
+                    mover.place(self.sc.scene, tips)
+            self._exact[key] = self._distances(q)
+            while len(self._exact) > CACHE_SIZE:
+                self._exact.popitem(last=False)
+        return self._exact[key]
+
+    def exact_free(self, q: np.ndarray) -> bool:
+        """pybullet's verdict on ``q``, a state in the sphere model's band; kept."""
+        key = q.tobytes()
+        if key not in self._free:
+            self.calls["exact_free"] += 1
+            self._free[key] = bool(self.sc.collision_free_exact(q[None])[0])
+            while len(self._free) > CACHE_SIZE:
+                self._free.popitem(last=False)
+        return self._free[key]
+
+    def tip_motion(self, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(turn, move, δ)`` the proof uses on the pieces ``qa[p] → qb[p]``: bounds on each tip's
+        rotation and displacement ``[P, T]`` and on how far any robot point moves ``[P]``."""
+        motion_kernel.CALLBACKS.append(self)
+        try:
+            return motion_kernel.tip_motion(np.ascontiguousarray(qa, dtype=np.float64),
+                                            np.ascontiguousarray(qb, dtype=np.float64), *self.sc.spheres.buffers,
+                                            *self.buffers)
+        finally:
+            motion_kernel.CALLBACKS.pop()
+
+    # ------------------------------------------------------------------ pybullet's bounds
     def _distances(self, q: np.ndarray, probe: float = PROBE) -> np.ndarray:
         """At one configuration (moving obstacles posed): lower bounds on the distance to the
         static obstacles and between link pairs, then to each moving obstacle, then (several
@@ -222,158 +302,3 @@ class MotionCertifier:
                 mover.place(self.sc.scene, tips[i])
             out[i] = min(self._distances(x, probe=cap).min(), cap)
         return out
-
-    def evaluate(self, q: np.ndarray) -> tuple[list[str], np.ndarray]:
-        """Per state: why it is invalid ('' if valid) and its row of values (see the class);
-        states seen recently come from a cache (a path's consecutive segments, and a planner's
-        consecutive edges, share their ends)."""
-        keys = [x.tobytes() for x in q]
-        # Read the hits before computing the misses: computing evicts the oldest entries, which
-        # may be hits of this very call.
-        found = {}
-        for k in keys:
-            if k in self._cache:
-                self._cache.move_to_end(k)
-                found[k] = self._cache[k]
-        todo = list(dict.fromkeys(k for k in keys if k not in found))
-        if todo:
-            found.update(self._compute(np.array([np.frombuffer(k) for k in todo]), todo))
-        values = np.empty((len(q), self.width))
-        for i, k in enumerate(keys):
-            values[i] = found[k][1]
-        return [found[k][0] for k in keys], values
-
-    def _compute(self, q: np.ndarray, keys: list[bytes]) -> dict[bytes, tuple[str, np.ndarray]]:
-        sc = self.sc
-        origins, _, tips = sc.kin.frames(q)
-        d_m = sc.task.certified_distance(tips, sc.task.batch(q, False)[0], sc.tolerance)
-        values = np.zeros((len(q), self.width))
-        values[:, self.d_m.start], values[:, self.radii], values[:, self.tip_radii] = d_m, *self._radii(origins, tips)
-        values[:, self.exact] = np.nan                 # pybullet's bounds: computed when a piece needs them
-        values[:, self.sphere] = sc.spheres.distances(q, SPHERE_CAP, SPHERE_CAP_MOVING)
-        if self.movers:
-            values[:, self.states] = np.concatenate([m.state(tips) for m in self.movers], axis=1)
-        in_bounds = sc.in_bounds(q)
-        free = np.zeros(len(q), dtype=bool)
-        if in_bounds.any():
-            free[in_bounds] = sc.collision_free(q[in_bounds])     # the judge's verdict (sphere model first)
-        computed = {}
-        for i, (x, key) in enumerate(zip(q, keys)):
-            if not in_bounds[i]:
-                reason, values[i, self.exact], values[i, self.sphere] = "out of bounds", -np.inf, -np.inf
-            else:
-                reason = "" if free[i] else "in collision"
-            if not reason and d_m[i] > sc.tolerance:
-                reason = f"leaves the manifold: d_M {d_m[i]:.3g} > tolerance {sc.tolerance:.3g}"
-            computed[key] = self._cache[key] = (reason, values[i])
-        while len(self._cache) > CACHE_SIZE:
-            self._cache.popitem(last=False)
-        return computed
-
-    def _radii(self, origins: np.ndarray, tips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``[N, J]``: per joint the farthest robot point from its origin, and ``[N, T·J]``: each
-        tip's distance from it (joint origins ``[N, J, 3]``, tips ``[N, T, 4, 4]``)."""
-        frame = origins[:, self.link_joint]                                  # the moving links' joint origins
-        span = np.linalg.norm(frame[:, None, :, :] - origins[:, :, None, :], axis=3) + self.link_reach  # [N, J, K]
-        span = np.where(self.distal[None], span, 0.0).max(axis=2)
-        tip = np.linalg.norm(tips[:, :, None, :3, 3] - origins[:, None], axis=3) * self.moves_tip   # [N, T, J]
-        return span, tip.reshape(len(origins), -1)
-
-    def _piece_radii(self, dq, va, vb, grow: float = 0.0):
-        """Per joint, bounds over the piece of the robot's distance from the joint (its points
-        grown by ``grow``) and of the tips': the smaller end value plus how far the distal joints
-        can move that point (``Σ_{j distal to i} R_j |Δq_j|``), and never above the
-        configuration-free bound. Robot ``[P, J]``, tips ``[P, T, J]``."""
-        after = dq[:, None, :] * self.after[None]
-        distal = after @ self.radius                                           # [P, J]
-        reach = self.radius + grow
-        robot = np.minimum(np.minimum(va[:, self.radii], vb[:, self.radii]) + grow + (after @ reach if grow else distal),
-                           reach)
-        ends = np.minimum(va[:, self.tip_radii], vb[:, self.tip_radii]).reshape(len(dq), len(self.tip_radius), -1)
-        return robot, np.minimum(ends + distal[:, None], self.tip_radius) * self.moves_tip
-
-    def _tip_motion(self, dq, tip_r):
-        """``(turn, move)`` ``[P, T]``: bounds on each tip's rotation angle and displacement."""
-        return (dq[:, None, :] * self.moves_tip[None]).sum(-1), (dq[:, None, :] * tip_r).sum(-1)
-
-    def proven(self, qa, qb, va, vb) -> np.ndarray:
-        """A piece is proven by the sphere model's distances, or failing that by pybullet's
-        (computed only for such pieces) exactly as without the sphere model, so everything
-        proven before still is."""
-        ok = self._proven(qa, qb, va, vb, True)
-        # pybullet's bounds exceed the sphere model's exact ones by at most PYBULLET_ABOVE, so it
-        # is asked only where that much more could prove the piece (a capped bound says nothing;
-        # the model's moving column is the nearest of all moving obstacles, a bound for each only
-        # when there is one)
-        hope_a, hope_b = va.copy(), vb.copy()
-        for hope, v in ((hope_a, va), (hope_b, vb)):
-            sph = v[:, self.sphere]
-            hope[:, self.exact.start] = np.where(sph[:, 0] >= SPHERE_CAP, np.inf, sph[:, 0] + PYBULLET_ABOVE)
-            moving = np.where(sph[:, 1] >= SPHERE_CAP_MOVING, np.inf, sph[:, 1] + PYBULLET_ABOVE)
-            movers = slice(self.exact.start + 1, self.exact.start + 1 + len(self.movers))
-            hope[:, movers] = moving[:, None] if len(self.movers) == 1 else np.inf
-            split = sph[:, 2:]                   # the model's bounds per subtree and of the pairs
-            hope[:, movers.stop:self.exact.stop] = np.where(split >= SPHERE_CAP, np.inf, split + PYBULLET_ABOVE)
-        todo = np.flatnonzero(~ok & self._manifold_ok(qa, qb, va, vb) & self._proven(qa, qb, hope_a, hope_b, False))
-        if len(todo):
-            va, vb = va[todo].copy(), vb[todo].copy()
-            self._exact_bounds(qa[todo], va)
-            self._exact_bounds(qb[todo], vb)
-            ok[todo] = self._proven(qa[todo], qb[todo], va, vb, False)
-        return ok
-
-    def _exact_bounds(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Fill pybullet's distance bounds where they are not computed yet, and keep them in the cache."""
-        col = self.exact
-        for i in np.flatnonzero(np.isnan(v[:, col.start])):
-            key = q[i].tobytes()
-            if key in self._cache and not np.isnan(self._cache[key][1][col.start]):
-                v[i, col] = self._cache[key][1][col]
-                continue
-            if self.movers:
-                tips = self.sc.kin.frames(q[i][None])[2][0]
-                for mover in self.movers:
-                    mover.place(self.sc.scene, tips)
-            v[i, col] = self._distances(q[i])
-            if key in self._cache:
-                self._cache[key][1][col] = v[i, col]
-
-    def _manifold(self, dq, va, vb, tip_r) -> np.ndarray:
-        turn, move = self._tip_motion(dq, tip_r)
-        return (va[:, self.d_m.start] + vb[:, self.d_m.start] + self.sc.task.motion_bound(turn, move)) / 2 \
-            <= self.sc.tolerance
-
-    def _manifold_ok(self, qa, qb, va, vb) -> np.ndarray:
-        dq = np.abs(qb - qa)
-        return self._manifold(dq, va, vb, self._piece_radii(dq, va, vb)[1])
-
-    def _proven(self, qa, qb, va, vb, spheres: bool) -> np.ndarray:
-        """The proof on the sphere model's distances (their points reach at most
-        ``sphere_excess`` beyond the hulls' farthest vertices, which the motion bound adds) or
-        on pybullet's."""
-        dq = np.abs(qb - qa)
-        robot_r, tip_r = self._piece_radii(dq, va, vb, self.sphere_excess if spheres else 0.0)
-        col = self.sphere.start if spheres else self.exact.start
-        delta = (dq * robot_r).sum(axis=1)
-        free = va[:, col] + vb[:, col] > delta
-        if self.n_split:      # each subtree clear of the obstacles by its own motion, the pairs by δ
-            s = self.sphere.start + 2 if spheres else self.exact.start + 1 + len(self.movers)
-            ends = va[:, s:s + self.n_split] + vb[:, s:s + self.n_split]
-            free |= (ends[:, -1] > delta) & (ends[:, :-1] > (dq * robot_r) @ self.groups.T).all(axis=1)
-        if self.movers:
-            _, move = self._tip_motion(dq, tip_r)
-            s, motions = self.states.start, []
-            for mover in self.movers:
-                width = mover.state_width
-                motions.append(mover.motion(va[:, s:s + width], vb[:, s:s + width], move))
-                s += width
-            if spheres:      # the sphere model's second column is the nearest of all moving obstacles
-                free &= va[:, col + 1] + vb[:, col + 1] > delta + np.max(motions, axis=0)
-            else:
-                for k, m in enumerate(motions):
-                    free &= va[:, col + 1 + k] + vb[:, col + 1 + k] > delta + m
-        return free & self._manifold(dq, va, vb, tip_r)
-
-    def certify(self, a: np.ndarray, b: np.ndarray) -> list[str]:
-        return certify_by_bisection(a, b, self.evaluate, self.proven, initial_step=1.9 * PROBE, max_pieces=MAX_PIECES,
-                                    step_norm=lambda d: np.abs(d) @ self.radius)

@@ -25,13 +25,15 @@ joints on its own path to the root).
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 import torch
 
 from cmpbench.scenarios.arm import so3
 from cmpbench.scenarios.arm.kinematics import frames, moves
-from cmpbench.scenarios.arm.task import TaskConstraint, newton_step
+from cmpbench.scenarios.arm.task import RELATIVE_POSE, TaskConstraint
 
 
 @numba.njit(cache=True)
@@ -75,32 +77,16 @@ def _rows(params, chain, q, f, jac, with_jacobian):
 
 
 @numba.njit(cache=True)
-def _one(params, chain, q, k, with_jacobian):
-    f, jac = np.empty(k), np.zeros((k, q.shape[0]))
-    _rows(params, chain, q, f, jac, with_jacobian)
-    return f, jac
-
-
-@numba.njit(cache=True)
-def _batch(params, chain, qs, k, with_jacobian):
-    n = qs.shape[0]
-    f, jac = np.empty((n, k)), np.zeros((n, k, qs.shape[1]))
-    for i in range(n):
-        _rows(params, chain, qs[i], f[i], jac[i], with_jacobian)
-    return f, jac
-
-
-@numba.njit(cache=True)
-def _project(params, chain, q0, lo, hi, k, tol, max_iter):
-    q = np.minimum(np.maximum(q0.copy(), lo), hi)
-    f, jac = np.empty(k), np.empty((k, q.shape[0]))
-    for _ in range(max_iter):
-        _rows(params, chain, q, f, jac, True)
-        if f @ f < tol * tol:
-            return q, True
-        newton_step(q, f, jac, lo, hi)
-    _rows(params, chain, q, f, jac, False)
-    return q, f @ f < tol * tol
+def _distance(params, tips):
+    """``d_M = √(‖Δp‖² + ℓ² ∠(E)²)`` from the tip frames ``[2, 4, 4]`` (:meth:`RelativePose.errors`)."""
+    ta, tb = tips[0], tips[1]
+    ra = np.ascontiguousarray(ta[:3, :3])
+    dp2 = 0.0
+    for k in range(3):
+        d = tb[k, 3] - ta[k, 3] - (ra[k, 0] * params[0] + ra[k, 1] * params[1] + ra[k, 2] * params[2])
+        dp2 += d * d
+    rel = (ra @ params[3:12].reshape(3, 3)).T @ np.ascontiguousarray(tb[:3, :3])
+    return math.sqrt(dp2 + (params[12] * so3.angle_of(rel)) ** 2)
 
 
 class RelativePose(TaskConstraint):
@@ -108,15 +94,17 @@ class RelativePose(TaskConstraint):
     (m) weights the rotation error in ``d_M``."""
 
     rows = 6
-    _one, _batch, _project = staticmethod(_one), staticmethod(_batch), staticmethod(_project)
+    kind = RELATIVE_POSE
 
     def __init__(self, tip_a: str, tip_b: str, relative: np.ndarray, lever: float) -> None:
         self.tips = (tip_a, tip_b)
         self.relative = np.asarray(relative, dtype=np.float64)
         self.lever = float(lever)
-        self.params = np.concatenate([self.relative[:3, 3], self.relative[:3, :3].reshape(9)])
+        self.params = np.concatenate([self.relative[:3, 3], self.relative[:3, :3].reshape(9), [self.lever]])
         #: ‖p_rel‖: how far tip b's target point sits from tip a (the lever of tip a's turn)
         self.reach = float(np.linalg.norm(self.relative[:3, 3]))
+        # hypot(move_a + move_b + ‖p_rel‖ turn_a, ℓ (turn_a + turn_b))
+        self.motion_coefficients = np.array([[1.0, 1.0, self.reach, 0.0], [0.0, 0.0, self.lever, self.lever]])
 
     def errors(self, tips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Position error ``[N, 3]`` (m) and rotation error angle ``[N]`` (rad) at tip frames ``[N, 2, 4, 4]``."""
@@ -137,6 +125,3 @@ class RelativePose(TaskConstraint):
         vee = torch.stack([rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0], rel[:, 1, 0] - rel[:, 0, 1]], 1)
         ang = torch.atan2(torch.sqrt((vee ** 2).sum(1) + 1e-30) / 2, (rel.diagonal(dim1=1, dim2=2).sum(1) - 1) / 2)
         return torch.sqrt((dp ** 2).sum(1) + (self.lever * ang) ** 2 + 1e-30)
-
-    def motion_bound(self, turn: np.ndarray, move: np.ndarray) -> np.ndarray:
-        return np.hypot(move[:, 0] + move[:, 1] + self.reach * turn[:, 0], self.lever * (turn[:, 0] + turn[:, 1]))

@@ -19,7 +19,8 @@ import torch
 
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.scenarios.arm.clearance import MARGIN as CLEARANCE_MARGIN, ArmGeometry, chunked
-from cmpbench.scenarios.arm.collision import BAND, FREE, MARGIN, SphereModel
+from cmpbench.scenarios.arm.collision import BAND, FREE, MARGIN
+from cmpbench.scenarios.arm.sphere_model import SphereModel
 from cmpbench.scenarios.arm.kinematics import Kinematics
 from cmpbench.scenarios.arm.scene import Arm, BulletScene
 from cmpbench.scenarios.arm.urdf import link_hulls
@@ -48,6 +49,7 @@ class ArmScenario(Scenario):
                  clearance_spheres: dict[str, int]) -> None:
         self.arm, self.task, self.boxes, self.moving_obstacles = arm, task, list(boxes), tuple(moving)
         self.bounds = np.asarray(bounds, dtype=np.float64)
+        self._lo, self._hi = (np.ascontiguousarray(self.bounds[:, i]) for i in (0, 1))
         self.dim = len(arm.joints)
         self._one_shape = (self.dim,)
         self.constraint_dim = task.rows
@@ -136,14 +138,21 @@ class ArmScenario(Scenario):
             for mover in self.moving_obstacles:
                 mover.place(self.scene, tips)
 
+    def is_valid(self, q: np.ndarray) -> np.ndarray:
+        """Bounds and collisions (:meth:`cmpbench.scenario.Scenario.is_valid`) in one compiled call:
+        planners ask one state at a time, where numpy's per-call cost on the bounds was most of it."""
+        return self._decide(as_batch(q, self.dim), self._lo, self._hi)
+
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         """:meth:`collision_free_exact`'s verdict, decided by the sphere model where it can and by
         the exact check only in the band between."""
-        q = as_batch(q, self.dim)
-        codes = self.spheres.classify(q)
+        return self._decide(as_batch(q, self.dim), None, None)
+
+    def _decide(self, q: np.ndarray, lo, hi) -> np.ndarray:
+        codes, n_band = self.spheres.classify_counted(q, lo, hi)
         out = codes == FREE
-        band = np.flatnonzero(codes == BAND)
-        if len(band):
+        if n_band:
+            band = np.flatnonzero(codes == BAND)
             out[band] = self.collision_free_exact(q[band])
         return out
 

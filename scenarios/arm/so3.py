@@ -46,6 +46,13 @@ def right_jacobian_inv(e):
     return np.eye(3) + 0.5 * skew + coef * (skew @ skew)
 
 
+@numba.njit(cache=True)
+def angle_of(r):
+    """:func:`angle` of one rotation ``r [3, 3]``, compiled."""
+    vx, vy, vz = r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]
+    return math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz) / 2, (r[0, 0] + r[1, 1] + r[2, 2] - 1) / 2)
+
+
 def angle(rel: np.ndarray) -> np.ndarray:
     """Angle of rotations ``[..., 3, 3]``, accurate near 0 (atan2 form, unlike arccos)."""
     vee = np.stack([rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0], rel[..., 1, 0] - rel[..., 0, 1]], -1)

@@ -9,12 +9,14 @@ at most the angle the tip turns: 1-Lipschitz in that angle.
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 import torch
 
 from cmpbench.scenarios.arm.kinematics import frames, moves
-from cmpbench.scenarios.arm.task import TaskConstraint, newton_step
+from cmpbench.scenarios.arm.task import UPRIGHT_AXIS, TaskConstraint
 
 
 @numba.njit(cache=True)
@@ -42,39 +44,21 @@ def _rows(params, chain, q, f, jac, with_jacobian):
 
 
 @numba.njit(cache=True)
-def _one(params, chain, q, k, with_jacobian):
-    f, jac = np.empty(k), np.zeros((k, q.shape[0]))
-    _rows(params, chain, q, f, jac, with_jacobian)
-    return f, jac
-
-
-@numba.njit(cache=True)
-def _batch(params, chain, qs, k, with_jacobian):
-    n = qs.shape[0]
-    f, jac = np.empty((n, k)), np.zeros((n, k, qs.shape[1]))
-    for i in range(n):
-        _rows(params, chain, qs[i], f[i], jac[i], with_jacobian)
-    return f, jac
-
-
-@numba.njit(cache=True)
-def _project(params, chain, q0, lo, hi, k, tol, max_iter):
-    q = np.minimum(np.maximum(q0.copy(), lo), hi)
-    f, jac = np.empty(k), np.empty((k, q.shape[0]))
-    for _ in range(max_iter):
-        true_root = _rows(params, chain, q, f, jac, True)
-        if f @ f < tol * tol:
-            return q, true_root
-        newton_step(q, f, jac, lo, hi)
-    true_root = _rows(params, chain, q, f, jac, False)
-    return q, (f @ f < tol * tol) and true_root
+def _distance(params, tips):
+    """``d_M``, the tilt ``atan2(‖a_xy‖, a_z)`` of ``a = R_tip u``, from the tip frames ``[T, 4, 4]``."""
+    t = tips[0]
+    a0 = t[0, 0] * params[0] + t[0, 1] * params[1] + t[0, 2] * params[2]
+    a1 = t[1, 0] * params[0] + t[1, 1] * params[1] + t[1, 2] * params[2]
+    a2 = t[2, 0] * params[0] + t[2, 1] * params[1] + t[2, 2] * params[2]
+    return math.atan2(math.hypot(a0, a1), a2)
 
 
 class UprightAxis(TaskConstraint):
     """The unit direction ``axis`` of tip ``tip``'s frame kept world-vertical (2 rows)."""
 
     rows = 2
-    _one, _batch, _project = staticmethod(_one), staticmethod(_batch), staticmethod(_project)
+    kind = UPRIGHT_AXIS
+    motion_coefficients = np.array([[0.0, 1.0], [0.0, 0.0]])        # the tilt changes by at most the turn
 
     def __init__(self, tip: str, axis=(1.0, 0.0, 0.0)) -> None:
         self.tips = (tip,)
@@ -90,6 +74,3 @@ class UprightAxis(TaskConstraint):
     def distance_torch(self, tips: torch.Tensor) -> torch.Tensor:
         a = tips[:, 0, :3, :3] @ torch.as_tensor(self.params)
         return torch.atan2(torch.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2 + 1e-30), a[:, 2])
-
-    def motion_bound(self, turn: np.ndarray, move: np.ndarray) -> np.ndarray:
-        return turn[:, 0]
