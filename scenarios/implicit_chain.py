@@ -51,6 +51,7 @@ QUERY_SHA256 = {
     "chain-l4-w2-e1-v2": "21f32933e30e7f130f7c85bac1122485d197727c33ca03607e178f27f1519bf6",
     "chain-l6-w2-e1-v2": "27bf8f8836f731d62b6405e28fd0f8a00382cedddecf3949493bed2986b732ec",
     "chain-l5-w2-e3-v2": "eed1c9127ddaaf42176cc8d07bd2c7c0ee397bf75f161735c896804811c1bb3e",
+    "chain-l24-w0-e1-v2": "bb87046f905cd765a05cb8aa56261369b4a1ba1ccb0b591cd67a5633e6607890",
 }
 #: The class names the version-1 files were frozen under (part of their pinned bytes).
 FROZEN_CLASS_NAMES = {"chain-l4-w2-e1-v1": "ChainL4", "chain-l5-w2-e1-v1": "ChainL5", "chain-l5-w2-e2-v1": "ChainL5E2",
