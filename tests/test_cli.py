@@ -145,38 +145,6 @@ def test_manifest_names_the_distribution_behind_every_id_used(finished):
     assert batch["entry_points"]["scenarios"]["sphere-v1"]["target"] == "cmpbench.scenarios.sphere:SphereScenario"
 
 
-def _readme_commands() -> list[list[str]]:
-    import shlex
-
-    text = (REPO / "README.md").read_text()
-    block = text.split("## Running a subset, resuming, scaling out", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
-    commands = []
-    for line in block.strip().splitlines():
-        argv = shlex.split(line, comments=True)
-        assert argv[0] == ".venv/bin/cmpbench", line
-        commands.append([a for a in argv[1:] if not (a.startswith("[") and a.endswith("]"))])   # [optional] flags
-    return commands
-
-
-def test_every_readme_command_is_accepted_and_the_sphere_ones_run_as_written(tmp_path, capsys, monkeypatch):
-    """Every command of "Running a subset, resuming, scaling out" parses and, for `run`, builds
-    its suite with every check; the sphere run and the readers after it run as written."""
-    from cmpbench.cli import _suite_for, build_parser
-
-    commands = _readme_commands()
-    for argv in commands:
-        args = build_parser().parse_args(argv)
-        if args.command == "run":
-            assert _suite_for(args).shards, argv
-    monkeypatch.chdir(tmp_path)
-    ran = [argv for argv in commands if "sphere-v1" in argv or argv[0] in ("validate", "export", "report")]
-    assert [a[0] for a in ran] == ["run", "report", "validate", "export"]
-    for argv in ran:
-        code, out, err = run_cli(capsys, *argv)
-        assert code == 0, (argv, err)
-    assert len(rows(tmp_path / "build" / "try")) == 3 * 2 * 5
-
-
 def test_resuming_a_finished_run_changes_nothing(finished, capsys):
     before = {name: (finished / name).read_bytes() for name in ("runs.csv", "manifest.json")}
     code, out, err = run_cli(capsys, "run", "--scenario", "sphere-v1", "--planner", "great-circle", "--queries",

@@ -103,9 +103,16 @@ def test_every_make_command_names_a_target():
 
 
 def test_every_cmpbench_command_parses_and_the_quick_ones_run(tmp_path, monkeypatch):
-    from cmpbench.cli import main
+    from cmpbench.cli import _suite_for, main
+
+    from cmpbench.registry import planners, scenarios
 
     parser = build_parser()
+    monkeypatch.syspath_prepend(str(REPO / "examples"))   # the templates, as if installed (the walkthrough installs them)
+    for registry, id, target in ((planners, "my-planner", "my_planner:MyPlanner"),
+                                 (scenarios, "my-circle-v1", "my_scenario:MyCircleScenario")):
+        if id not in registry.ids():
+            registry.register(id, target)
     monkeypatch.chdir(tmp_path)
     ran = set()
     for doc, line in commands():
@@ -113,7 +120,9 @@ def test_every_cmpbench_command_parses_and_the_quick_ones_run(tmp_path, monkeypa
             continue
         assert line.startswith(".venv/bin/cmpbench "), f"{doc}: {line!r} is neither run nor checked by this test"
         argv = shlex.split(line)[1:]
-        parser.parse_args(argv)                                      # exits on an unknown option
+        args = parser.parse_args(argv)                               # exits on an unknown option
+        if args.command == "run":
+            assert _suite_for(args).shards, (doc, line)              # the suite it names builds, every check passed
         command = "cmpbench " + line.split(" ", 1)[1]
         if command in RUN:
             try:
