@@ -62,6 +62,8 @@ MAX_SEARCHES = 200
 #: distances of every low waypoint and its perturbations, and the graph's spine starts smoother
 #: than a shortcut path).
 PUSH_ITERATIONS = 20
+#: ... and at most this share of the time left in the query's budget, so the loop keeps the rest.
+PUSH_SHARE = 0.5
 
 
 class SampleGraph:
@@ -249,7 +251,9 @@ class OracleFieldPlanner(Planner):
             return PlanResult.failure(f"the query {why}", failure_kind="no_spine", **extras)
         extras["spine_collides"] = bool(not self.scenario.is_valid(spine).all())   # possible on the labels' graph
         if self.clearance_target is not None:
-            spine = clearance_band(self.scenario, spine, target=self.clearance_target, iterations=PUSH_ITERATIONS)
+            push_until = time.perf_counter() + PUSH_SHARE * (deadline - time.perf_counter())
+            spine = clearance_band(self.scenario, spine, target=self.clearance_target, iterations=PUSH_ITERATIONS,
+                                   tangent_differences=True, deadline=push_until)
         field = PathField(self.scenario, spine, self.speed, spacing=alpha / 5, sigma=alpha, project=False)
         result = bidirectional_descent(self.scenario, start[None], goal[None], field, alpha=alpha,
                                        goal_radius=self.goal_radius or cfg.goal_radius, max_iterations=max_it,

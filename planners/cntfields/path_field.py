@@ -27,6 +27,8 @@ Two pieces:
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -51,33 +53,61 @@ def resample(scenario: Scenario, path: np.ndarray, spacing: float, *, project: b
 
 def clearance_band(scenario: Scenario, path: np.ndarray, *, target: float, spacing: float = 0.02,
                    iterations: int = 40, fd_step: float = 1e-4, max_step: float = 0.01,
-                   smoothing: float = 0.25) -> np.ndarray:
+                   smoothing: float = 0.25, tangent_differences: bool = False,
+                   deadline: float | None = None) -> np.ndarray:
     """``path`` pushed toward ``target`` clearance (m) on the manifold (module docstring). Each
     low waypoint asks for the step that would raise its clearance to ``target`` at the local
-    gradient, capped at ``max_step`` (rad); the ends stay where they are. The result must still
-    be certified by the validator: pushing only raises clearance where the gradient says so."""
+    gradient, capped at ``max_step`` (rad); the ends stay where they are, and a waypoint whose
+    step would leave the bounds stays where it was. The result must still be certified by the
+    validator: pushing only raises clearance where the gradient says so.
+
+    The gradient is taken by central differences along the C-space axes (``2m`` exact distances
+    per low waypoint), or with ``tangent_differences`` by forward differences along a basis of
+    the manifold's tangent space (``m − k`` more: a third of that on the arms, for planners that
+    pay for the push in every query). ``deadline`` (a ``time.perf_counter()`` value) ends the
+    iterations early."""
     band = resample(scenario, np.asarray(path, dtype=np.float64), spacing)
     m = scenario.dim
-    offsets = np.eye(m) * fd_step
+    cap = 2 * target    # above every perturbed low waypoint's distance, so only those ask for exact distances
     for _ in range(iterations):
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         clear = scenario.obstacle_distance(band, target)
         inner = np.arange(1, len(band) - 1)
         low = inner[clear[inner] < target]
         step = np.zeros_like(band)
         step[1:-1] = smoothing * (band[:-2] + band[2:] - 2 * band[1:-1])
         if len(low):
-            plus = (band[low][:, None, :] + offsets[None]).reshape(-1, m)
-            minus = (band[low][:, None, :] - offsets[None]).reshape(-1, m)
-            cap = 2 * target    # above every perturbed low waypoint's distance, so only those ask for exact distances
-            grad = (scenario.obstacle_distance(plus, cap) - scenario.obstacle_distance(minus, cap)).reshape(len(low), m)
-            grad = scenario.tangent_projection(band[low], grad / (2 * fd_step))
+            grad = _clearance_gradient(scenario, band[low], clear[low], cap, fd_step, tangent_differences)
             norm2 = np.maximum(np.sum(grad ** 2, axis=1, keepdims=True), 1e-18)
             push = (target - clear[low])[:, None] * grad / norm2
             length = np.linalg.norm(push, axis=1, keepdims=True)
             step[low] += push * np.minimum(1.0, max_step / np.maximum(length, 1e-12))
         step[1:-1] = scenario.tangent_projection(band[1:-1], step[1:-1])
-        band = resample(scenario, band + step, spacing)
+        moved = band + step
+        held = ~scenario.in_bounds(moved)
+        moved[held] = band[held]
+        band = resample(scenario, moved, spacing)
+        outside = ~scenario.in_bounds(band)       # a projection that crossed a bound by a hair
+        band[outside] = np.clip(band[outside], scenario.bounds[:, 0], scenario.bounds[:, 1])
     return band
+
+
+def _clearance_gradient(scenario: Scenario, q: np.ndarray, clear: np.ndarray, cap: float, h: float,
+                        tangent: bool) -> np.ndarray:
+    """The tangential gradient ``[N, m]`` of the exact clearance at ``q`` (clearances ``clear``)."""
+    n, m = q.shape
+    if not tangent:
+        offsets = np.eye(m) * h
+        plus = (q[:, None, :] + offsets[None]).reshape(-1, m)
+        minus = (q[:, None, :] - offsets[None]).reshape(-1, m)
+        grad = (scenario.obstacle_distance(plus, cap) - scenario.obstacle_distance(minus, cap)).reshape(n, m) / (2 * h)
+        return scenario.tangent_projection(q, grad)
+    jac = scenario.constraint_jacobian(q).reshape(n, -1, m)
+    basis = np.linalg.svd(jac)[2][:, jac.shape[1]:, :]          # [N, m - k, m]: the null space of J
+    moved = (q[:, None, :] + h * basis).reshape(-1, m)
+    slope = (scenario.obstacle_distance(moved, cap).reshape(n, -1) - clear[:, None]) / h
+    return np.einsum("nk,nkm->nm", slope, basis)
 
 
 class PathField:
