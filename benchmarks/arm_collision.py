@@ -56,20 +56,19 @@ def verdicts(sc, n, rng):
           f"(band share {np.mean(codes == 2):.2%}, free {exact.mean():.1%})")
     m = min(n, 20000)
     d_exact = sc.motion_certifier.signed_distances(q[:m], 0.05)
-    values, sharp = collision.distances_batch(q[:m], 0.05, 0.05, *sc.spheres.buffers)
+    values, estimate = collision.distances_batch(q[:m], 0.05, 0.05, *sc.spheres.buffers)
     nearest = np.argmin(values[:, :2], axis=1)
     d_sph = np.minimum(values[np.arange(m), nearest], 0.05)
-    boxes = sharp[np.arange(m), nearest].astype(bool)          # the model's nearest pair: a box link and a box
+    guess = estimate[np.arange(m), nearest]
     free = d_exact > 0
     below = free & (d_exact < 0.05 - 2e-5)      # pybullet answers cap − 10 µm where boxes are near
-    slack = d_exact - d_sph
-    allowed = np.where(boxes, motion.PYBULLET_ABOVE, motion.ROUNDING_ABOVE + motion.ROUNDING_RELATIVE * np.maximum(d_sph, 0))
+    slack, over = d_exact - d_sph, d_exact - guess
+    allowed = motion.ROUNDING_ABOVE + motion.ROUNDING_RELATIVE * np.maximum(guess, 0)
     print(f"  sphere distance above pybullet's on {int((d_sph[below] > d_exact[below] + 1e-12).sum())} of {int(below.sum())} "
-          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack[below]) * 1000:.3f} mm; "
-          f"pybullet above it by at most {slack[below & ~boxes].max(initial=0) * 1000:.3f} mm, where the nearest pair is a "
-          f"box link and a box ({int((below & boxes).sum())} states) {slack[below & boxes].max(initial=0) * 1000:.3f} mm; "
-          f"beyond the certifier's allowance on {int((slack > allowed)[below].sum())} states; "
-          f"sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
+          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack[below]) * 1000:.3f} mm, "
+          f"max {slack[below].max(initial=0) * 1000:.3f} mm; pybullet above the model's estimate of it by at most "
+          f"{over[below].max(initial=0) * 1000:.3f} mm, beyond the certifier's allowance on {int((over > allowed)[below].sum())} "
+          f"states; sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
 
 
 def timing_is_valid(sc, rng, rounds: int = 3):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -36,13 +37,30 @@ def _norm(v: np.ndarray) -> float:
 MIN_GAIN = 0.01
 
 
+def walker(source, tol: float, max_iter: int = 50) -> Callable | None:
+    """The source's compiled walk (an arm's :meth:`~cmpbench.scenarios.arm.scenario.ArmScenario.walk`:
+    :meth:`ConstrainedExtender.extend`'s loop in one call) with the projection's tolerance and
+    iterations bound, or None where the source has none."""
+    walk = getattr(source, "walk", None)
+    if walk is None:
+        return None
+
+    def run(q, target, *, step, min_progress, max_length, check_states, deadline):
+        return walk(q, target, step=step, min_progress=min_progress, max_length=max_length, check_states=check_states,
+                    tol=tol, max_iter=max_iter, deadline=deadline)
+    return run
+
+
 class ConstrainedExtender:
     """ConstrainedExtend on one scenario (edge checks, bounds) and one projection (the
     scenario's or a stage's). ``min_progress`` is the fraction of ``step`` by which a step must
-    bring the walk closer to the target."""
+    bring the walk closer to the target. ``walk``: the projection's compiled walk (:func:`walker`),
+    which takes the place of :meth:`extend`'s loop wherever no step needs the segment check."""
 
-    def __init__(self, scenario: Scenario, project: Projector, step: float, *, min_progress: float = 0.1) -> None:
+    def __init__(self, scenario: Scenario, project: Projector, step: float, *, min_progress: float = 0.1,
+                 walk: Callable | None = None) -> None:
         self.scenario, self.project, self.step, self.min_progress = scenario, project, step, min_progress
+        self.walk = walk
         self.calls = {"project": 0, "segment": 0, "segment_s": 0.0}
         self._taken = dict(self.calls)
 
@@ -54,6 +72,12 @@ class ConstrainedExtender:
         ``"state"`` only checks each new state (``is_valid``) and ``"none"`` nothing, leaving
         the edges to the caller (:meth:`edges_free`, one batch). The walk gives up once its
         length plus the straight distance left reaches ``max_length`` (it cannot end shorter)."""
+        if self.walk is not None and check != "segment":
+            states, reached, projections = self.walk(q, target, step=self.step, min_progress=self.min_progress,
+                                                     max_length=max_length, check_states=check == "state",
+                                                     deadline=deadline)
+            self.calls["project"] += projections
+            return states, reached
         states: list[np.ndarray] = []
         step, reach, min_progress = self.step, 1e-9 * max(1.0, self.step), self.min_progress
         diff = target - q

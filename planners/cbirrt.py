@@ -48,6 +48,7 @@ Extras: ``first_solution_s`` and ``first_solution_length`` (before shortcutting)
 """
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -56,7 +57,7 @@ import numpy as np
 from cmpbench.planner import Planner
 from cmpbench.scenario import Scenario
 from cmpbench.types import Budget, CmpbenchError, PlanResult, Query
-from cmpbench.planners._shortcut import ConstrainedExtender, shortcut, shortcut_transition
+from cmpbench.planners._shortcut import ConstrainedExtender, shortcut, shortcut_transition, walker
 from cmpbench.planners.common import Tree, path_length, plan_stages, projector
 
 #: Seconds kept back from the budget for assembling the path.
@@ -97,10 +98,14 @@ class CBiRRTPlanner(Planner):
         self._step = self.step if self.step is not None else scenario.resolution
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
         self._staged = self.sequence == "stages" and "staged" in scenario.capabilities
+        # load the scenario's compiled walk and edge check now, not inside the first query's budget
+        q = scenario.bounds.mean(axis=1)
+        self._extender(scenario).extend(q, q, math.inf, check="state")
+        scenario.certify_segments(q[None], q[None])
 
     def _extender(self, source: Any) -> ConstrainedExtender:
         return ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._step,
-                                   min_progress=self.min_progress)
+                                   min_progress=self.min_progress, walk=walker(source, self._tol, self.max_iterations))
 
     # ------------------------------------------------------------------------ solve
     def solve(self, query: Query, budget: Budget) -> PlanResult:

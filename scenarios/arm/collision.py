@@ -200,8 +200,8 @@ def scratch_arrays(n_links: int, n_boxes: int, n_hinged: int, n_pairs: int, n_ou
             np.zeros((n_links, n_c, 3)), np.zeros((n_links, 3)), np.zeros((max(n_boxes + n_hinged, 1), 15)),
             np.zeros((10, 4)), np.zeros((max(n_outer, 1), 3)), np.zeros((max(n_inner, 1), 3)),
             np.zeros((n_links, n_c), np.int64), np.zeros((n_links, n_c), np.int64), np.zeros(1, np.int64),
-            np.zeros((n_links * (n_boxes + n_hinged) + n_pairs, 2), np.int64), np.zeros(n_slots),
-            np.zeros(n_slots, np.int64), np.zeros(3)]
+            np.zeros((n_links * (n_boxes + n_hinged) + n_pairs, 2), np.int64), np.zeros(n_slots), np.zeros(n_slots),
+            np.zeros(3)]
 
 
 @numba.njit(cache=True)
@@ -213,7 +213,7 @@ def scratch(sf, si, boxes):
     w = (packed.f3(sf, si, 0), packed.f2(sf, si, 1), packed.f2(sf, si, 2), packed.f3(sf, si, 3),
          packed.f3(sf, si, 4), packed.f2(sf, si, 5), packed.f2(sf, si, 6), packed.f2(sf, si, 7),
          packed.f2(sf, si, 8), packed.f2(sf, si, 9), packed.i2(sf, si, 10), packed.i2(sf, si, 11),
-         packed.i1(sf, si, 12), packed.i2(sf, si, 13), packed.f1(sf, si, 14), packed.i1(sf, si, 15),
+         packed.i1(sf, si, 12), packed.i2(sf, si, 13), packed.f1(sf, si, 14), packed.f1(sf, si, 15),
          packed.f1(sf, si, 16))
     w[7][:] = 0.0
     w[6][:boxes.shape[0]] = boxes
@@ -317,7 +317,7 @@ def _classify(q, m, w):
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
-    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, bsharp, centre = w
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, centre = w
     _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
            rot, pos, bc, wc, wd, wcent, allb, tick)
     t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
@@ -370,25 +370,27 @@ def _classify(q, m, w):
 
 
 @numba.njit(cache=True)
-def _distances(q, cap, cap_hinged, m, w, out, sharp):
+def _distances(q, cap, cap_hinged, m, w, out, estimate):
     """``out[0]`` = a lower bound on the exact checker's distance to the static boxes and between
     the pairs (capped at ``cap``), ``out[1]`` = to the hinged boxes (capped at ``cap_hinged``) and,
     with several slots, ``out[2:]`` the bound of each slot: the static boxes' distance to the links
     of slot ``lslot[link]``, then, last, the pairs'. With one slot the pairs and the boxes share
-    it, so each pruning limit is the least distance found so far. ``sharp[k]``: whether the pair
-    giving ``out[k]`` is a box link against a box, whose distance the exact checker rounds by its
-    margin (there it can lie up to 2(√3 − 1) margins above this bound)."""
+    it, so each pruning limit is the least distance found so far. ``estimate[k]``: the least of
+    the exact checker's *reported* distances, as this model computes them, over the pairs whose
+    bound set ``out[k]`` on the way (so the exact checker's minimum is at most this, give or take
+    its rounding): the bound itself, but between a box link and a box the rounded boxes' distance,
+    which the exact checker reports where its contact test (and so this bound) takes them sharp."""
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
-    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, bsharp, centre = w
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, centre = w
     _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
            rot, pos, bc, wc, wd, wcent, allb, tick)
     t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
     for k in range(bs.shape[0]):
-        bs[k], bsharp[k] = cap, 0
+        bs[k], be[k] = cap, np.inf
     pair_slot = bs.shape[0] - 1
-    best1, sharp1 = cap_hinged, 0
+    best1, est1 = cap_hinged, np.inf
     contact = 2.0 * margin
     room = SLACK + DISTANCE_TOL              # how far below a sphere bound the exact bound can lie
     for link in range(hstart.shape[0] - 1):
@@ -414,10 +416,17 @@ def _distances(q, cap, cap_hinged, m, w, out, sharp):
                 lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
                             limit + contact + SLACK, DISTANCE_TOL, gs)
             value = lo - contact - SLACK
-            if b < n_b and value < bs[lslot[link]]:
-                bs[lslot[link]], bsharp[lslot[link]] = value, lbox[link]
-            elif b >= n_b and value < best1:
-                best1, sharp1 = value, lbox[link]
+            if value >= (bs[lslot[link]] if b < n_b else best1):
+                continue
+            est = value
+            if lbox[link]:               # what the exact checker reports: the rounded boxes' distance
+                lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0, np.inf,
+                            DISTANCE_TOL, gs)
+                est = lo - contact - SLACK
+            if b < n_b:
+                bs[lslot[link]], be[lslot[link]] = value, min(be[lslot[link]], est)
+            else:
+                best1, est1 = value, min(est1, est)
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
         limit = bs[pair_slot]
@@ -429,12 +438,12 @@ def _distances(q, cap, cap_hinged, m, w, out, sharp):
         lo, _ = gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0, limit + contact + SLACK,
                     DISTANCE_TOL, gs)
         if lo - contact - SLACK < bs[pair_slot]:
-            bs[pair_slot], bsharp[pair_slot] = lo - contact - SLACK, 0
-    k = np.argmin(bs)
-    out[0], out[1], sharp[0], sharp[1] = bs[k], best1, bsharp[k], sharp1
+            bs[pair_slot] = lo - contact - SLACK
+            be[pair_slot] = min(be[pair_slot], bs[pair_slot])
+    out[0], out[1], estimate[0], estimate[1] = bs.min(), best1, be.min(), est1
     if out.shape[0] > 2:
         out[2:] = bs
-        sharp[2:] = bsharp
+        estimate[2:] = be
 
 
 @numba.njit(cache=True)
@@ -459,13 +468,13 @@ def classify_batch(qs, lo, hi, fb, ib, sf, si):
 def distances_batch(qs, cap, cap_hinged, fb, ib, sf, si):
     """``[N, 2]`` (one slot) or ``[N, 2 + n_slots]``: lower bounds on the exact checker's distance
     to the static boxes and link pairs, capped at ``cap``, to the hinged boxes, capped at
-    ``cap_hinged``, and per slot (:func:`_distances`); and ``[N, ·] int``, whether each is a box
-    link's against a box."""
+    ``cap_hinged``, and per slot (:func:`_distances`); and the same shape of the exact checker's
+    distances as the model computes them (:func:`_distances`' ``estimate``)."""
     m = unpack(fb, ib)
     w = scratch(sf, si, m[9])
     n_slots = m[-1]
     width = 2 + (n_slots if n_slots > 1 else 0)
-    res, sharp = np.empty((qs.shape[0], width)), np.empty((qs.shape[0], width), np.int64)
+    res, estimate = np.empty((qs.shape[0], width)), np.empty((qs.shape[0], width))
     for i in range(qs.shape[0]):
-        _distances(qs[i], cap, cap_hinged, m, w, res[i], sharp[i])
-    return res, sharp
+        _distances(qs[i], cap, cap_hinged, m, w, res[i], estimate[i])
+    return res, estimate

@@ -68,18 +68,16 @@ SPHERE_CAP = 2 * PROBE
 #: The same for the moving obstacles, which move farther than the arm (a door by its panel's
 #: radius times its swing).
 SPHERE_CAP_MOVING = 1.0
-#: How far pybullet's distance bound can lie above the sphere model's (m): both bound the
-#: distance between the same shapes, the model's to 1 µm, but pybullet's GJK stops short of the
-#: exact distance by up to 0.02 mm within 5 mm of contact and up to 0.14 mm at 2–6 cm (0.08 % of
-#: the distance; measured on 50 000 states of the four arm scenarios, random and on stored paths:
-#: ``benchmarks/arm_collision.py``), covered by ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d``;
-#: between a box link and a box pybullet's distance rounds their edges by its margin (1 mm) where
-#: its contact test takes them sharp, as the model's bound does, up to 2(√3 − 1) mm apart
-#: (``PYBULLET_ABOVE``, measured ≤ 1.15 mm). The model says which of its bounds is a box link's
-#: against a box. A piece is handed to pybullet only where these margins could prove it.
+#: How far pybullet's distance can lie above the sphere model's estimate of it (m; the model's
+#: bound itself, but between a box link and a box the rounded boxes' distance, which pybullet
+#: reports though its contact test takes them sharp): both are of the same shapes, the model's to
+#: 1 µm, but pybullet's GJK stops short of the exact distance by up to 0.02 mm within 5 mm of
+#: contact and up to 0.14 mm at 2–6 cm (0.08 % of the distance; measured on 50 000 states of the
+#: four arm scenarios, random and on stored paths: ``benchmarks/arm_collision.py``), covered by
+#: ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d``. A piece is handed to pybullet only where this could
+#: prove it.
 ROUNDING_ABOVE = 1e-4
 ROUNDING_RELATIVE = 2e-3
-PYBULLET_ABOVE = 2 * (3 ** 0.5 - 1) * 0.001 + ROUNDING_ABOVE
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
 #: The first samples' spacing (m of robot motion, ``δ``): a piece this long is proven when both
@@ -158,7 +156,7 @@ class MotionCertifier:
         movers = np.array([[*m.hinge, m.phi0, m.theta_max, m.radius, m.tip] for m in self.movers], float).reshape(-1, 6)
         task = scenario.task
         constants = [task.kind, scenario.tolerance, self.n_split, self.sphere_excess, INITIAL_STEP, MAX_PIECES, MAX_DEPTH,
-                     SPHERE_CAP, SPHERE_CAP_MOVING, PYBULLET_ABOVE, ROUNDING_ABOVE, ROUNDING_RELATIVE]
+                     SPHERE_CAP, SPHERE_CAP_MOVING, ROUNDING_ABOVE, ROUNDING_RELATIVE]
         #: the kernel's arrays (:func:`cmpbench.scenarios.arm.motion_kernel.unpack`)
         self.buffers = packed.pack([kin.packed, task.params, scenario.bounds[:, 0], scenario.bounds[:, 1], self.radius,
                                     self.tip_radius, self.moves_tip, self.after, self.groups, self.link_joint,
@@ -169,7 +167,17 @@ class MotionCertifier:
         #: work since the last :meth:`forget`: states the kernel evaluated, and pybullet's bound rows
         #: and state verdicts computed for it (answers kept per configuration count once)
         self.calls = {"states": 0, "exact_bounds": 0, "exact_free": 0}
-        self.certify(scenario.bounds[None, :, 0], scenario.bounds[None, :, 0])     # compile (or load) now
+        # compile (or load) the kernel now, and numba's object-mode calls back into pybullet,
+        # which it compiles in every process (~0.3 s each), not inside a planner's budget
+        q = np.ascontiguousarray(scenario.bounds[:, 0])
+        self.certify(q[None], q[None])
+        motion_kernel.CALLBACKS.append(self)
+        try:
+            motion_kernel.fill_exact(q, np.full(1 + len(self.movers) + self.n_split, np.nan), 1 + len(self.movers) + self.n_split)
+            motion_kernel.band_free(q)
+        finally:
+            motion_kernel.CALLBACKS.pop()
+        self.forget()
 
     def forget(self) -> None:
         """Drop what pybullet answered per configuration (keyed by the exact state, so a planner's

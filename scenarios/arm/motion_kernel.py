@@ -39,16 +39,16 @@ def layout(n_j, n_t, n_m, n_split):
     """Start of each column range of a state's row — exact (pybullet's bounds: static and pairs,
     each moving obstacle, each subtree and the pairs), d_m, radii (per joint), tip radii (per tip and
     joint), states (``(ρ, θ)`` per moving obstacle), sphere (the model's bounds: static and pairs,
-    moving, per slot), sharp (whether each sphere bound is a box link's against a box) — and the
-    row's width."""
+    moving, per slot), estimate (the model's estimate of pybullet's distance behind each sphere
+    bound, :func:`cmpbench.scenarios.arm.collision._distances`) — and the row's width."""
     exact = 0
     d_m = exact + 1 + n_m + n_split
     radii = d_m + 1
     tip = radii + n_j
     states = tip + n_t * n_j
     sphere = states + 2 * n_m
-    sharp = sphere + 2 + n_split
-    return exact, d_m, radii, tip, states, sphere, sharp, sharp + 2 + n_split
+    estimate = sphere + 2 + n_split
+    return exact, d_m, radii, tip, states, sphere, estimate, estimate + 2 + n_split
 
 
 @numba.njit(cache=True)
@@ -67,7 +67,7 @@ def _evaluate(q, row, m, w, c, origins, axes, tips):
         coef, scal = c
     kind, tol, n_split = int(scal[0]), scal[1], int(scal[2])
     n_j, n_t, n_m = q.shape[0], tip_radius.shape[0], movers.shape[0]
-    exact, d_m, radii, tip, states, sphere, sharp, width = layout(n_j, n_t, n_m, n_split)
+    exact, d_m, radii, tip, states, sphere, estimate, width = layout(n_j, n_t, n_m, n_split)
     frames(q, chain, origins, axes, tips)
     row[d_m] = task_kernels.distance(kind, params, chain, q, tips, tol)
     for i in range(n_j):
@@ -83,9 +83,8 @@ def _evaluate(q, row, m, w, c, origins, axes, tips):
             d = math.sqrt((p[0, 3] - origins[i, 0]) ** 2 + (p[1, 3] - origins[i, 1]) ** 2 + (p[2, 3] - origins[i, 2]) ** 2)
             row[tip + t * n_j + i] = d * moves_tip[t, i]
     row[exact:d_m] = np.nan                       # pybullet's: computed when a piece needs them
-    out, flags = row[sphere:sharp], np.empty(2 + n_split, np.int64)
-    collision._distances(q, scal[7], scal[8], m, w, out, flags)
-    row[sharp:width] = flags
+    out = row[sphere:estimate]
+    collision._distances(q, scal[7], scal[8], m, w, out, row[estimate:width])
     for k in range(n_m):
         p = tips[int(movers[k, 5])]
         dx, dy = p[0, 3] - movers[k, 0], p[1, 3] - movers[k, 1]
@@ -94,17 +93,12 @@ def _evaluate(q, row, m, w, c, origins, axes, tips):
     for j in range(n_j):
         if not (q[j] >= lo[j] and q[j] <= hi[j]):
             row[exact:d_m] = -np.inf
-            row[sphere:sharp] = -np.inf
+            row[sphere:width] = -np.inf
             return OUT_OF_BOUNDS
     if not (out[0] > 0.0 and out[1] > 0.0):       # a positive bound already proves the state free
         code = collision._classify(q, m, w)
-        if code == collision.COLLIDING:
+        if code == collision.COLLIDING or (code == collision.BAND and not band_free(q)):
             return IN_COLLISION
-        if code == collision.BAND:
-            with numba.objmode(free="boolean"):
-                free = _exact_free(q)
-            if not free:
-                return IN_COLLISION
     return OFF_MANIFOLD if row[d_m] > tol else VALID
 
 
@@ -128,7 +122,7 @@ def _proven(qa, qb, va, vb, spheres, c, dq, distal_r, robot_r, move, turn):
         coef, scal = c
     tol, n_split, excess = scal[1], int(scal[2]), scal[3]
     n_j, n_t, n_m = qa.shape[0], tip_radius.shape[0], movers.shape[0]
-    exact, d_m, radii, tip, states, sphere, sharp, width = layout(n_j, n_t, n_m, n_split)
+    exact, d_m, radii, tip, states, sphere, estimate, width = layout(n_j, n_t, n_m, n_split)
     grow = excess if spheres else 0.0
     for j in range(n_j):
         dq[j] = abs(qb[j] - qa[j])
@@ -179,35 +173,39 @@ def _proven(qa, qb, va, vb, spheres, c, dq, distal_r, robot_r, move, turn):
 
 
 @numba.njit(cache=True)
-def _above(s, sharp, scal):
-    """The most pybullet's bound can exceed the sphere model's bound ``s``
-    (:data:`cmpbench.scenarios.arm.motion.ROUNDING_ABOVE`)."""
-    return scal[9] if sharp else scal[10] + scal[11] * max(s, 0.0)
-
-
-@numba.njit(cache=True)
 def _hope(v, out, c):
     """The row ``v`` with its exact columns replaced by the most pybullet's bounds could be: the
-    sphere model's plus how far pybullet's can lie above them (more between a box link and a box,
-    whose edges pybullet rounds), infinite where the model's is capped (it says nothing there).
-    Asking pybullet only where this proves a piece asks it wherever it could prove one."""
+    model's estimate of pybullet's distance plus how far pybullet's GJK can overshoot it
+    (:data:`cmpbench.scenarios.arm.motion.ROUNDING_ABOVE`), infinite where the model's bound is
+    capped (it says nothing there). Asking pybullet only where this proves a piece asks it
+    wherever it could prove one."""
     scal = c[14]
-    n_split, cap, cap_moving = int(scal[2]), scal[7], scal[8]
+    n_split, cap, cap_moving, above, relative = int(scal[2]), scal[7], scal[8], scal[9], scal[10]
     n_j, n_t, n_m = c[4].shape[0], c[5].shape[0], c[12].shape[0]
-    exact, d_m, radii, tip, states, sphere, sharp, width = layout(n_j, n_t, n_m, n_split)
+    exact, d_m, radii, tip, states, sphere, estimate, width = layout(n_j, n_t, n_m, n_split)
     out[:] = v
-    out[exact] = np.inf if v[sphere] >= cap else v[sphere] + _above(v[sphere], v[sharp], scal)
     for k in range(n_m):
         out[exact + 1 + k] = np.inf
-    if n_m == 1 and v[sphere + 1] < cap_moving:
-        out[exact + 1] = v[sphere + 1] + _above(v[sphere + 1], v[sharp + 1], scal)
-    for g in range(n_split):
-        s = v[sphere + 2 + g]
-        out[exact + 1 + n_m + g] = np.inf if s >= cap else s + _above(s, v[sharp + 2 + g], scal)
+    for k in range(2 + n_split):
+        if k == 1 and n_m != 1:              # the model's moving column is a bound for each only for one
+            continue
+        col = exact + (k if k < 2 else 1 + n_m + k - 2)
+        capped = v[sphere + k] >= (cap_moving if k == 1 else cap)
+        e = v[estimate + k]
+        out[col] = np.inf if capped else e + above + relative * max(e, 0.0)
 
 
 @numba.njit(cache=True)
-def _fill_exact(q, v, n_exact):
+def band_free(q):
+    """pybullet's verdict on a state in the sphere model's band (a call back)."""
+    with numba.objmode(free="boolean"):
+        free = _exact_free(q)
+    return free
+
+
+@numba.njit(cache=True)
+def fill_exact(q, v, n_exact):
+    """pybullet's bounds into ``v[:n_exact]`` unless there already (a call back)."""
     if np.isnan(v[0]):
         with numba.objmode(row="float64[:]"):
             row = _exact_bounds(q)
@@ -277,8 +275,8 @@ def certify(a, b, fb, ib, sf, si, cf, ci, verdict, fail_t, fail_reason, fail_dm)
             _hope(va, hope_a, c)
             _hope(vb, hope_b, c)
             if _proven(qa, qb, hope_a, hope_b, False, c, dq, distal_r, robot_r, move, turn):
-                _fill_exact(qa, va, n_exact)
-                _fill_exact(qb, vb, n_exact)
+                fill_exact(qa, va, n_exact)
+                fill_exact(qb, vb, n_exact)
                 if _proven(qa, qb, va, vb, False, c, dq, distal_r, robot_r, move, turn):
                     continue
             p_seg[keep], p_t0[keep], p_t1[keep], p_i0[keep], p_i1[keep] = s, p_t0[p], p_t1[p], i0, i1

@@ -13,6 +13,8 @@ builds everything a :class:`cmpbench.scenario.Scenario` needs, for any number of
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pybullet as p
 import torch
@@ -116,6 +118,38 @@ class ArmScenario(Scenario):
         """Gauss-Newton on ``F`` with the iterate clamped to the joint limits (compiled). Succeeds
         when ``‖F‖ < tol`` (default 1e-9) at a true root of ``F``."""
         return self.task.project(q, 1e-9 if tol is None else tol, max_iter)
+
+    #: Steps per compiled call of :meth:`walk` (between two looks at the clock).
+    WALK_CHUNK = 64
+
+    def walk(self, q: np.ndarray, target: np.ndarray, *, step: float, min_progress: float, max_length: float,
+             check_states: bool, tol: float, max_iter: int, deadline: float) -> tuple[list[np.ndarray], bool, int]:
+        """ConstrainedExtend's walk from ``q`` towards ``target`` compiled
+        (:mod:`cmpbench.scenarios.arm.walk`): the kept states, whether the last is ``target`` and
+        how many projections it took, as :meth:`cmpbench.planners._shortcut.ConstrainedExtender.extend`
+        would return them (``check_states``: each state's validity too); it looks at the clock
+        every :data:`WALK_CHUNK` steps."""
+        from cmpbench.scenarios.arm import motion_kernel, walk
+
+        q, target = np.array(q, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64)
+        out = np.empty((self.WALK_CHUNK, self.dim))
+        task, cert = self.task, self.motion_certifier        # the certifier keeps pybullet's band verdicts
+        states, walked, projections = [], 0.0, 0
+        motion_kernel.CALLBACKS.append(cert)
+        try:
+            while True:
+                n, reached, done, status, walked = walk.walk(q, target, step, min_progress, max_length, walked, check_states,
+                                                             out, task.kind, task.params, self.kin.packed, self._lo, self._hi,
+                                                             task.rows, tol, max_iter, *self.spheres.buffers)
+                projections += done
+                states.extend(out[:n].copy())
+                if status == walk.DONE:
+                    return states, reached, projections
+                if time.perf_counter() > deadline:
+                    return states, False, projections
+                q = states[-1].copy()
+        finally:
+            motion_kernel.CALLBACKS.pop()
 
     def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
         return self.task.distance(self.kin.frames(q)[2])
