@@ -109,3 +109,21 @@ def test_a_configuration_whose_every_run_failed_keeps_its_place(tmp_path):
         figures.plt.subplots = real_subplots
     assert ticks == ["a", "crashed", "b", "c"] and "crashed (0 %)" in legend
     assert summarize(runs).set_index("config").loc["crashed", "n"] == 20
+
+
+def test_the_palette_keeps_thin_coloured_paths_over_large_light_surfaces(tmp_path):
+    """What a path figure is: a light manifold, grey boxes, and each planner's path in its colour."""
+    from PIL import Image
+
+    from cmpbench.report.figures import compact_png
+
+    fig, ax = plt.subplots(figsize=(4, 4))
+    ax.imshow(np.linspace(0.6, 1.0, 400 * 400).reshape(400, 400), cmap="Blues_r", extent=(0, 1, 0, 1))
+    ax.add_patch(matplotlib.patches.Rectangle((0.3, 0.3), 0.4, 0.4, color="0.5", alpha=0.6))
+    for k in range(10):
+        ax.plot([0, 1], [0.05 + 0.09 * k, 0.1 + 0.09 * k], color=f"C{k}", lw=1.2)
+    fig.savefig(tmp_path / "f.png", dpi=120)
+    plt.close(fig)
+    before = np.asarray(Image.open(tmp_path / "f.png").convert("RGB")).astype(int)
+    after = np.asarray(Image.open(compact_png(tmp_path / "f.png")).convert("RGB")).astype(int)
+    assert np.abs(after - before).max() <= 64          # a median cut to 64 colours: 128

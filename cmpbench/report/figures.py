@@ -29,23 +29,25 @@ def reproducible_metadata(file) -> dict:
 #: The file formats the report's figures are written in: PNG, and PDF too inside
 #: ``cmpbench report --pdf`` (``write_report(..., pdf=True)``).
 FIGURE_FORMATS: contextvars.ContextVar[tuple[str, ...]] = contextvars.ContextVar("FIGURE_FORMATS", default=("png",))
-#: Colours of a report's PNG: a plot has a handful, antialiased edges and an arm's shaded
-#: snapshot look the same with 64, and the file weighs a third of matplotlib's RGBA.
-PNG_COLOURS = 64
+#: Colours of a report's PNG. Pillow's octree quantizer keeps every colour of a plot and of an
+#: arm's shaded snapshot within a small error of the original (a median cut to fewer colours
+#: greyed the thin coloured paths over large light surfaces), at about a third of matplotlib's
+#: RGBA file.
+PNG_COLOURS = 256
 #: Resolution of a report's PNG (a 3.4-inch column is ~400 pixels: the HTML page's size) and of
 #: the raster parts (manifold samples) of a PDF, which is for print.
 DPI = {"png": 120, "pdf": 150}
 
 
 def compact_png(file: Path) -> Path:
-    """Rewrite the PNG ``file`` with an adaptive palette of :data:`PNG_COLOURS` colours
-    (deterministic: the same image gives the same bytes)."""
+    """Rewrite the PNG ``file`` with an adaptive palette of :data:`PNG_COLOURS` colours, no
+    dithering (deterministic: the same image gives the same bytes)."""
     from PIL import Image
 
     with Image.open(file) as image:
         rgba = image.convert("RGBA")
     flat = Image.alpha_composite(Image.new("RGBA", rgba.size, "white"), rgba).convert("RGB")
-    flat.quantize(PNG_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(file, optimize=True)
+    flat.quantize(PNG_COLOURS, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(file, optimize=True)
     return Path(file)
 
 
