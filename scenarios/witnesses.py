@@ -18,6 +18,7 @@ The search is a long run, resumable: each candidate's outcome is appended to
 ``build/witnesses/<id>.jsonl`` as it finishes, and a rerun continues after the last one::
 
     python -m cmpbench.scenarios.witnesses search ID [ID ...] --budget 120 --tries 2 --jobs 2
+    python -m cmpbench.scenarios.witnesses search ID --budget 600 --tries 1 --retry-failed   # a longer try
     python -m cmpbench.scenarios.witnesses write ID [ID ...]     # the log -> witnesses/<id>.npz
 
 The stored path is the found path with every waypoint removed that a certified straight
@@ -159,16 +160,17 @@ def _init_worker(spec: str) -> None:
     _WORKER.update(scenario=make(spec), judge=make(spec), planner=make_planner(PLANNER))
 
 
-def _search_one(task: tuple[int, dict, float, int]) -> dict:
+def _search_one(task: tuple[int, dict, float, int, list]) -> dict:
     """Plan one candidate with ``tries`` seeds of the planner, each with the full budget, until
-    one path passes the validator; the outcome as a log line."""
+    one path passes the validator; the outcome as a log line (after the candidate's ``earlier``
+    attempts, whose seeds the new ones do not repeat)."""
     from cmpbench.types import Budget
     from cmpbench.validator import validate
 
-    position, rec, budget_s, tries = task
+    position, rec, budget_s, tries, earlier = task
     sc, judge, planner = _WORKER["scenario"], _WORKER["judge"], _WORKER["planner"]
-    query, attempts, path = _query(rec), [], None
-    for attempt in range(tries):
+    query, attempts, path = _query(rec), list(earlier), None
+    for attempt in range(len(earlier), len(earlier) + tries):
         seed = 100_000 * attempt + position
         planner.setup(sc, seed=seed)
         t0 = time.perf_counter()
@@ -205,10 +207,12 @@ def read_log(scenario_id: str, log_dir: Path = LOG_DIR) -> dict[str, dict]:
     return out
 
 
-def search(spec: str, *, budget_s: float, tries: int, jobs: int, log_dir: Path = LOG_DIR) -> None:
+def search(spec: str, *, budget_s: float, tries: int, jobs: int, retry_failed: bool = False,
+           log_dir: Path = LOG_DIR) -> None:
     """Search candidates of the scenario ``spec`` (:func:`make`) in order, ``jobs`` at a time,
-    until the first :attr:`n_test` witnessed ones are known; outcomes are appended to the log as
-    they arrive (resumable)."""
+    until the first :func:`wanted` witnessed ones are known; outcomes are appended to the log as
+    they arrive (resumable). ``retry_failed``: also search again, after their earlier attempts,
+    the candidates met so far without a witness that were never tried with ``budget_s``."""
     from tqdm import tqdm
 
     sc = make(spec)
@@ -223,24 +227,27 @@ def search(spec: str, *, budget_s: float, tries: int, jobs: int, log_dir: Path =
         pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_init_worker, initargs=(spec,))
         try:
             while found < n:
-                batch = []                  # the next candidates not yet searched, at most `jobs`
+                batch = []                  # the next candidates to search, at most `jobs`
                 for position, rec in stream:
-                    if rec["key"] in done:
-                        found += done[rec["key"]]["path"] is not None
+                    entry = done.get(rec["key"])
+                    again = (retry_failed and entry is not None and entry["path"] is None
+                             and max(a.get("budget_s", 0) for a in entry["attempts"]) < budget_s)
+                    if entry is not None and not again:
+                        found += entry["path"] is not None
                     else:
-                        batch.append((position, rec))
+                        batch.append((position, rec, entry["attempts"] if entry else []))
                     if len(batch) == jobs or found + len(batch) >= n:
                         break
                 else:
                     if not batch and found < n:
                         raise CmpbenchError(f"{scenario_id}: the candidate stream ended with {found} witnesses")
-                pending = [pool.apply_async(_search_one, ((p, r, budget_s, tries),)) for p, r in batch]
-                for (position, rec), result in zip(batch, pending):
+                pending = [pool.apply_async(_search_one, ((p, r, budget_s, tries, e),)) for p, r, e in batch]
+                for (position, rec, earlier), result in zip(batch, pending):
                     try:
                         entry = result.get(timeout=hang_s)
                     except multiprocessing.TimeoutError:   # a hung planner: its candidate has no witness
                         entry = {"key": rec["key"], "start": rec["start"], "goal": rec["goal"], "path": None,
-                                 "attempts": [{"planner": PLANNER, "status": "hung", "budget_s": budget_s}]}
+                                 "attempts": earlier + [{"planner": PLANNER, "status": "hung", "budget_s": budget_s}]}
                         pool.terminate()
                         pool = multiprocessing.get_context("spawn").Pool(jobs, initializer=_init_worker,
                                                                          initargs=(spec,))
@@ -303,12 +310,14 @@ def main(argv: list[str] | None = None) -> None:
     find.add_argument("--budget", type=float, default=120.0, help="seconds per try (default 120)")
     find.add_argument("--tries", type=int, default=2, help="seeds per candidate (default 2)")
     find.add_argument("--jobs", type=int, default=2)
+    find.add_argument("--retry-failed", action="store_true",
+                      help="search again the candidates without a witness never tried with this budget")
     store = sub.add_parser("write", help="write witnesses/<id>.npz from the search log")
     store.add_argument("ids", nargs="+")
     args = parser.parse_args(argv)
     for sid in args.ids:
         if args.command == "search":
-            search(sid, budget_s=args.budget, tries=args.tries, jobs=args.jobs)
+            search(sid, budget_s=args.budget, tries=args.tries, jobs=args.jobs, retry_failed=args.retry_failed)
         else:
             file = write(sid)
             _, record = load_witnesses(file.stem)

@@ -6,6 +6,7 @@ from ompl import base as ob
 
 from cmpbench.registry import make_scenario, scenarios
 from cmpbench.scenario import file_sha256
+from cmpbench.scenarios.witnesses import load_witnesses
 
 IDS = [s for s in scenarios.ids() if s.startswith(("chain-", "parallel-"))]
 #: One id per geometry (the versions differ only in their queries).
@@ -236,8 +237,12 @@ def test_every_split_of_a_rule_drawn_id_meets_its_rule(scenario_id):
         queries = sc.queries(split)
         assert queries and all(sc.meets_query_rule(q.start, q.goal) for q in queries), split
     test = sc.queries("test")
-    assert test[0].id == "ompl-0" and [q.id for q in test[1:]] == [f"test-{k}" for k in range(len(test) - 1)]
-    drawn = [q.meta["candidate"] for q in test[1:]]
+    _, record = load_witnesses(scenario_id)
+    if test[0].id != "ompl-0":             # only where the demo's query has no witness, said so
+        assert "ompl-0" in record["searched"] and "ompl-0" not in record["witnessed"]
+    drawn_queries = [q for q in test if q.id != "ompl-0"]
+    assert [q.id for q in drawn_queries] == [f"test-{k}" for k in range(len(drawn_queries))]
+    drawn = [q.meta["candidate"] for q in drawn_queries]
     assert drawn == sorted(drawn) and len(set(drawn)) == len(drawn)
 
 
