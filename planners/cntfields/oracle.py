@@ -253,7 +253,7 @@ class OracleFieldPlanner(Planner):
         if self.clearance_target is not None:
             push_until = time.perf_counter() + PUSH_SHARE * (deadline - time.perf_counter())
             spine = clearance_band(self.scenario, spine, target=self.clearance_target, iterations=PUSH_ITERATIONS,
-                                   tangent_differences=True, deadline=push_until)
+                                   tangent_differences=True, bound_margin=2 * alpha, deadline=push_until)
         field = PathField(self.scenario, spine, self.speed, spacing=alpha / 5, sigma=alpha, project=False)
         result = bidirectional_descent(self.scenario, start[None], goal[None], field, alpha=alpha,
                                        goal_radius=self.goal_radius or cfg.goal_radius, max_iterations=max_it,
