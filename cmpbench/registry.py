@@ -58,6 +58,7 @@ _BUILTIN_SCENARIOS = {
     "chain-l5-w2-e3-v2": _family("implicit_chain:ChainScenario", links=5, n_walls=2, extra=3, version=2),
     "chain-l24-w0-e1-v2": _family("implicit_chain:ChainScenario", links=24, n_walls=0, extra=1, version=2),
     "parallel-l3-c4-v1": _family("implicit_parallel:ParallelScenario", links=3, n_chains=4, version=1),
+    "parallel-l3-c4-v2": _family("implicit_parallel:ParallelScenario", links=3, n_chains=4, version=2),
     "torus-maze-n4-v1": _family("torus_maze:TorusMazeScenario", n_cells=4, query_seed=20261219, version=1),
     "torus-maze-n8-v1": _family("torus_maze:TorusMazeScenario", n_cells=8, query_seed=20261217, version=1),
     "torus-maze-n16-v1": _family("torus_maze:TorusMazeScenario", n_cells=16, query_seed=20261218, version=1),

@@ -24,6 +24,7 @@ from cmpbench.types import CmpbenchError
 
 QUERY_SHA256 = {
     "parallel-l3-c4-v1": "aa002955df5e0b5765d92b72d82d456a94078a966ac0ac4006aeca8b58443156",
+    "parallel-l3-c4-v2": "a15523a9b0b9160dd321a579cdedab4c78723b264aa970ad886a1f5b63ebe2ab",
 }
 FROZEN_CLASS_NAMES = {"parallel-l3-c4-v1": "ParallelL3C4"}
 #: Least C-space distance between a version-2 query's endpoints.
