@@ -10,7 +10,10 @@
 # Every planner runs each of the 30 test queries once (so a success rate is over 30 queries),
 # one budget of 30 s per query: about 25 minutes with --jobs 2 on a 2-core CPU. The
 # learned planners use their committed checkpoints, trained on the CPU with cup-v1's recipes
-# (`cmpbench train compnetx|cntfields --scenario <id>`).
+# (`cmpbench train compnetx|cntfields --scenario <id>`). `cntfields-oracle` is C-NTFields'
+# planning loop on a computed field (the free manifold's graph geodesic, its spine pushed to
+# 8 cm clearance; `[graph=labels]`: the speed labels' own least-time path), the ceiling of the
+# loop with a perfect field and with a perfect fit of the labels.
 name: manipulation
 split: test
 base_seed: 0
@@ -27,3 +30,5 @@ groups:
       - {id: euclid-tangent}
       - {id: compnetx}
       - {id: cntfields}
+      - {id: cntfields-oracle, params: {clearance_target: 0.08}}
+      - {id: cntfields-oracle, params: {graph: labels}}

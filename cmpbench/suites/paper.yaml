@@ -22,9 +22,11 @@
 # `euclid-tangent` (the planning loop with no learned field) runs everywhere as the null
 # baseline: it shows how much of a learned planner's success the field itself earns;
 # `cntfields-oracle` runs the same loop on graph-geodesic travel times: the ceiling of the
-# planning rule with a perfect field (point scenarios and the door; not on cup-v1, where it
-# stalls on every train query with 3000 and with 20 000 graph nodes, so its rows would say
-# nothing about the field — planners/cntfields/RESULTS.md). `pntfields[steps=plain]` is P-NTFields with its own plain
+# planning rule with a perfect field (on the cup with its spine pushed to 8 cm clearance, as a
+# trail that follows a grazing spine within a step grazes the cabinet);
+# `cntfields-oracle[graph=labels]` on the cup plans the least-time path of the speed labels
+# themselves (obstacles slow, not forbidden): what a network that fitted them perfectly would
+# descend (planners/cntfields/RESULTS.md, round 4). `pntfields[steps=plain]` is P-NTFields with its own plain
 # gradient steps (the paper evaluates its speed model with the tangential loop).
 # Budgets are per query, the same for every planner in a group. The costly arm groups come
 # first so that, with --jobs 2, their long shards overlap the rest.
@@ -64,6 +66,17 @@ groups:
     scenarios: [door-v1]
     planners:
       - {id: cntfields-oracle, budget_s: 20}
+  - name: cup-oracle
+    scenarios: [cup-v1]
+    planners:
+      - {id: cntfields-oracle, params: {clearance_target: 0.08}, budget_s: 20}
+      - {id: cntfields-oracle, params: {graph: labels}, budget_s: 20}
+  - name: hard-cup-oracle
+    split: hard
+    scenarios: [cup-v1]
+    planners:
+      - {id: cntfields-oracle, params: {clearance_target: 0.08}, budget_s: 20}
+      - {id: cntfields-oracle, params: {graph: labels}, budget_s: 20}
   - name: door-range
     scenarios: [door-v1]
     planners:
