@@ -349,6 +349,21 @@ class BallMechanism(Scenario):
     #: were frozen under).
     generator_name: str = ""
 
+    #: The class attributes a registered variant sets (besides ``version``).
+    dials: tuple[str, ...] = ()
+
+    @classmethod
+    def _name_variant(cls, id: str, seed: int, pins: dict[str, str], frozen: dict[str, str]) -> None:
+        """Set a variant's ``id``, ``query_seed``, pinned ``query_sha256`` and ``generator_name``
+        (the v1 files keep the class names they were frozen under, from ``frozen``)."""
+        from cmpbench.registry import variant_target
+
+        cls.id, cls.query_seed, cls.query_sha256 = id, seed, pins.get(id)
+        family = next(c for c in cls.__mro__ if "__init_subclass__" in vars(c))
+        cls.generator_name = (f"cmpbench.scenarios.implicit_chain:{frozen[id]}" if id in frozen else
+                              variant_target(f"{family.__module__}:{family.__name__}",
+                                             {d: getattr(cls, d) for d in (*cls.dials, "version")}))
+
     def meets_query_rule(self, start: np.ndarray, goal: np.ndarray) -> bool:
         """Whether a pair is a query of controlled difficulty (the family's rule; version 2)."""
         raise NotImplementedError

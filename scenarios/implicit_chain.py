@@ -80,17 +80,14 @@ class ChainScenario(BallMechanism):
     extra: int
     walk_drift = 2.0
 
+    dials = ("links", "n_walls", "extra")
+
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
-        if not all(hasattr(cls, dial) for dial in ("links", "n_walls", "extra")):
-            return
-        cls.id = f"chain-l{cls.links}-w{cls.n_walls}-e{cls.extra}-v{cls.version}"
-        cls.query_seed = 20261217 + 1000 * cls.links + 100 * cls.n_walls + 10 * cls.extra
-        cls.query_sha256 = QUERY_SHA256.get(cls.id)
-        frozen = FROZEN_CLASS_NAMES.get(cls.id)
-        cls.generator_name = (f"cmpbench.scenarios.implicit_chain:{frozen}" if frozen else
-                              f"cmpbench.scenarios.implicit_chain:ChainScenario(links={cls.links}, "
-                              f"n_walls={cls.n_walls}, extra={cls.extra}, version={cls.version})")
+        if all(hasattr(cls, dial) for dial in cls.dials):
+            cls._name_variant(f"chain-l{cls.links}-w{cls.n_walls}-e{cls.extra}-v{cls.version}",
+                              20261217 + 1000 * cls.links + 100 * cls.n_walls + 10 * cls.extra,
+                              QUERY_SHA256, FROZEN_CLASS_NAMES)
 
     def __init__(self) -> None:
         L, W, E = self.links, self.n_walls, self.extra

@@ -38,17 +38,13 @@ class ParallelScenario(BallMechanism):
     links: int
     n_chains: int
 
+    dials = ("links", "n_chains")
+
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
-        if not all(hasattr(cls, dial) for dial in ("links", "n_chains")):
-            return
-        cls.id = f"parallel-l{cls.links}-c{cls.n_chains}-v{cls.version}"
-        cls.query_seed = 20261218 + 100 * cls.links + cls.n_chains
-        cls.query_sha256 = QUERY_SHA256.get(cls.id)
-        frozen = FROZEN_CLASS_NAMES.get(cls.id)
-        cls.generator_name = (f"cmpbench.scenarios.implicit_chain:{frozen}" if frozen else
-                              f"cmpbench.scenarios.implicit_parallel:ParallelScenario(links={cls.links}, "
-                              f"n_chains={cls.n_chains}, version={cls.version})")
+        if all(hasattr(cls, dial) for dial in cls.dials):
+            cls._name_variant(f"parallel-l{cls.links}-c{cls.n_chains}-v{cls.version}",
+                              20261218 + 100 * cls.links + cls.n_chains, QUERY_SHA256, FROZEN_CLASS_NAMES)
 
     def __init__(self) -> None:
         N, C = self.links, self.n_chains
