@@ -56,8 +56,12 @@ HULL_PAD = 0.0015
 #: Half-width (m) of the undecided band of the exact test around contact: the exact checker's
 #: own rounding near contact is far below it, and only states this close to contact go to it.
 EPS = 2e-5
-#: Subtracted from the exact distance bounds (m): the exact checker's float slack (10 µm) and ours.
-SLACK = 2e-5
+#: Subtracted from the exact distance bounds (m): the slack the motion check takes off pybullet's
+#: distances (10 µm) and 1 µm for this model's own (its bounds are exact to ``DISTANCE_TOL``), so
+#: the model's bound stays below pybullet's, whose GJK only ever overestimates (on 8 000 free
+#: states within 2 mm of contact of the four arm scenarios it lay exactly 10 µm above the model's
+#: bound with 20 µm here): whatever the model proves, pybullet's bounds would.
+SLACK = 1.1e-5
 #: Precision (m) to which distances are computed (their lower bound is used).
 DISTANCE_TOL = 1e-6
 #: Bullet's collision margin (m): meshes collide as their hull grown by it; primitives keep
@@ -267,38 +271,36 @@ def _near_pair(wc, coarse, a, b):
 
 
 @numba.njit(cache=True)
-def _box_fine(link, box, limit, room, coarse, deep, dirs, hsup, hout, osph, orun, isph, irun, ibound,
-              rot, pos, wc, wd, wo, wi, ostamp, istamp, tick, centre):
-    """The sphere levels of a link against a box whose coarse balls did not clear it (called
-    rarely, so its many arguments cost little): FREE when the outer spheres of the near runs
-    prove the link farther than ``limit`` with ``room`` to spare (and the box is not inside the
-    link), COLLIDING when an inner sphere is ``DEPTH`` inside the box, else BAND (the exact test
-    decides)."""
-    for c in range(deep.shape[1]):                   # the largest inner spheres
-        if _box_sd(wd[link, c], box) - deep[link, c, 3] < -DEPTH:
-            return COLLIDING
-    clear = True
+def _box_clear(link, box, limit, room, coarse, dirs, hsup, hout, osph, orun, rot, pos, wc, wo, ostamp, tick):
+    """Whether the outer spheres of the link's runs near the box prove it farther than ``limit``
+    from the box with ``room`` to spare, and the box is not inside the link (for a pair whose
+    coarse balls did not clear it, so its many arguments cost little)."""
     for c in range(coarse.shape[1]):
         if _box_sd(wc[link, c], box) - coarse[link, c, 3] - room > limit:
             continue
         s0, s1 = _run(link, c, osph, orun, ostamp, wo, rot, pos, tick)
         for s in range(s0, s1):
             if _box_sd(wo[s], box) - osph[s, 3] - room <= limit:
-                clear = False
-                break
-        if not clear:
-            break
-    if clear and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
-        return FREE
-    for c in range(ibound.shape[1]):                 # inner spheres of the runs deep enough in the box
+                return False
+    return _outside_hull(box, rot, pos, link, dirs, hsup, hout)
+
+
+@numba.njit(cache=True)
+def _box_deep(link, box, deep, isph, irun, ibound, rot, pos, wd, wi, istamp, tick, centre):
+    """Whether an inner sphere of the link is ``DEPTH`` inside the box: the largest of each run
+    first, then the runs whose ball is deep enough in it."""
+    for c in range(deep.shape[1]):
+        if _box_sd(wd[link, c], box) - deep[link, c, 3] < -DEPTH:
+            return True
+    for c in range(ibound.shape[1]):
         _world(rot, pos, link, ibound[link, c], centre)
         if _box_sd(centre, box) - ibound[link, c, 3] >= -DEPTH:
             continue
         s0, s1 = _run(link, c, isph, irun, istamp, wi, rot, pos, tick)
         for s in range(s0, s1):
             if _box_sd(wi[s], box) - isph[s, 3] < -DEPTH:
-                return COLLIDING
-    return BAND
+                return True
+    return False
 
 
 @numba.njit(cache=True)
@@ -333,11 +335,9 @@ def _classify(q, m, w):
                 continue
             if _near_box(wc, coarse, link, box) > 0.0 and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
                 continue                     # the balls hold the surface, and the box is not inside the link
-            code = _box_fine(link, box, 0.0, 0.0, coarse, deep, dirs, hsup, hout, osph, orun, isph, irun, ibound,
-                             rot, pos, wc, wd, wo, wi, ostamp, istamp, t, centre)
-            if code == COLLIDING:
+            if _box_deep(link, box, deep, isph, irun, ibound, rot, pos, wd, wi, istamp, t, centre):
                 return COLLIDING
-            if code == BAND:
+            if not _box_clear(link, box, 0.0, 0.0, coarse, dirs, hsup, hout, osph, orun, rot, pos, wc, wo, ostamp, t):
                 cand[n, 0], cand[n, 1] = link, b
                 n += 1
     n_box = n
@@ -375,11 +375,15 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
     the pairs (capped at ``cap``), ``out[1]`` = to the hinged boxes (capped at ``cap_hinged``) and,
     with several slots, ``out[2:]`` the bound of each slot: the static boxes' distance to the links
     of slot ``lslot[link]``, then, last, the pairs'. With one slot the pairs and the boxes share
-    it, so each pruning limit is the least distance found so far. ``estimate[k]``: the least of
-    the exact checker's *reported* distances, as this model computes them, over the pairs whose
-    bound set ``out[k]`` on the way (so the exact checker's minimum is at most this, give or take
-    its rounding): the bound itself, but between a box link and a box the rounded boxes' distance,
-    which the exact checker reports where its contact test (and so this bound) takes them sharp."""
+    it. ``estimate[k]``: the least of the exact checker's *reported* distances, as this model
+    computes them, over the pairs whose bound set ``out[k]`` on the way (so the exact checker's
+    minimum is at most this, give or take its rounding): the bound itself, but between a box link
+    and a box the rounded boxes' distance, which the exact checker reports where its contact test
+    (and so this bound) takes them sharp.
+
+    The pairs within reach are tested nearest first by their coarse balls, each against the least
+    distance found so far in its slot, so that the first exact tests set the limit that spares the
+    rest."""
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
@@ -393,20 +397,35 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
     best1, est1 = cap_hinged, np.inf
     contact = 2.0 * margin
     room = SLACK + DISTANCE_TOL              # how far below a sphere bound the exact bound can lie
-    for link in range(hstart.shape[0] - 1):
+    n = 0
+    near = np.empty(cand.shape[0])
+    for link in range(hstart.shape[0] - 1):    # the pairs within reach, and their coarse bound
         if hstart[link] == hstart[link + 1]:
             continue
         for b in range(n_b + n_h):
             if (b < n_b and not box_mask[link, b]) or (b >= n_b and not hinged_mask[link, b - n_b]):
                 continue
+            if _box_sd(bc[link], allb[b]) - lbound[link, 3] > (cap if b < n_b else cap_hinged):
+                continue
+            cand[n, 0], cand[n, 1], near[n] = link, b, _near_box(wc, coarse, link, allb[b])
+            n += 1
+    n_box = n
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > cap:
+            continue
+        cand[n, 0], cand[n, 1], near[n] = a, b, _near_pair(wc, coarse, a, b)
+        n += 1
+    for i in np.argsort(near[:n]):
+        if i < n_box:
+            link, b = cand[i, 0], cand[i, 1]
             box = allb[b]
             limit = bs[lslot[link]] if b < n_b else best1
             if _box_sd(bc[link], box) - lbound[link, 3] > limit:
                 continue
-            if _near_box(wc, coarse, link, box) > limit and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
+            if near[i] > limit and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
                 continue
-            if _box_fine(link, box, limit, room, coarse, deep, dirs, hsup, hout, osph, orun, isph, irun, ibound,
-                         rot, pos, wc, wd, wo, wi, ostamp, istamp, t, centre) == FREE:
+            if _box_clear(link, box, limit, room, coarse, dirs, hsup, hout, osph, orun, rot, pos, wc, wo, ostamp, t):
                 continue
             if lbox[link]:               # two boxes: the sharp boxes' distance is the smaller
                 lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0,
@@ -416,7 +435,7 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
                 lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
                             limit + contact + SLACK, DISTANCE_TOL, gs)
             value = lo - contact - SLACK
-            if value >= (bs[lslot[link]] if b < n_b else best1):
+            if value >= limit:
                 continue
             est = value
             if lbox[link]:               # what the exact checker reports: the rounded boxes' distance
@@ -427,19 +446,19 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
                 bs[lslot[link]], be[lslot[link]] = value, min(be[lslot[link]], est)
             else:
                 best1, est1 = value, min(est1, est)
-    for k in range(pairs.shape[0]):
-        a, b = pairs[k, 0], pairs[k, 1]
-        limit = bs[pair_slot]
-        if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
-            continue
-        if _near_pair(wc, coarse, a, b) > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup, hout) \
-                and _outside_hull(wcent[b], rot, pos, a, dirs, hsup, hout):
-            continue
-        lo, _ = gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0, limit + contact + SLACK,
-                    DISTANCE_TOL, gs)
-        if lo - contact - SLACK < bs[pair_slot]:
-            bs[pair_slot] = lo - contact - SLACK
-            be[pair_slot] = min(be[pair_slot], bs[pair_slot])
+        else:
+            a, b = cand[i, 0], cand[i, 1]
+            limit = bs[pair_slot]
+            if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
+                continue
+            if near[i] > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup, hout) \
+                    and _outside_hull(wcent[b], rot, pos, a, dirs, hsup, hout):
+                continue
+            lo, _ = gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
+                        limit + contact + SLACK, DISTANCE_TOL, gs)
+            if lo - contact - SLACK < limit:
+                bs[pair_slot] = lo - contact - SLACK
+                be[pair_slot] = min(be[pair_slot], bs[pair_slot])
     out[0], out[1], estimate[0], estimate[1] = bs.min(), best1, be.min(), est1
     if out.shape[0] > 2:
         out[2:] = bs

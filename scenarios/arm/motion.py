@@ -70,14 +70,15 @@ SPHERE_CAP = 2 * PROBE
 SPHERE_CAP_MOVING = 1.0
 #: How far pybullet's distance can lie above the sphere model's estimate of it (m; the model's
 #: bound itself, but between a box link and a box the rounded boxes' distance, which pybullet
-#: reports though its contact test takes them sharp): both are of the same shapes, the model's to
-#: 1 µm, but pybullet's GJK stops short of the exact distance by up to 0.02 mm within 5 mm of
-#: contact and up to 0.14 mm at 2–6 cm (0.08 % of the distance; measured on 50 000 states of the
-#: four arm scenarios, random and on stored paths: ``benchmarks/arm_collision.py``), covered by
-#: ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d``. A piece is handed to pybullet only where this could
-#: prove it.
-ROUNDING_ABOVE = 1e-4
-ROUNDING_RELATIVE = 2e-3
+#: reports though its contact test takes them sharp): both are of the same shapes, the model's
+#: exact to 1 µm and 1 µm below pybullet's by their slack constants, but pybullet's GJK stops
+#: short of the exact distance, by up to 0.01 mm within 5 mm of contact and 0.13 mm at 2–6 cm
+#: (measured on 50 000 states of the four arm scenarios, random and on stored paths: at most
+#: 0.015 mm + 0.23 % of the distance; ``benchmarks/arm_collision.py`` reports it), covered by
+#: ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d``. A piece is handed to pybullet only where this
+#: could prove it.
+ROUNDING_ABOVE = 2e-5
+ROUNDING_RELATIVE = 5e-3
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
 #: The first samples' spacing (m of robot motion, ``δ``): a piece this long is proven when both
@@ -191,6 +192,9 @@ class MotionCertifier:
         """``''`` per proven segment ``a[s] → b[s]``, else why not (the first invalid state found on
         it, or that it could not be certified within the caps)."""
         a, b = np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64)
+        if a.shape != b.shape or a.ndim != 2 or a.shape[1] != len(self.radius):
+            raise CmpbenchError(f"{self.sc.id}: segments need starts and ends of the same shape [S, {len(self.radius)}], "
+                                f"got {list(a.shape)} and {list(b.shape)}")
         n = len(a)
         verdict, fail_t, fail_reason, fail_dm = np.empty(n, np.int64), np.empty(n), np.empty(n, np.int64), np.empty(n)
         motion_kernel.CALLBACKS.append(self)

@@ -95,7 +95,8 @@ def _evaluate(q, row, m, w, c, origins, axes, tips):
             row[exact:d_m] = -np.inf
             row[sphere:width] = -np.inf
             return OUT_OF_BOUNDS
-    if not (out[0] > 0.0 and out[1] > 0.0):       # a positive bound already proves the state free
+    if not (out[0] > collision.EPS - collision.SLACK and out[1] > collision.EPS - collision.SLACK):
+        # (a bound this far from contact proves the state free: the band's exact test would)
         code = collision._classify(q, m, w)
         if code == collision.COLLIDING or (code == collision.BAND and not band_free(q)):
             return IN_COLLISION
@@ -237,12 +238,13 @@ def certify(a, b, fb, ib, sf, si, cf, ci, verdict, fail_t, fail_reason, fail_dm)
         norm = 0.0
         for j in range(n_j):
             norm += abs(b[s, j] - a[s, j]) * radius[j]
-        first[s] = max(1, int(math.ceil(norm / step)))
+        first[s] = max(1, int(math.ceil(norm / step))) if norm / step < 1e9 else 1    # NaN: out of bounds at t = 0
         n_first += first[s] + 1
     cap = 4 * n_first + 64
     qs, rows, reason = np.empty((cap, n_j)), np.empty((cap, width)), np.empty(cap, np.int64)
     p_seg, p_t0, p_t1 = np.empty(n_first, np.int64), np.empty(n_first), np.empty(n_first)
-    p_i0, p_i1 = np.empty(n_first, np.int64), np.empty(n_first, np.int64)
+    p_i0, p_i1, p_im = np.empty(n_first, np.int64), np.empty(n_first, np.int64), np.full(n_first, -1, np.int64)
+    ahead_seg, ahead_i0, ahead_i1 = np.empty(n_first, np.int64), np.empty(n_first, np.int64), np.empty(n_first, np.int64)
     verdict[:] = PROVEN
     n, n_p = 0, 0
     for s in range(n_seg):
@@ -263,37 +265,68 @@ def certify(a, b, fb, ib, sf, si, cf, ci, verdict, fail_t, fail_reason, fail_dm)
             verdict[s] = INVALID
     count = np.zeros(n_seg, np.int64)
     for depth in range(max_depth + 1):
-        keep = 0
+        if n + n_p > qs.shape[0]:        # room for this level's look-ahead midpoints
+            size = 2 * (n + n_p)
+            qs, rows, reason = _grown(qs, size), _grown(rows, size), _grown(reason, size)
+        if n_p > ahead_seg.shape[0]:
+            ahead_seg, ahead_i0, ahead_i1 = _grown(ahead_seg, n_p), _grown(ahead_i0, n_p), _grown(ahead_i1, n_p)
+        keep, n_ahead = 0, 0
         for p in range(n_p):              # the open pieces of segments still open, unless proven now
             s = p_seg[p]
             if verdict[s] != PROVEN:
                 continue
-            i0, i1 = p_i0[p], p_i1[p]
+            i0, i1, im = p_i0[p], p_i1[p], p_im[p]
             qa, qb, va, vb = qs[i0], qs[i1], rows[i0], rows[i1]
             if _proven(qa, qb, va, vb, True, c, dq, distal_r, robot_r, move, turn):
                 continue
             _hope(va, hope_a, c)
             _hope(vb, hope_b, c)
             if _proven(qa, qb, hope_a, hope_b, False, c, dq, distal_r, robot_r, move, turn):
+                if depth < max_depth:
+                    # pybullet could prove it, but first the model one level down: where it proves
+                    # both halves, the piece is proven whatever pybullet would say (had pybullet
+                    # failed, the halves were next, and the model proves them)
+                    if im < 0:
+                        t = (p_t0[p] + p_t1[p]) / 2
+                        for j in range(n_j):
+                            qs[n, j] = a[s, j] + t * (b[s, j] - a[s, j])
+                        reason[n] = _evaluate(qs[n], rows[n], m, w, c, origins, axes, tips)
+                        im, n = n, n + 1
+                    if reason[im] == VALID and _proven(qa, qs[im], va, rows[im], True, c, dq, distal_r, robot_r, move, turn) \
+                            and _proven(qs[im], qb, rows[im], vb, True, c, dq, distal_r, robot_r, move, turn):
+                        ahead_seg[n_ahead], ahead_i0[n_ahead], ahead_i1[n_ahead] = s, i0, i1
+                        n_ahead += 1
+                        continue
                 fill_exact(qa, va, n_exact)
                 fill_exact(qb, vb, n_exact)
                 if _proven(qa, qb, va, vb, False, c, dq, distal_r, robot_r, move, turn):
                     continue
-            p_seg[keep], p_t0[keep], p_t1[keep], p_i0[keep], p_i1[keep] = s, p_t0[p], p_t1[p], i0, i1
+            p_seg[keep], p_t0[keep], p_t1[keep], p_i0[keep], p_i1[keep], p_im[keep] = s, p_t0[p], p_t1[p], i0, i1, im
             keep += 1
         n_p = keep
-        if not n_p:
-            break
         count[:] = 0
         for p in range(n_p):
             count[p_seg[p]] += 1
+        for k in range(n_ahead):          # the pieces the look-ahead proved count as open where pybullet would fail
+            count[ahead_seg[k]] += 1
+        for k in range(n_ahead):          # them: ask it where that decides whether the segment is stuck
+            s = ahead_seg[k]
+            if count[s] > max_pieces // 2:
+                qa, qb, va, vb = qs[ahead_i0[k]], qs[ahead_i1[k]], rows[ahead_i0[k]], rows[ahead_i1[k]]
+                fill_exact(qa, va, n_exact)
+                fill_exact(qb, vb, n_exact)
+                if _proven(qa, qb, va, vb, False, c, dq, distal_r, robot_r, move, turn):
+                    count[s] -= 1
+        if not n_p:
+            break
         keep = 0
         for p in range(n_p):
             s = p_seg[p]
             if count[s] > max_pieces // 2 or depth == max_depth:
                 verdict[s] = UNCERTIFIABLE
                 continue
-            p_seg[keep], p_t0[keep], p_t1[keep], p_i0[keep], p_i1[keep] = s, p_t0[p], p_t1[p], p_i0[p], p_i1[p]
+            p_seg[keep], p_t0[keep], p_t1[keep], p_i0[keep], p_i1[keep], p_im[keep] = s, p_t0[p], p_t1[p], p_i0[p], \
+                p_i1[p], p_im[p]
             keep += 1
         n_p = keep
         if not n_p:
@@ -303,21 +336,23 @@ def certify(a, b, fb, ib, sf, si, cf, ci, verdict, fail_t, fail_reason, fail_dm)
             qs, rows, reason = _grown(qs, size), _grown(rows, size), _grown(reason, size)
         if 2 * n_p > p_seg.shape[0]:
             size = 4 * n_p
-            p_seg, p_t0, p_t1, p_i0, p_i1 = _grown(p_seg, size), _grown(p_t0, size), _grown(p_t1, size), \
-                _grown(p_i0, size), _grown(p_i1, size)
-        for p in range(n_p):             # bisect: the midpoint, then each half
-            s, t = p_seg[p], (p_t0[p] + p_t1[p]) / 2
-            for j in range(n_j):
-                qs[n, j] = a[s, j] + t * (b[s, j] - a[s, j])
-            reason[n] = _evaluate(qs[n], rows[n], m, w, c, origins, axes, tips)
-            if reason[n] != VALID and verdict[s] == PROVEN:
-                fail_t[s], fail_reason[s], fail_dm[s] = t, reason[n], rows[n, d_m]
+            p_seg, p_t0, p_t1, p_i0, p_i1, p_im = _grown(p_seg, size), _grown(p_t0, size), _grown(p_t1, size), \
+                _grown(p_i0, size), _grown(p_i1, size), _grown(p_im, size)
+        for p in range(n_p):             # bisect: the midpoint (evaluated now, or by the look-ahead), then each half
+            s, t, im = p_seg[p], (p_t0[p] + p_t1[p]) / 2, p_im[p]
+            if im < 0:
+                for j in range(n_j):
+                    qs[n, j] = a[s, j] + t * (b[s, j] - a[s, j])
+                reason[n] = _evaluate(qs[n], rows[n], m, w, c, origins, axes, tips)
+                im, n = n, n + 1
+            if reason[im] != VALID and verdict[s] == PROVEN:
+                fail_t[s], fail_reason[s], fail_dm[s] = t, reason[im], rows[im, d_m]
                 verdict[s] = -1          # failed at this level: the smallest t of its midpoints wins
-            elif reason[n] != VALID and verdict[s] == -1 and t < fail_t[s]:
-                fail_t[s], fail_reason[s], fail_dm[s] = t, reason[n], rows[n, d_m]
-            p_seg[n_p + p], p_t0[n_p + p], p_t1[n_p + p], p_i0[n_p + p], p_i1[n_p + p] = s, t, p_t1[p], n, p_i1[p]
-            p_t1[p], p_i1[p] = t, n
-            n += 1
+            elif reason[im] != VALID and verdict[s] == -1 and t < fail_t[s]:
+                fail_t[s], fail_reason[s], fail_dm[s] = t, reason[im], rows[im, d_m]
+            p_seg[n_p + p], p_t0[n_p + p], p_t1[n_p + p], p_i0[n_p + p], p_i1[n_p + p] = s, t, p_t1[p], im, p_i1[p]
+            p_t1[p], p_i1[p] = t, im
+            p_im[p], p_im[n_p + p] = -1, -1
         for s in range(n_seg):
             if verdict[s] == -1:
                 verdict[s] = INVALID
