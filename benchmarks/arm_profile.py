@@ -4,11 +4,11 @@ with another checkout of cmpbench (a git worktree of an earlier commit) in the s
 For each scenario × planner config it plans the first ``--queries`` test queries with the
 suites' seeds (``derive_seed``, repetition 0), one torch / OpenMP / numba thread, and splits each
 solve into the scenario calls it made — the certified edge check (``certify_segments``),
-``project``, ``is_valid``, the fused compiled extension step (``extend_walk``, where the checkout
-has one), ``F`` and ``∂F/∂q`` — each timed at the outermost call only (a certify that calls
+``project``, ``is_valid``, the compiled ConstrainedExtend walk (``walk``, where the checkout has
+one), ``F`` and ``∂F/∂q`` — each timed at the outermost call only (a certify that calls
 ``is_valid`` counts once), the rest being the planner's own code. It also counts pybullet's
-calls (``getClosestPoints``, ``resetJointStatesMultiDof``) and times the judge (``validate``) on
-each returned path, outside the solve.
+calls (``getClosestPoints``, ``resetJointStatesMultiDof``) and times the judge (``validate``, on a
+scenario of its own as a benchmark worker's judge is) on each returned path, outside the solve.
 
 With ``--baseline DIR`` two worker processes run the same cases, one importing cmpbench from
 ``DIR`` and one from this checkout, alternating case by case for ``--rounds`` rounds; the table
@@ -37,7 +37,7 @@ PLANNERS = ["cbirrt", "cbirrt[shortcut_iterations=0]", "ompl-rrtconnect[space=pr
 #: The suites' budgets: the paper's cup and door groups give 20 s, the manipulation suite 30 s.
 BUDGET_S = {"cup-v1": 20.0, "door-v1": 20.0, "panda-tray-v1": 30.0, "dual-ur5e-box-v1": 30.0}
 #: Scenario methods timed per solve (outermost call only).
-TIMED = ("certify_segments", "project", "is_valid", "collision_free", "extend_walk", "constraint", "constraint_jacobian")
+TIMED = ("certify_segments", "project", "is_valid", "collision_free", "walk", "constraint", "constraint_jacobian")
 PYBULLET = ("getClosestPoints", "resetJointStatesMultiDof")
 
 
@@ -93,14 +93,14 @@ def _worker() -> None:
     from cmpbench.suite import derive_seed, parse_planner_spec
 
     torch.set_num_threads(1)
-    scenarios, timers = {}, {}
+    scenarios, judges, timers = {}, {}, {}
     for line in sys.stdin:
         case = json.loads(line)
         sid = case["scenario"]
-        if sid not in scenarios:
-            scenarios[sid] = make_scenario(sid)
+        if sid not in scenarios:            # the planner's and the judge's, as a benchmark worker has them
+            scenarios[sid], judges[sid] = make_scenario(sid), make_scenario(sid)
             timers[sid] = _Timers(scenarios[sid])
-        sc, timer = scenarios[sid], timers[sid]
+        sc, judge, timer = scenarios[sid], judges[sid], timers[sid]
         spec = parse_planner_spec(case["planner"])
         planner = make_planner(spec["id"], **spec.get("params", {}))
         planner.setup(sc, seed=derive_seed(0, sid, 0))
@@ -115,7 +115,7 @@ def _worker() -> None:
             solve_s = time.perf_counter() - t
             inside = timer.take()
             t = time.perf_counter()
-            verdict = validate(sc, query, result.waypoints, result.claimed_solved)
+            verdict = validate(judge, query, result.waypoints, result.claimed_solved)
             judge_s = time.perf_counter() - t
             first = result.extras.get("first_solution_s", solve_s) if result.claimed_solved else solve_s
             records.append({"query": query.id, "status": verdict.status, "solve_s": solve_s, "first_s": first,

@@ -51,11 +51,11 @@ def densify(waypoints: np.ndarray, resolution: float) -> np.ndarray:
     ``resolution`` apart (Euclidean, C-space)."""
     seg = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     steps = np.maximum(1, np.ceil(seg / resolution).astype(int))
-    parts = [waypoints[:1]]
-    for a, b, k in zip(waypoints[:-1], waypoints[1:], steps):
-        t = np.arange(1, k + 1, dtype=np.float64)[:, None] / k
-        parts.append(a + t * (b - a))
-    return np.concatenate(parts)
+    which = np.repeat(np.arange(len(steps)), steps)                 # the segment of each inserted state
+    i = np.arange(len(which)) - np.repeat(np.cumsum(steps) - steps, steps) + 1
+    t = (i.astype(np.float64) / steps[which])[:, None]
+    a, b = waypoints[:-1][which], waypoints[1:][which]
+    return np.concatenate([waypoints[:1], a + t * (b - a)])
 
 
 def path_length(waypoints: np.ndarray) -> float:

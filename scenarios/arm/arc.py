@@ -95,7 +95,7 @@ def _cost(params, t, theta):
 @numba.njit(cache=True)
 def _nearest_angle(params, t):
     """θ* ∈ [0, θ_max] minimising the pose distance to the tip frame ``t`` (a grid of 33, then 40
-    golden-section steps; :meth:`PoseOnArc.nearest_angle` on one frame)."""
+    golden-section steps)."""
     theta_max = params[5]
     step = theta_max / 32
     best, best_cost = 0.0, np.inf
@@ -116,6 +116,22 @@ def _nearest_angle(params, t):
 
 
 @numba.njit(cache=True)
+def _nearest_angles(params, t):
+    """:func:`_nearest_angle` of each tip frame of ``t [N, 4, 4]``."""
+    out = np.empty(t.shape[0])
+    for i in range(t.shape[0]):
+        out[i] = _nearest_angle(params, t[i])
+    return out
+
+
+@numba.njit(cache=True)
+def _exact_distance(params, tips):
+    """``d_M`` from the tip frames ``[T, 4, 4]``: the pose distance to the nearest frame on the arc."""
+    pos, ang = _pose_error(params, tips[0], _nearest_angle(params, tips[0]))
+    return math.sqrt(pos ** 2 + (params[17] * ang) ** 2)
+
+
+@numba.njit(cache=True)
 def _distance(params, tips, f, tol):
     """The certified ``d_M`` at one state (``f``: its ``F``): the closed-form bound of the module
     docstring where it proves ``tol``, the exact minimisation elsewhere."""
@@ -124,8 +140,7 @@ def _distance(params, tips, f, tol):
     theta = (math.atan2(t[1, 3] - params[1], t[0, 3] - params[0]) - params[2] + math.pi) % _TWO_PI - math.pi
     if 0.0 <= theta <= params[5] and bound <= tol:
         return bound
-    pos, ang = _pose_error(params, t, _nearest_angle(params, t))
-    return math.sqrt(pos ** 2 + (params[17] * ang) ** 2)
+    return _exact_distance(params, tips)
 
 
 class PoseOnArc(TaskConstraint):
@@ -161,30 +176,8 @@ class PoseOnArc(TaskConstraint):
         return h
 
     def nearest_angle(self, t: np.ndarray) -> np.ndarray:
-        """θ* ∈ [0, θ_max] minimising the pose distance to tip frames ``t [N, 4, 4]``."""
-        def cost(theta):
-            h = self.frames(theta)
-            pos = np.linalg.norm(t[:, None, :3, 3] - h[..., :3, 3], axis=-1) if theta.ndim == 2 else \
-                np.linalg.norm(t[:, :3, 3] - h[..., :3, 3], axis=-1)
-            rel = np.swapaxes(h[..., :3, :3], -1, -2) @ (t[:, None, :3, :3] if theta.ndim == 2 else t[:, :3, :3])
-            return pos ** 2 + (self.lever * so3.angle(rel)) ** 2
-        grid = np.linspace(0.0, self.theta_max, 33)
-        best = grid[np.argmin(cost(np.broadcast_to(grid, (len(t), len(grid)))), axis=1)]
-        step = grid[1] - grid[0]
-        lo, hi = np.clip(best - step, 0, self.theta_max), np.clip(best + step, 0, self.theta_max)
-        g = (np.sqrt(5) - 1) / 2
-        for _ in range(40):
-            a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-            left = cost(a) < cost(b)
-            hi, lo = np.where(left, b, hi), np.where(left, lo, a)
-        return (lo + hi) / 2
-
-    def distance(self, tips: np.ndarray) -> np.ndarray:
-        t = tips[:, 0]
-        h = self.frames(self.nearest_angle(t))
-        pos = np.linalg.norm(t[:, :3, 3] - h[:, :3, 3], axis=1)
-        ang = so3.angle(np.swapaxes(h[:, :3, :3], 1, 2) @ t[:, :3, :3])
-        return np.sqrt(pos ** 2 + (self.lever * ang) ** 2)
+        """θ* ∈ [0, θ_max] minimising the pose distance to tip frames ``t [N, 4, 4]`` (compiled)."""
+        return _nearest_angles(self.params, np.ascontiguousarray(t, dtype=np.float64))
 
     def distance_torch(self, tips: torch.Tensor) -> torch.Tensor:
         """Differentiable at the (detached) nearest θ*: by the envelope theorem this is the

@@ -64,6 +64,9 @@ EPS = 2e-5
 SLACK = 1.1e-5
 #: Precision (m) to which distances are computed (their lower bound is used).
 DISTANCE_TOL = 1e-6
+#: Precision (m) of the estimate of the exact checker's reported distance between a box link and
+#: a box (:func:`_distances`; an upper bound of it, so only as sharp as the motion check's use needs).
+ESTIMATE_TOL = 1e-5
 #: Bullet's collision margin (m): meshes collide as their hull grown by it; primitives keep
 #: their size, with edges rounded by it (a core shrunk by it, grown by it).
 MARGIN = 0.001
@@ -205,7 +208,7 @@ def scratch_arrays(n_links: int, n_boxes: int, n_hinged: int, n_pairs: int, n_ou
             np.zeros((10, 4)), np.zeros((max(n_outer, 1), 3)), np.zeros((max(n_inner, 1), 3)),
             np.zeros((n_links, n_c), np.int64), np.zeros((n_links, n_c), np.int64), np.zeros(1, np.int64),
             np.zeros((n_links * (n_boxes + n_hinged) + n_pairs, 2), np.int64), np.zeros(n_slots), np.zeros(n_slots),
-            np.zeros(3)]
+            np.zeros(n_links * (n_boxes + n_hinged) + n_pairs), np.zeros(3)]
 
 
 @numba.njit(cache=True)
@@ -218,7 +221,7 @@ def scratch(sf, si, boxes):
          packed.f3(sf, si, 4), packed.f2(sf, si, 5), packed.f2(sf, si, 6), packed.f2(sf, si, 7),
          packed.f2(sf, si, 8), packed.f2(sf, si, 9), packed.i2(sf, si, 10), packed.i2(sf, si, 11),
          packed.i1(sf, si, 12), packed.i2(sf, si, 13), packed.f1(sf, si, 14), packed.f1(sf, si, 15),
-         packed.f1(sf, si, 16))
+         packed.f1(sf, si, 16), packed.f1(sf, si, 17))
     w[7][:] = 0.0
     w[6][:boxes.shape[0]] = boxes
     return w
@@ -319,7 +322,7 @@ def _classify(q, m, w):
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
-    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, centre = w
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, near, centre = w
     _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
            rot, pos, bc, wc, wd, wcent, allb, tick)
     t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
@@ -387,7 +390,7 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
-    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, centre = w
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, near, centre = w
     _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
            rot, pos, bc, wc, wd, wcent, allb, tick)
     t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
@@ -398,7 +401,6 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
     contact = 2.0 * margin
     room = SLACK + DISTANCE_TOL              # how far below a sphere bound the exact bound can lie
     n = 0
-    near = np.empty(cand.shape[0])
     for link in range(hstart.shape[0] - 1):    # the pairs within reach, and their coarse bound
         if hstart[link] == hstart[link + 1]:
             continue
@@ -438,10 +440,10 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
             if value >= limit:
                 continue
             est = value
-            if lbox[link]:               # what the exact checker reports: the rounded boxes' distance
-                lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0, np.inf,
-                            DISTANCE_TOL, gs)
-                est = lo - contact - SLACK
+            if lbox[link]:               # what the exact checker reports: the rounded boxes' distance (above it)
+                _, hi = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0, np.inf,
+                            ESTIMATE_TOL, gs)
+                est = hi - contact - SLACK
             if b < n_b:
                 bs[lslot[link]], be[lslot[link]] = value, min(be[lslot[link]], est)
             else:

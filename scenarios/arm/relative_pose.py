@@ -78,7 +78,8 @@ def _rows(params, chain, q, f, jac, with_jacobian):
 
 @numba.njit(cache=True)
 def _distance(params, tips):
-    """``d_M = √(‖Δp‖² + ℓ² ∠(E)²)`` from the tip frames ``[2, 4, 4]`` (:meth:`RelativePose.errors`)."""
+    """``d_M = √(‖Δp‖² + ℓ² ∠(E)²)`` from the tip frames ``[2, 4, 4]``: the position error
+    ``p_b − p_a − R_a p_rel`` and the angle of ``E = (R_a R_rel)ᵀ R_b``."""
     ta, tb = tips[0], tips[1]
     ra = np.ascontiguousarray(ta[:3, :3])
     dp2 = 0.0
@@ -105,17 +106,6 @@ class RelativePose(TaskConstraint):
         self.reach = float(np.linalg.norm(self.relative[:3, 3]))
         # hypot(move_a + move_b + ‖p_rel‖ turn_a, ℓ (turn_a + turn_b))
         self.motion_coefficients = np.array([[1.0, 1.0, self.reach, 0.0], [0.0, 0.0, self.lever, self.lever]])
-
-    def errors(self, tips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Position error ``[N, 3]`` (m) and rotation error angle ``[N]`` (rad) at tip frames ``[N, 2, 4, 4]``."""
-        ta, tb = tips[:, 0], tips[:, 1]
-        dp = tb[:, :3, 3] - ta[:, :3, 3] - ta[:, :3, :3] @ self.relative[:3, 3]
-        rel = np.swapaxes(ta[:, :3, :3] @ self.relative[:3, :3], 1, 2) @ tb[:, :3, :3]
-        return dp, so3.angle(rel)
-
-    def distance(self, tips: np.ndarray) -> np.ndarray:
-        dp, ang = self.errors(tips)
-        return np.sqrt((dp ** 2).sum(1) + (self.lever * ang) ** 2)
 
     def distance_torch(self, tips: torch.Tensor) -> torch.Tensor:
         ta, tb = tips[:, 0], tips[:, 1]

@@ -7,7 +7,7 @@ of one constraint, in one place:
   (numba), because sampling planners call them one state at a time, hundreds of thousands of
   times per query; ``F`` may have spurious roots (an upside-down cup), so the kernels also say
   whether a root is a true one;
-* ``d_M`` from the tip frames, in numpy (the judge) and torch (differentiable, the fields);
+* ``d_M`` from the tip frames, compiled (the judge) and in torch (differentiable, the fields);
 * the certified ``d_M`` the motion certifier reads (compiled, one state at a time: ``d_M``, or a
   cheaper upper bound where that already proves the tolerance), and
   :meth:`~TaskConstraint.motion_bound`: how much ``d_M`` can change along a joint-space piece given
@@ -98,9 +98,9 @@ class TaskConstraint(abc.ABC):
         return jac[0] if np.ndim(q) == 1 else jac
 
     # ------------------------------------------------------------------ distance
-    @abc.abstractmethod
     def distance(self, tips: np.ndarray) -> np.ndarray:
-        """``d_M [N]`` from the tip frames ``[N, T, 4, 4]``."""
+        """``d_M [N]`` from the tip frames ``[N, T, 4, 4]`` (compiled: each constraint's ``_distance``)."""
+        return self._kernels.distances(self.kind, self.params, np.ascontiguousarray(tips, dtype=np.float64))
 
     @abc.abstractmethod
     def distance_torch(self, tips: torch.Tensor) -> torch.Tensor:

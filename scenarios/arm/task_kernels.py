@@ -1,6 +1,7 @@
 """The compiled drivers of every arm task constraint — ``F`` and ``∂F/∂q`` one state or a batch at
 a time, the Newton projection (in place or to a copy) and the certified ``d_M`` — written once,
-behind one switch on the constraint's *kind* (:data:`cmpbench.scenarios.arm.task.KINDS`).
+behind one switch on the constraint's *kind* (:data:`cmpbench.scenarios.arm.task.KINDS`), and
+``d_M`` itself.
 
 numba caches a function, not a function passed as a value: a driver that took a constraint's
 residual as an argument would be compiled again in every process (tens of seconds), so the
@@ -43,6 +44,25 @@ def distance(kind, params, chain, q, tips, tol):
         arc._rows(params, chain, q, f, jac, False)
         return arc._distance(params, tips, f, tol)
     return relative_pose._distance(params, tips)
+
+
+@numba.njit(cache=True)
+def exact_distance(kind, params, tips):
+    """``d_M`` from one state's tip frames ``[T, 4, 4]``."""
+    if kind == UPRIGHT_AXIS:
+        return upright._distance(params, tips)
+    if kind == POSE_ON_ARC:
+        return arc._exact_distance(params, tips)
+    return relative_pose._distance(params, tips)
+
+
+@numba.njit(cache=True)
+def distances(kind, params, tips):
+    """``d_M [N]`` from tip frames ``[N, T, 4, 4]``."""
+    out = np.empty(tips.shape[0])
+    for i in range(tips.shape[0]):
+        out[i] = exact_distance(kind, params, tips[i])
+    return out
 
 
 @numba.njit(cache=True)

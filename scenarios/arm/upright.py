@@ -64,13 +64,6 @@ class UprightAxis(TaskConstraint):
         self.tips = (tip,)
         self.params = np.asarray(axis, dtype=np.float64)
 
-    def _axis(self, tips):
-        return tips[:, 0, :3, :3] @ self.params
-
-    def distance(self, tips: np.ndarray) -> np.ndarray:
-        a = self._axis(tips)
-        return np.arctan2(np.hypot(a[:, 0], a[:, 1]), a[:, 2])
-
     def distance_torch(self, tips: torch.Tensor) -> torch.Tensor:
         a = tips[:, 0, :3, :3] @ torch.as_tensor(self.params)
         return torch.atan2(torch.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2 + 1e-30), a[:, 2])
