@@ -11,7 +11,7 @@ of a dense sample graph of the free manifold:
   sheets bulges far from it: midpoint ``d_M`` > ``sag`` × length is refused), weights each chord
   by its travel time, length × mean slowness ``1/S*`` of its ends, and keeps the largest
   connected component (nodes cut off from it cannot take part in any path; how many were
-  dropped is recorded).
+  dropped is recorded). Nodes and spines keep two steps α from the joint limits.
 * Per query, the start and the goal join the graph by the same chord rule and Dijkstra gives
   the least travel-time path between them. Its edges are then checked the way a constrained
   planner checks an edge, lazily (Bohlin & Kavraki's Lazy PRM): the chord interpolated at the
@@ -64,6 +64,9 @@ MAX_SEARCHES = 200
 PUSH_ITERATIONS = 20
 #: ... and at most this share of the time left in the query's budget, so the loop keeps the rest.
 PUSH_SHARE = 0.5
+#: Graph nodes and spine points keep this many steps α from every joint limit: a trail follows
+#: its spine within about a step, so a spine along a limit led trails across it.
+BOUND_MARGIN_STEPS = 2
 
 
 class SampleGraph:
@@ -214,9 +217,12 @@ class OracleFieldPlanner(Planner):
         nodes = np.asarray(scenario.sample_on_manifold(n - n_near, rng), dtype=np.float64)
         if n_near:
             nodes = np.concatenate([nodes, near_obstacles(scenario, nodes, n_near, cfg, rng)])
+        self.bound_margin = BOUND_MARGIN_STEPS * (self.alpha or cfg.alpha)
+        inside = self._inside(nodes)
+        nodes = nodes[inside]
         self.speed = lambda q: speed_labels(scenario, q, cfg)        # noqa: E731
         self.graph = SampleGraph(scenario, nodes, neighbours=self.neighbours, sag=self.sag, speed=self.speed, free=free)
-        self.graph_info = {**self.graph.info, "build_s": time.perf_counter() - t0}
+        self.graph_info = {**self.graph.info, "nodes_near_limits": int((~inside).sum()), "build_s": time.perf_counter() - t0}
 
     def _edge_path(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         """The chord ``a → b`` at the scenario's resolution, each interior point projected onto the
@@ -232,7 +238,14 @@ class OracleFieldPlanner(Planner):
             out.append(q)
         out.append(b)
         out = np.array(out)
+        if not self._inside(out[1:-1]).all():
+            return None
         return out if self.graph_kind == "labels" or scenario.is_valid(out).all() else None
+
+    def _inside(self, q: np.ndarray) -> np.ndarray:
+        """``[N]``: ``q`` keeps the bound margin from every joint limit."""
+        lo, hi = self.scenario.bounds[:, 0], self.scenario.bounds[:, 1]
+        return np.all((q >= lo + self.bound_margin) & (q <= hi - self.bound_margin), axis=1)
 
     def solve(self, query: Query, budget: Budget) -> PlanResult:
         """Deterministic given the graph: a lazy shortest-path search, then the eq. 14 loop."""
@@ -253,7 +266,7 @@ class OracleFieldPlanner(Planner):
         if self.clearance_target is not None:
             push_until = time.perf_counter() + PUSH_SHARE * (deadline - time.perf_counter())
             spine = clearance_band(self.scenario, spine, target=self.clearance_target, iterations=PUSH_ITERATIONS,
-                                   tangent_differences=True, bound_margin=2 * alpha, deadline=push_until)
+                                   tangent_differences=True, deadline=push_until)
         field = PathField(self.scenario, spine, self.speed, spacing=alpha / 5, sigma=alpha, project=False)
         result = bidirectional_descent(self.scenario, start[None], goal[None], field, alpha=alpha,
                                        goal_radius=self.goal_radius or cfg.goal_radius, max_iterations=max_it,

@@ -53,7 +53,7 @@ def resample(scenario: Scenario, path: np.ndarray, spacing: float, *, project: b
 
 def clearance_band(scenario: Scenario, path: np.ndarray, *, target: float, spacing: float = 0.02,
                    iterations: int = 40, fd_step: float = 1e-4, max_step: float = 0.01,
-                   smoothing: float = 0.25, tangent_differences: bool = False, bound_margin: float = 0.0,
+                   smoothing: float = 0.25, tangent_differences: bool = False,
                    deadline: float | None = None) -> np.ndarray:
     """``path`` pushed toward ``target`` clearance (m) on the manifold (module docstring). Each
     low waypoint asks for the step that would raise its clearance to ``target`` at the local
@@ -65,9 +65,7 @@ def clearance_band(scenario: Scenario, path: np.ndarray, *, target: float, spaci
     per low waypoint), or with ``tangent_differences`` by forward differences along a basis of
     the manifold's tangent space (``m − k`` more: a third of that on the arms, for planners that
     pay for the push in every query). ``deadline`` (a ``time.perf_counter()`` value) ends the
-    iterations early. ``bound_margin`` (C-space units) also pushes waypoints that are closer than
-    that to a joint limit back inside: a trail that follows the band within a step of it would
-    otherwise cross the limit where the band runs along it."""
+    iterations early."""
     band = resample(scenario, np.asarray(path, dtype=np.float64), spacing)
     lo, hi = scenario.bounds[:, 0], scenario.bounds[:, 1]
     m = scenario.dim
@@ -86,9 +84,6 @@ def clearance_band(scenario: Scenario, path: np.ndarray, *, target: float, spaci
             push = (target - clear[low])[:, None] * grad / norm2
             length = np.linalg.norm(push, axis=1, keepdims=True)
             step[low] += push * np.minimum(1.0, max_step / np.maximum(length, 1e-12))
-        if bound_margin > 0:
-            inside = np.clip(lo + bound_margin - band, 0, max_step) - np.clip(band - (hi - bound_margin), 0, max_step)
-            step[1:-1] += inside[1:-1]
         step[1:-1] = scenario.tangent_projection(band[1:-1], step[1:-1])
         moved = band + step
         held = ~scenario.in_bounds(moved)
