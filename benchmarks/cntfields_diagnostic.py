@@ -13,7 +13,8 @@ built from a solution of the very query it plans.
 Every attempt is classified: ``success``; ``collision`` (a trail state or a judged segment
 meets an obstacle), ``off_manifold`` (drift past the tolerance), ``uncertified`` (a segment the
 judge could neither prove nor refute), ``stall`` (both ends stopped: ∇⊥T vanishes or S ≈ 0),
-``oscillation`` (the iteration cap with the ends moving but their gap no longer shrinking),
+``oscillation`` (the iteration cap with the ends moving but their gap along the band no
+longer shrinking),
 ``iteration_cap``; and ``no_witness`` / ``band_rejected`` when no field could be built (the band
 itself failed the judge: then the witness is used unpushed and the row says so).
 
@@ -51,9 +52,9 @@ SUITES = ("paper", "manipulation")
 PREFERRED = ("cbirrt", "cbirrt[shortcut_iterations=0]", "compnetx", "ompl-rrtconnect[space=atlas]")
 FIELDS = ["scenario", "split", "query_id", "outcome", "witness", "witness_length", "band_length", "band_clearance_m",
           "band_status", "claimed", "status", "reason", "failure_kind", "iterations", "final_gap", "max_margin",
-          "trail_clearance_m", "band_s", "loop_s"]
-#: The gap between the ends "no longer shrinks" when over the last ``WINDOW`` steps it fell by
-#: less than one step length α although the ends moved more than that.
+          "trail_clearance_m", "band_s", "loop_s", "push_gradient", "max_iterations"]
+#: The gap between the ends along the band "no longer shrinks" when over the last ``WINDOW``
+#: steps it fell by less than one step length α although the ends moved more than that.
 WINDOW = 50
 #: Clearances are reported up to this (m): beyond it the exact distance is not worth pybullet's time.
 CLEARANCE_CAP = 0.15
@@ -80,14 +81,16 @@ def witnesses(scenario_id: str, split: str) -> dict[str, tuple[str, np.ndarray]]
 
 
 class RecordingField:
-    """The field, also keeping the ends' positions at every call (the loop's trails)."""
+    """The field, also keeping the ends' positions at every call (the loop's trails) and their
+    gap along the band (the travel time between their nearest band points)."""
 
-    def __init__(self, field) -> None:
-        self.field, self.starts, self.goals = field, [], []
+    def __init__(self, field: PathField) -> None:
+        self.field, self.starts, self.goals, self.band_gaps = field, [], [], []
 
     def __call__(self, q0, q_t):
         self.starts.append(q0[0].copy())
         self.goals.append(q_t[0].copy())
+        self.band_gaps.append(abs(self.field.nearest(q0[0])[1] - self.field.nearest(q_t[0])[1]))
         return self.field(q0, q_t)
 
 
@@ -102,17 +105,17 @@ def classify(scenario, result, verdict, recorder: RecordingField, alpha: float) 
     kind = result.extras.get("failure_kind", "iteration_cap")
     if kind == "iteration_cap" and len(recorder.starts) > WINDOW:
         a, b = np.array(recorder.starts[-WINDOW:]), np.array(recorder.goals[-WINDOW:])
-        gap_drop = np.linalg.norm(a[0] - b[0]) - np.linalg.norm(a[-1] - b[-1])
+        gap_drop = recorder.band_gaps[-WINDOW] - recorder.band_gaps[-1]
         moved = np.linalg.norm(np.diff(a, axis=0), axis=1).sum() + np.linalg.norm(np.diff(b, axis=0), axis=1).sum()
         if gap_drop < alpha < moved:
             return "oscillation"
     return kind
 
 
-def diagnose(scenario, query, witness, *, config, budget_s: float, target: float) -> dict:
+def diagnose(scenario, query, witness, *, config, budget_s: float, target: float, tangent: bool) -> dict:
     name, path = witness
     t0 = time.perf_counter()
-    band = clearance_band(scenario, path, target=target)
+    band = clearance_band(scenario, path, target=target, tangent_differences=tangent)
     band_verdict = validate(scenario, query, densify(band, config.alpha / 5))
     band_status = band_verdict.status
     if band_status != "success":      # keep the certified witness itself
@@ -137,7 +140,8 @@ def diagnose(scenario, query, witness, *, config, budget_s: float, target: float
             "failure_kind": result.extras.get("failure_kind", ""), "iterations": result.extras.get("iterations"),
             "final_gap": result.extras.get("final_gap"), "max_margin": verdict.max_margin,
             "trail_clearance_m": float(scenario.obstacle_distance(trail, CLEARANCE_CAP).min()),
-            "band_s": round(band_s, 3), "loop_s": round(loop_s, 3)}
+            "band_s": round(band_s, 3), "loop_s": round(loop_s, 3),
+            "push_gradient": "tangent" if tangent else "ambient", "max_iterations": config.max_iterations}
 
 
 def main() -> None:
@@ -146,6 +150,10 @@ def main() -> None:
     parser.add_argument("--split", default="test")
     parser.add_argument("--budget", type=float, default=20.0, help="seconds per query (the loop's deadline)")
     parser.add_argument("--target", type=float, default=0.08, help="clearance the band is pushed toward (m)")
+    parser.add_argument("--tangent-differences", action="store_true",
+                        help="take the band's clearance gradient along a tangent basis (about 3x cheaper on the arms)")
+    parser.add_argument("--max-iterations", type=int,
+                        help="override cntfields' iteration cap (to test whether the cap is what fails)")
     parser.add_argument("--out", type=Path, default=ROOT / "planners" / "cntfields" / "diagnostic.csv")
     args = parser.parse_args()
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
@@ -161,13 +169,15 @@ def main() -> None:
         for sid in args.scenario:
             scenario = make_scenario(sid)
             config = config_for(sid, "cntfields")
+            if args.max_iterations:
+                config = config.replace(max_iterations=args.max_iterations)
             found = witnesses(sid, args.split)
             todo = [q for q in scenario.queries(args.split) if (sid, args.split, q.id) not in done]
             for query in tqdm(todo, desc=sid, unit="query"):
                 row = {"scenario": sid, "split": args.split, "query_id": query.id}
                 if query.id in found:
                     row.update(diagnose(scenario, query, found[query.id], config=config, budget_s=args.budget,
-                                        target=args.target))
+                                        target=args.target, tangent=args.tangent_differences))
                 else:
                     row["outcome"] = "no_witness"
                 writer.writerow(row)
