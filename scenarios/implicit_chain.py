@@ -52,6 +52,13 @@ QUERY_SHA256 = {
     "chain-l6-w2-e1-v2": "27bf8f8836f731d62b6405e28fd0f8a00382cedddecf3949493bed2986b732ec",
     "chain-l5-w2-e3-v2": "eed1c9127ddaaf42176cc8d07bd2c7c0ee397bf75f161735c896804811c1bb3e",
     "chain-l24-w0-e1-v2": "bb87046f905cd765a05cb8aa56261369b4a1ba1ccb0b591cd67a5633e6607890",
+    "chain-l4-w0-e1-v2": "729808b52414373490322f230252f4b2ca98b43210b98b7c22ecbb68c20887b8",
+    "chain-l5-w0-e1-v2": "eb1fef363ad3cf1650a0a95809345d2e1facb6200d30787898a596141ccf0e17",
+    "chain-l6-w0-e1-v2": "cb5b18de2696aabaea545111b50d55a97e8d261c3afc23d29b4e4f373ce5a2c6",
+    "chain-l8-w0-e1-v2": "5e3ed248e9bdac409029fa4bb144ba6fcc45b568e298fce4af124ec62d9ad84e",
+    "chain-l12-w0-e1-v2": "748bd8890e2d541db2bec7c814dd4e08e358c7b3b96ccae559b3259ebeee303b",
+    "chain-l16-w0-e1-v2": "85c4d237931995188767aec0853d3b4b75a56fff0e766eb45a097ba78d5effa9",
+    "chain-l20-w0-e1-v2": "c77dbdea9bf8ff0ede56ad3666f5e6dc710ff692573128c242f2096f19334b31",
 }
 #: The class names the version-1 files were frozen under (part of their pinned bytes).
 FROZEN_CLASS_NAMES = {"chain-l4-w2-e1-v1": "ChainL4", "chain-l5-w2-e1-v1": "ChainL5", "chain-l5-w2-e2-v1": "ChainL5E2",
