@@ -56,19 +56,24 @@ def verdicts(sc, n, rng):
           f"(band share {np.mean(codes == 2):.2%}, free {exact.mean():.1%})")
     m = min(n, 20000)
     d_exact = sc.motion_certifier.signed_distances(q[:m], 0.05)
-    values, estimate = collision.distances_batch(q[:m], 0.05, 0.05, *sc.spheres.buffers)
+    values, estimates = collision.distances_batch(q[:m], 0.05, 0.05, *sc.spheres.buffers)
     nearest = np.argmin(values[:, :2], axis=1)
-    d_sph = np.minimum(values[np.arange(m), nearest], 0.05)
-    guess = estimate[np.arange(m), nearest]
+    rows = np.arange(m)
+    d_sph = np.minimum(values[rows, nearest], 0.05)
+    mesh, boxes, below_ = (estimates[rows, k, nearest] for k in range(3))
     free = d_exact > 0
-    below = free & (d_exact < 0.05 - 2e-5)      # pybullet answers cap − 10 µm where boxes are near
-    slack, over = d_exact - d_sph, d_exact - guess
-    allowed = motion.ROUNDING_ABOVE + motion.ROUNDING_RELATIVE * np.maximum(guess, 0)
-    print(f"  sphere distance above pybullet's on {int((d_sph[below] > d_exact[below] + 1e-12).sum())} of {int(below.sum())} "
-          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack[below]) * 1000:.3f} mm, "
-          f"max {slack[below].max(initial=0) * 1000:.3f} mm; pybullet above the model's estimate of it by at most "
-          f"{over[below].max(initial=0) * 1000:.3f} mm, beyond the certifier's allowance on {int((over > allowed)[below].sum())} "
-          f"states; sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
+    near = free & (d_exact < 0.05 - 2e-5)       # pybullet answers cap − 10 µm where boxes are near
+    slack = d_exact - d_sph
+    print(f"  sphere distance above pybullet's on {int((d_sph[near] > d_exact[near] + 1e-12).sum())} of {int(near.sum())} "
+          f"free states below the cap (0.05 m; first {m}); slack median {np.median(slack[near]) * 1000:.3f} mm, "
+          f"max {slack[near].max(initial=0) * 1000:.3f} mm; sphere ≤ 0 on all colliding: {bool((d_sph[~free] <= 1e-12).all())}")
+    for name, guess, above in (("other pairs", mesh, motion.ROUNDING_ABOVE), ("box against box", boxes, motion.BOXES_ABOVE)):
+        over = d_exact - guess
+        use = near & np.isfinite(guess) & (guess <= mesh) & (guess <= boxes)      # the estimate that is the nearest
+        allowed = above + motion.ROUNDING_RELATIVE * np.maximum(guess, 0)
+        print(f"    pybullet above the model's estimate of it, nearest pair {name} ({int(use.sum())} states): at most "
+              f"{over[use].max(initial=0) * 1000:.4f} mm, beyond the certifier's allowance on {int((over > allowed)[use].sum())}")
+    print(f"    the model's lower bound on pybullet's distance above it on {int((below_ > d_exact + 1e-12)[near].sum())} states")
 
 
 def timing_is_valid(sc, rng, rounds: int = 3):

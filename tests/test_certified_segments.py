@@ -197,3 +197,42 @@ def test_arm_pybullet_answers_are_kept_and_a_small_cache_changes_no_verdict(cup,
     monkeypatch.setattr(motion, "CACHE_SIZE", 2)
     small = motion.MotionCertifier(cup)
     assert small.certify(q[:-1], q[1:]) == first and len(small._exact) <= 2
+
+
+@pytest.mark.parametrize("sid", ["cup-v1", "dual-ur5e-box-v1"])
+def test_arm_model_brackets_pybullets_bounds(sid):
+    """The certifier hands a piece to pybullet only where the model's most-pybullet-could-say
+    proves it, and proves it itself on the model's least-pybullet-could-say: both must bracket
+    pybullet's bounds, column by column, on valid states near the boards (stored-path-like: the
+    train endpoints and short random moves from them) and anywhere (box against box on the dual)."""
+    import numba
+
+    from cmpbench.scenarios.arm import collision, motion_kernel
+
+    @numba.njit
+    def bracket(qs, fb, ib, sf, si, cf, ci):
+        m, c = collision.unpack(fb, ib), motion_kernel.unpack(cf, ci)
+        w = collision.scratch(sf, si, m[9])
+        n_j, n_t, n_m, n_split = qs.shape[1], c[5].shape[0], c[12].shape[0], int(c[14][2])
+        width = motion_kernel.layout(n_j, n_t, n_m, n_split)[8]
+        row, hope, low = np.empty(width), np.empty((qs.shape[0], width)), np.empty((qs.shape[0], width))
+        o, a, t = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((n_t, 4, 4))
+        for i in range(qs.shape[0]):
+            motion_kernel._evaluate(qs[i], row, m, w, c, o, a, t)
+            motion_kernel._in_exact(row, hope[i], c, True)
+            motion_kernel._in_exact(row, low[i], c, False)
+        return hope, low
+
+    sc = make_scenario(sid)
+    cert, rng = sc.motion_certifier, np.random.default_rng(8)
+    ends = np.array([x for q in sc.queries("train")[:40] for x in (q.start, q.goal)])
+    q = np.concatenate([ends + rng.normal(scale=0.01, size=ends.shape), rng.uniform(*sc.bounds.T, (200, sc.dim))])
+    q = np.ascontiguousarray(q[sc.is_valid(q)])
+    motion_kernel.CALLBACKS.append(cert)
+    try:
+        hope, low = bracket(q, *sc.spheres.buffers, *cert.buffers)
+    finally:
+        motion_kernel.CALLBACKS.pop()
+    exact = np.array([cert.exact_bounds(x) for x in q])
+    n = exact.shape[1]
+    assert len(q) >= 100 and (low[:, :n] <= exact + 1e-12).all() and (hope[:, :n] >= exact - 1e-12).all()

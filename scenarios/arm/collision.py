@@ -64,9 +64,6 @@ EPS = 2e-5
 SLACK = 1.1e-5
 #: Precision (m) to which distances are computed (their lower bound is used).
 DISTANCE_TOL = 1e-6
-#: Precision (m) of the estimate of the exact checker's reported distance between a box link and
-#: a box (:func:`_distances`; an upper bound of it, so only as sharp as the motion check's use needs).
-ESTIMATE_TOL = 1e-5
 #: Bullet's collision margin (m): meshes collide as their hull grown by it; primitives keep
 #: their size, with edges rounded by it (a core shrunk by it, grown by it).
 MARGIN = 0.001
@@ -208,7 +205,7 @@ def scratch_arrays(n_links: int, n_boxes: int, n_hinged: int, n_pairs: int, n_ou
             np.zeros((10, 4)), np.zeros((max(n_outer, 1), 3)), np.zeros((max(n_inner, 1), 3)),
             np.zeros((n_links, n_c), np.int64), np.zeros((n_links, n_c), np.int64), np.zeros(1, np.int64),
             np.zeros((n_links * (n_boxes + n_hinged) + n_pairs, 2), np.int64), np.zeros(n_slots), np.zeros(n_slots),
-            np.zeros(n_links * (n_boxes + n_hinged) + n_pairs), np.zeros(3)]
+            np.zeros(n_slots), np.zeros(n_slots), np.zeros(n_links * (n_boxes + n_hinged) + n_pairs), np.zeros(3)]
 
 
 @numba.njit(cache=True)
@@ -221,7 +218,7 @@ def scratch(sf, si, boxes):
          packed.f3(sf, si, 4), packed.f2(sf, si, 5), packed.f2(sf, si, 6), packed.f2(sf, si, 7),
          packed.f2(sf, si, 8), packed.f2(sf, si, 9), packed.i2(sf, si, 10), packed.i2(sf, si, 11),
          packed.i1(sf, si, 12), packed.i2(sf, si, 13), packed.f1(sf, si, 14), packed.f1(sf, si, 15),
-         packed.f1(sf, si, 16), packed.f1(sf, si, 17))
+         packed.f1(sf, si, 16), packed.f1(sf, si, 17), packed.f1(sf, si, 18), packed.f1(sf, si, 19))
     w[7][:] = 0.0
     w[6][:boxes.shape[0]] = boxes
     return w
@@ -274,18 +271,24 @@ def _near_pair(wc, coarse, a, b):
 
 
 @numba.njit(cache=True)
-def _box_clear(link, box, limit, room, coarse, dirs, hsup, hout, osph, orun, rot, pos, wc, wo, ostamp, tick):
-    """Whether the outer spheres of the link's runs near the box prove it farther than ``limit``
-    from the box with ``room`` to spare, and the box is not inside the link (for a pair whose
-    coarse balls did not clear it, so its many arguments cost little)."""
+def _box_fine(link, box, limit, room, coarse, osph, orun, rot, pos, wc, wo, ostamp, tick):
+    """A lower bound on the distance from the link's surface to the box from the outer spheres of
+    its runs whose coarse ball is within ``limit`` + ``room`` of it (the coarse balls' for the
+    others); it stops, with a bound ≤ ``limit`` + ``room``, at the first sphere that near (called
+    for a pair whose coarse balls did not clear it, so its many arguments cost little)."""
+    bound = 1e300
     for c in range(coarse.shape[1]):
-        if _box_sd(wc[link, c], box) - coarse[link, c, 3] - room > limit:
+        d = _box_sd(wc[link, c], box) - coarse[link, c, 3]
+        if d - room > limit:
+            bound = min(bound, d)
             continue
         s0, s1 = _run(link, c, osph, orun, ostamp, wo, rot, pos, tick)
         for s in range(s0, s1):
-            if _box_sd(wo[s], box) - osph[s, 3] - room <= limit:
-                return False
-    return _outside_hull(box, rot, pos, link, dirs, hsup, hout)
+            d = _box_sd(wo[s], box) - osph[s, 3]
+            bound = min(bound, d)
+            if d - room <= limit:
+                return bound
+    return bound
 
 
 @numba.njit(cache=True)
@@ -322,7 +325,7 @@ def _classify(q, m, w):
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
-    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, near, centre = w
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, bx, bl, near, centre = w
     _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
            rot, pos, bc, wc, wd, wcent, allb, tick)
     t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
@@ -340,7 +343,8 @@ def _classify(q, m, w):
                 continue                     # the balls hold the surface, and the box is not inside the link
             if _box_deep(link, box, deep, isph, irun, ibound, rot, pos, wd, wi, istamp, t, centre):
                 return COLLIDING
-            if not _box_clear(link, box, 0.0, 0.0, coarse, dirs, hsup, hout, osph, orun, rot, pos, wc, wo, ostamp, t):
+            if not (_box_fine(link, box, 0.0, 0.0, coarse, osph, orun, rot, pos, wc, wo, ostamp, t) > 0.0
+                    and _outside_hull(box, rot, pos, link, dirs, hsup, hout)):
                 cand[n, 0], cand[n, 1] = link, b
                 n += 1
     n_box = n
@@ -373,16 +377,21 @@ def _classify(q, m, w):
 
 
 @numba.njit(cache=True)
-def _distances(q, cap, cap_hinged, m, w, out, estimate):
+def _distances(q, cap, cap_hinged, m, w, out, estimate, boxes_estimate, below):
     """``out[0]`` = a lower bound on the exact checker's distance to the static boxes and between
     the pairs (capped at ``cap``), ``out[1]`` = to the hinged boxes (capped at ``cap_hinged``) and,
     with several slots, ``out[2:]`` the bound of each slot: the static boxes' distance to the links
     of slot ``lslot[link]``, then, last, the pairs'. With one slot the pairs and the boxes share
-    it. ``estimate[k]``: the least of the exact checker's *reported* distances, as this model
-    computes them, over the pairs whose bound set ``out[k]`` on the way (so the exact checker's
-    minimum is at most this, give or take its rounding): the bound itself, but between a box link
-    and a box the rounded boxes' distance, which the exact checker reports where its contact test
-    (and so this bound) takes them sharp.
+    it.
+
+    The exact checker *reports* each pair's distance as this model computes it, within its
+    rounding: the bound itself, but between a box link and a box the rounded boxes' distance,
+    though its contact test (and so this bound) takes them sharp. ``estimate[k]``: the least such
+    distance over the pairs other than box against box whose bound set ``out[k]`` on the way, and
+    ``boxes_estimate[k]`` over the box-against-box pairs (the exact checker's minimum is at most
+    either, give or take its rounding, which differs for the two). ``below[k]``: a lower bound on
+    every pair's reported distance (those computed, and each pair left out by its sphere bound
+    less ``SLACK``).
 
     The pairs within reach are tested nearest first by their coarse balls, each against the least
     distance found so far in its slot, so that the first exact tests set the limit that spares the
@@ -390,16 +399,16 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
     (jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, box_mask, hinged, hinged_mask,
      pairs, hverts, hstart, nstart, nbr, seeds, cube, lbox, dirs, hsup, hout, osph, orun, isph, irun, ibound, lslot,
      margin, n_slots) = m
-    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, near, centre = w
+    rot, pos, bc, wc, wd, wcent, allb, gs, wo, wi, ostamp, istamp, tick, cand, bs, be, bx, bl, near, centre = w
     _place(q, jparent, jorigin, jaxis, lparent, loffset, lbound, coarse, deep, centroid, boxes, hinged,
            rot, pos, bc, wc, wd, wcent, allb, tick)
     t, n_b, n_h = tick[0], boxes.shape[0], hinged.shape[0]
-    for k in range(bs.shape[0]):
-        bs[k], be[k] = cap, np.inf
-    pair_slot = bs.shape[0] - 1
-    best1, est1 = cap_hinged, np.inf
-    contact = 2.0 * margin
     room = SLACK + DISTANCE_TOL              # how far below a sphere bound the exact bound can lie
+    for k in range(bs.shape[0]):
+        bs[k], be[k], bx[k], bl[k] = cap, np.inf, np.inf, cap - room
+    pair_slot = bs.shape[0] - 1
+    best1, est1, box1, low1 = cap_hinged, np.inf, np.inf, cap_hinged - room
+    contact = 2.0 * margin
     n = 0
     for link in range(hstart.shape[0] - 1):    # the pairs within reach, and their coarse bound
         if hstart[link] == hstart[link + 1]:
@@ -422,12 +431,20 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
         if i < n_box:
             link, b = cand[i, 0], cand[i, 1]
             box = allb[b]
-            limit = bs[lslot[link]] if b < n_b else best1
-            if _box_sd(bc[link], box) - lbound[link, 3] > limit:
-                continue
-            if near[i] > limit and _outside_hull(box, rot, pos, link, dirs, hsup, hout):
-                continue
-            if _box_clear(link, box, limit, room, coarse, dirs, hsup, hout, osph, orun, rot, pos, wc, wo, ostamp, t):
+            slot = lslot[link]
+            limit = bs[slot] if b < n_b else best1
+            low = _box_sd(bc[link], box) - lbound[link, 3]       # a lower bound on what is left out
+            if low <= limit:
+                low = near[i]
+                if low <= limit or not _outside_hull(box, rot, pos, link, dirs, hsup, hout):
+                    low = _box_fine(link, box, limit, room, coarse, osph, orun, rot, pos, wc, wo, ostamp, t)
+                    if low - room <= limit or not _outside_hull(box, rot, pos, link, dirs, hsup, hout):
+                        low = np.inf
+            if low < np.inf:
+                if b < n_b:
+                    bl[slot] = min(bl[slot], low - room)
+                else:
+                    low1 = min(low1, low - room)
                 continue
             if lbox[link]:               # two boxes: the sharp boxes' distance is the smaller
                 lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, True, margin, -1.0,
@@ -436,35 +453,53 @@ def _distances(q, cap, cap_hinged, m, w, out, estimate):
             else:
                 lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
                             limit + contact + SLACK, DISTANCE_TOL, gs)
-            value = lo - contact - SLACK
-            if value >= limit:
-                continue
-            est = value
-            if lbox[link]:               # what the exact checker reports: the rounded boxes' distance (above it)
-                _, hi = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0, np.inf,
-                            ESTIMATE_TOL, gs)
-                est = hi - contact - SLACK
+            value = est = lo - contact - SLACK
+            if value < limit and lbox[link]:   # what the exact checker reports: the rounded boxes' distance
+                lo, _ = gjk(rot, pos, link, -1, box, hverts, nstart, nbr, seeds, cube, False, margin, -1.0, np.inf,
+                            DISTANCE_TOL, gs)
+                est = lo - contact - SLACK
             if b < n_b:
-                bs[lslot[link]], be[lslot[link]] = value, min(be[lslot[link]], est)
+                bl[slot] = min(bl[slot], est)
+                if value < limit:
+                    bs[slot] = value
+                    if lbox[link]:
+                        bx[slot] = min(bx[slot], est)
+                    else:
+                        be[slot] = min(be[slot], est)
             else:
-                best1, est1 = value, min(est1, est)
+                low1 = min(low1, est)
+                if value < limit:
+                    best1 = value
+                    if lbox[link]:
+                        box1 = min(box1, est)
+                    else:
+                        est1 = min(est1, est)
         else:
             a, b = cand[i, 0], cand[i, 1]
             limit = bs[pair_slot]
-            if _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3]) > limit:
-                continue
-            if near[i] > limit and _outside_hull(wcent[a], rot, pos, b, dirs, hsup, hout) \
-                    and _outside_hull(wcent[b], rot, pos, a, dirs, hsup, hout):
+            low = _gap(bc[a], lbound[a, 3], bc[b], lbound[b, 3])
+            if low <= limit:
+                low = near[i]
+                if low <= limit or not (_outside_hull(wcent[a], rot, pos, b, dirs, hsup, hout)
+                                        and _outside_hull(wcent[b], rot, pos, a, dirs, hsup, hout)):
+                    low = np.inf
+            if low < np.inf:
+                bl[pair_slot] = min(bl[pair_slot], low - room)
                 continue
             lo, _ = gjk(rot, pos, a, b, allb[0], hverts, nstart, nbr, seeds, cube, False, margin, -1.0,
                         limit + contact + SLACK, DISTANCE_TOL, gs)
-            if lo - contact - SLACK < limit:
-                bs[pair_slot] = lo - contact - SLACK
-                be[pair_slot] = min(be[pair_slot], bs[pair_slot])
-    out[0], out[1], estimate[0], estimate[1] = bs.min(), best1, be.min(), est1
+            value = lo - contact - SLACK
+            bl[pair_slot] = min(bl[pair_slot], value)
+            if value < limit:
+                bs[pair_slot] = value
+                be[pair_slot] = min(be[pair_slot], value)
+    out[0], out[1], estimate[0], estimate[1], below[0], below[1] = bs.min(), best1, be.min(), est1, bl.min(), low1
+    boxes_estimate[0], boxes_estimate[1] = bx.min(), box1
     if out.shape[0] > 2:
         out[2:] = bs
         estimate[2:] = be
+        boxes_estimate[2:] = bx
+        below[2:] = bl
 
 
 @numba.njit(cache=True)
@@ -489,13 +524,14 @@ def classify_batch(qs, lo, hi, fb, ib, sf, si):
 def distances_batch(qs, cap, cap_hinged, fb, ib, sf, si):
     """``[N, 2]`` (one slot) or ``[N, 2 + n_slots]``: lower bounds on the exact checker's distance
     to the static boxes and link pairs, capped at ``cap``, to the hinged boxes, capped at
-    ``cap_hinged``, and per slot (:func:`_distances`); and the same shape of the exact checker's
-    distances as the model computes them (:func:`_distances`' ``estimate``)."""
+    ``cap_hinged``, and per slot (:func:`_distances`); and ``[N, 3, ·]``: the estimates of and a lower
+    bound on the exact checker's reported distances (:func:`_distances`' ``estimate``,
+    ``boxes_estimate``, ``below``)."""
     m = unpack(fb, ib)
     w = scratch(sf, si, m[9])
     n_slots = m[-1]
     width = 2 + (n_slots if n_slots > 1 else 0)
-    res, estimate = np.empty((qs.shape[0], width)), np.empty((qs.shape[0], width))
+    res, estimate = np.empty((qs.shape[0], width)), np.empty((qs.shape[0], 3, width))
     for i in range(qs.shape[0]):
-        _distances(qs[i], cap, cap_hinged, m, w, res[i], estimate[i])
+        _distances(qs[i], cap, cap_hinged, m, w, res[i], estimate[i, 0], estimate[i, 1], estimate[i, 2])
     return res, estimate

@@ -72,12 +72,13 @@ SPHERE_CAP_MOVING = 1.0
 #: bound itself, but between a box link and a box the rounded boxes' distance, which pybullet
 #: reports though its contact test takes them sharp): both are of the same shapes, the model's
 #: exact to 1 µm and 1 µm below pybullet's by their slack constants, but pybullet's GJK stops
-#: short of the exact distance, by up to 0.01 mm within 5 mm of contact and 0.13 mm at 2–6 cm
-#: (measured on 50 000 states of the four arm scenarios, random and on stored paths: at most
-#: 0.015 mm + 0.23 % of the distance; ``benchmarks/arm_collision.py`` reports it), covered by
-#: ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d``. A piece is handed to pybullet only where this
-#: could prove it.
+#: short of the exact distance: by up to 0.01 mm within 5 mm of contact and 0.13 mm at 2–6 cm
+#: for meshes, 2 µm between boxes (measured on 50 000 states of the four arm scenarios, random
+#: and on stored paths: at most 0.015 mm + 0.23 % of the distance, ``benchmarks/arm_collision.py``
+#: reports it), covered by ``ROUNDING_ABOVE + ROUNDING_RELATIVE · d`` (``BOXES_ABOVE`` between
+#: boxes). A piece is handed to pybullet only where this could prove it.
 ROUNDING_ABOVE = 2e-5
+BOXES_ABOVE = 5e-6
 ROUNDING_RELATIVE = 5e-3
 #: Open pieces per segment before it is called uncertifiable (each costs pybullet queries).
 MAX_PIECES = 256
@@ -157,7 +158,7 @@ class MotionCertifier:
         movers = np.array([[*m.hinge, m.phi0, m.theta_max, m.radius, m.tip] for m in self.movers], float).reshape(-1, 6)
         task = scenario.task
         constants = [task.kind, scenario.tolerance, self.n_split, self.sphere_excess, INITIAL_STEP, MAX_PIECES, MAX_DEPTH,
-                     SPHERE_CAP, SPHERE_CAP_MOVING, ROUNDING_ABOVE, ROUNDING_RELATIVE]
+                     SPHERE_CAP, SPHERE_CAP_MOVING, ROUNDING_ABOVE, ROUNDING_RELATIVE, PROBE - GJK_SLACK, BOXES_ABOVE]
         #: the kernel's arrays (:func:`cmpbench.scenarios.arm.motion_kernel.unpack`)
         self.buffers = packed.pack([kin.packed, task.params, scenario.bounds[:, 0], scenario.bounds[:, 1], self.radius,
                                     self.tip_radius, self.moves_tip, self.after, self.groups, self.link_joint,

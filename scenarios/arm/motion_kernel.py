@@ -5,7 +5,10 @@ ends' values, the rest bisected, level by level, with its caps) over the bounds 
 motion, the task's ``d_M`` and motion bound, the hinged obstacles' swing — in one call per batch of
 segments. pybullet, the judge's geometry, is called back (:func:`numba.objmode`) only for a state
 the sphere model leaves in its band and for a piece the model cannot prove but pybullet's bounds
-could (:func:`_hope`): the same decisions, in the same order, as the Python certifier had.
+could (:func:`_in_exact`). Each piece gets the verdict the Python certifier gave it — proven by
+the model, or else by pybullet's bounds, else bisected — decided more cheaply: a piece the
+model's lower bounds on pybullet's distances prove, pybullet would; one the model proves on both
+halves is proven either way (:func:`certify`'s look-ahead), so pybullet is asked only for the rest.
 
 Per state one row of values (:func:`layout` names the columns); per segment the verdict
 (:data:`PROVEN`, :data:`INVALID` at ``fail_t`` for ``fail_reason``, :data:`UNCERTIFIABLE`).
@@ -39,8 +42,9 @@ def layout(n_j, n_t, n_m, n_split):
     """Start of each column range of a state's row — exact (pybullet's bounds: static and pairs,
     each moving obstacle, each subtree and the pairs), d_m, radii (per joint), tip radii (per tip and
     joint), states (``(ρ, θ)`` per moving obstacle), sphere (the model's bounds: static and pairs,
-    moving, per slot), estimate (the model's estimate of pybullet's distance behind each sphere
-    bound, :func:`cmpbench.scenarios.arm.collision._distances`) — and the row's width."""
+    moving, per slot), then for each sphere bound the model's estimates of pybullet's distance
+    (other pairs, box against box) and a lower bound on it
+    (:func:`cmpbench.scenarios.arm.collision._distances`) — and the row's width."""
     exact = 0
     d_m = exact + 1 + n_m + n_split
     radii = d_m + 1
@@ -48,7 +52,8 @@ def layout(n_j, n_t, n_m, n_split):
     states = tip + n_t * n_j
     sphere = states + 2 * n_m
     estimate = sphere + 2 + n_split
-    return exact, d_m, radii, tip, states, sphere, estimate, estimate + 2 + n_split
+    below = estimate + 2 * (2 + n_split)
+    return exact, d_m, radii, tip, states, sphere, estimate, below, below + 2 + n_split
 
 
 @numba.njit(cache=True)
@@ -67,7 +72,7 @@ def _evaluate(q, row, m, w, c, origins, axes, tips):
         coef, scal = c
     kind, tol, n_split = int(scal[0]), scal[1], int(scal[2])
     n_j, n_t, n_m = q.shape[0], tip_radius.shape[0], movers.shape[0]
-    exact, d_m, radii, tip, states, sphere, estimate, width = layout(n_j, n_t, n_m, n_split)
+    exact, d_m, radii, tip, states, sphere, estimate, below, width = layout(n_j, n_t, n_m, n_split)
     frames(q, chain, origins, axes, tips)
     row[d_m] = task_kernels.distance(kind, params, chain, q, tips, tol)
     for i in range(n_j):
@@ -83,8 +88,8 @@ def _evaluate(q, row, m, w, c, origins, axes, tips):
             d = math.sqrt((p[0, 3] - origins[i, 0]) ** 2 + (p[1, 3] - origins[i, 1]) ** 2 + (p[2, 3] - origins[i, 2]) ** 2)
             row[tip + t * n_j + i] = d * moves_tip[t, i]
     row[exact:d_m] = np.nan                       # pybullet's: computed when a piece needs them
-    out = row[sphere:estimate]
-    collision._distances(q, scal[7], scal[8], m, w, out, row[estimate:width])
+    out, boxes = row[sphere:estimate], estimate + 2 + n_split
+    collision._distances(q, scal[7], scal[8], m, w, out, row[estimate:boxes], row[boxes:below], row[below:width])
     for k in range(n_m):
         p = tips[int(movers[k, 5])]
         dx, dy = p[0, 3] - movers[k, 0], p[1, 3] - movers[k, 1]
@@ -123,7 +128,7 @@ def _proven(qa, qb, va, vb, spheres, c, dq, distal_r, robot_r, move, turn):
         coef, scal = c
     tol, n_split, excess = scal[1], int(scal[2]), scal[3]
     n_j, n_t, n_m = qa.shape[0], tip_radius.shape[0], movers.shape[0]
-    exact, d_m, radii, tip, states, sphere, estimate, width = layout(n_j, n_t, n_m, n_split)
+    exact, d_m, radii, tip, states, sphere, estimate, below, width = layout(n_j, n_t, n_m, n_split)
     grow = excess if spheres else 0.0
     for j in range(n_j):
         dq[j] = abs(qb[j] - qa[j])
@@ -174,26 +179,32 @@ def _proven(qa, qb, va, vb, spheres, c, dq, distal_r, robot_r, move, turn):
 
 
 @numba.njit(cache=True)
-def _hope(v, out, c):
-    """The row ``v`` with its exact columns replaced by the most pybullet's bounds could be: the
-    model's estimate of pybullet's distance plus how far pybullet's GJK can overshoot it
-    (:data:`cmpbench.scenarios.arm.motion.ROUNDING_ABOVE`), infinite where the model's bound is
-    capped (it says nothing there). Asking pybullet only where this proves a piece asks it
-    wherever it could prove one."""
+def _in_exact(v, out, c, hope):
+    """The row ``v`` with its exact columns replaced from the sphere model's: with ``hope``, by the
+    most pybullet's bounds could be — the model's estimates of pybullet's distance plus how far
+    pybullet's GJK can overshoot them (:data:`cmpbench.scenarios.arm.motion.ROUNDING_ABOVE`), infinite
+    where the model's bound is capped (it says nothing there), so that asking pybullet only where
+    this proves a piece asks it wherever it could prove one; else by the least they can be — the
+    model's lower bound on every pair's distance as pybullet reports it, and pybullet's own cap
+    (``PROBE``), so that a piece this proves pybullet would prove."""
     scal = c[14]
-    n_split, cap, cap_moving, above, relative = int(scal[2]), scal[7], scal[8], scal[9], scal[10]
+    n_split, cap, cap_moving, above, relative, probe = int(scal[2]), scal[7], scal[8], scal[9], scal[10], scal[11]
+    boxes_above = scal[12]
     n_j, n_t, n_m = c[4].shape[0], c[5].shape[0], c[12].shape[0]
-    exact, d_m, radii, tip, states, sphere, estimate, width = layout(n_j, n_t, n_m, n_split)
+    exact, d_m, radii, tip, states, sphere, estimate, below, width = layout(n_j, n_t, n_m, n_split)
     out[:] = v
     for k in range(n_m):
-        out[exact + 1 + k] = np.inf
+        out[exact + 1 + k] = np.inf if hope else min(v[below + 1], probe)   # the model's: the nearest of them
     for k in range(2 + n_split):
-        if k == 1 and n_m != 1:              # the model's moving column is a bound for each only for one
+        if k == 1 and (n_m != 1 or not hope):    # the model's moving column bounds each only for one
             continue
         col = exact + (k if k < 2 else 1 + n_m + k - 2)
-        capped = v[sphere + k] >= (cap_moving if k == 1 else cap)
-        e = v[estimate + k]
-        out[col] = np.inf if capped else e + above + relative * max(e, 0.0)
+        if hope:
+            e, eb = v[estimate + k], v[estimate + 2 + n_split + k]
+            most = min(e + above + relative * max(e, 0.0), eb + boxes_above + relative * max(eb, 0.0))
+            out[col] = np.inf if v[sphere + k] >= (cap_moving if k == 1 else cap) else most
+        else:
+            out[col] = min(v[below + k], probe)
 
 
 @numba.njit(cache=True)
@@ -226,7 +237,7 @@ def certify(a, b, fb, ib, sf, si, cf, ci, verdict, fail_t, fail_reason, fail_dm)
     n_seg, n_j = a.shape
     n_t, n_m = tip_radius.shape[0], movers.shape[0]
     n_exact = 1 + n_m + n_split
-    width = layout(n_j, n_t, n_m, n_split)[7]
+    width = layout(n_j, n_t, n_m, n_split)[8]
     d_m = layout(n_j, n_t, n_m, n_split)[1]
     origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((n_t, 4, 4))
     dq, distal_r, robot_r = np.empty(n_j), np.empty(n_j), np.empty(n_j)
@@ -279,8 +290,12 @@ def certify(a, b, fb, ib, sf, si, cf, ci, verdict, fail_t, fail_reason, fail_dm)
             qa, qb, va, vb = qs[i0], qs[i1], rows[i0], rows[i1]
             if _proven(qa, qb, va, vb, True, c, dq, distal_r, robot_r, move, turn):
                 continue
-            _hope(va, hope_a, c)
-            _hope(vb, hope_b, c)
+            _in_exact(va, hope_a, c, False)      # the model's lower bounds on pybullet's: what they prove it would
+            _in_exact(vb, hope_b, c, False)
+            if _proven(qa, qb, hope_a, hope_b, False, c, dq, distal_r, robot_r, move, turn):
+                continue
+            _in_exact(va, hope_a, c, True)
+            _in_exact(vb, hope_b, c, True)
             if _proven(qa, qb, hope_a, hope_b, False, c, dq, distal_r, robot_r, move, turn):
                 if depth < max_depth:
                     # pybullet could prove it, but first the model one level down: where it proves
@@ -376,7 +391,7 @@ def tip_motion(qa, qb, fb, ib, sf, si, cf, ci):
     w = collision.scratch(sf, si, m[9])
     c = unpack(cf, ci)
     n_j, n_t, n_m, n_split = qa.shape[1], c[5].shape[0], c[12].shape[0], int(c[14][2])
-    width = layout(n_j, n_t, n_m, n_split)[7]
+    width = layout(n_j, n_t, n_m, n_split)[8]
     origins, axes, tips = np.empty((n_j, 3)), np.empty((n_j, 3)), np.empty((n_t, 4, 4))
     dq, distal_r, robot_r = np.empty(n_j), np.empty(n_j), np.empty(n_j)
     va, vb = np.empty(width), np.empty(width)
