@@ -185,15 +185,17 @@ class OracleFieldPlanner(Planner):
     define, obstacles slow but not forbidden), ``n_samples`` graph nodes (default: 20000 on
     3-D scenarios, 6000 on the arms, where samples come from IK), ``neighbours`` per node, ``attach`` nearest nodes tried when
     attaching a point, ``sag`` (chord-to-manifold bulge allowed, per unit length),
-    ``clearance_target`` (m; push the spine toward this clearance first; None: as found), and
-    the loop's ``alpha``, ``goal_radius``, ``max_iterations``."""
+    ``clearance_target`` (m; push the spine toward this clearance first; None: as found),
+    ``lam`` (the speed model's λ, default the scenario's recipe: with ``graph="labels"``, what a
+    perfect fit of labels with another λ would plan), and the loop's ``alpha``, ``goal_radius``,
+    ``max_iterations``."""
 
     id: ClassVar[str] = "cntfields-oracle"
     GRAPHS: ClassVar[tuple[str, ...]] = ("free", "labels")
 
-    def __init__(self, graph: str = "free", n_samples: int | None = None, neighbours: int = 12, attach: int = 12, sag: float = 0.25,
-                 clearance_target: float | None = None, alpha: float | None = None, goal_radius: float | None = None,
-                 max_iterations: int | None = None) -> None:
+    def __init__(self, graph: str = "free", n_samples: int | None = None, neighbours: int = 12, attach: int = 12,
+                 sag: float = 0.25, clearance_target: float | None = None, lam: float | None = None,
+                 alpha: float | None = None, goal_radius: float | None = None, max_iterations: int | None = None) -> None:
         for name, value in (("neighbours", neighbours), ("attach", attach), ("sag", sag)):
             if not value > 0:
                 raise CmpbenchError(f"cntfields-oracle {name} must be > 0, got {value}")
@@ -202,12 +204,12 @@ class OracleFieldPlanner(Planner):
         if clearance_target is not None and not clearance_target > 0:
             raise CmpbenchError(f"cntfields-oracle clearance_target must be > 0 (m) or null, got {clearance_target}")
         self.graph_kind, self.n_samples, self.neighbours, self.attach, self.sag = graph, n_samples, neighbours, attach, sag
-        self.clearance_target = clearance_target
+        self.clearance_target, self.lam = clearance_target, lam
         self.alpha, self.goal_radius, self.max_iterations = alpha, goal_radius, max_iterations
 
     def setup(self, scenario: Scenario, *, seed: int, device: str = "cpu") -> None:
         super().setup(scenario, seed=seed, device=device)
-        cfg = config_for(scenario.id, "cntfields")
+        cfg = config_for(scenario.id, "cntfields", **({} if self.lam is None else {"lam": self.lam}))
         self.config = cfg
         n = self.n_samples or (20000 if scenario.dim <= 3 else 6000)
         t0 = time.perf_counter()
