@@ -299,8 +299,13 @@ class BallMechanism(Scenario):
         return q, ok
 
     def is_hard_query(self, start: np.ndarray, goal: np.ndarray) -> bool:
-        """The default *projected chord fails* rule, with the chord's samples projected in one
-        batch (the same Gauss–Newton iteration and acceptance as :meth:`Scenario.project`)."""
+        """The default *projected chord fails* rule. Version 2: each sample projected by the
+        compiled :meth:`project`, stopping at the first that fails (a wall-free 20-link chord
+        took 2.7 s in the batch below, a few ms this way). Version 1 keeps the batch its frozen
+        files were drawn with: the chord's samples projected at once (the same Gauss–Newton
+        iteration and acceptance as :meth:`Scenario.project`)."""
+        if self.version >= 2:
+            return super().is_hard_query(start, goal)
         k = max(2, int(np.ceil(np.linalg.norm(goal - start) / self.resolution)) + 1)
         line = start + np.linspace(0.0, 1.0, k)[:, None] * (goal - start)
         inner, ok = self._newton(line[1:-1], tol=self.tolerance * 1e-3)
