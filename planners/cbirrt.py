@@ -98,10 +98,10 @@ class CBiRRTPlanner(Planner):
         self._step = self.step if self.step is not None else scenario.resolution
         self._tol = self.tolerance if self.tolerance is not None else min(1e-4, scenario.tolerance / 100)
         self._staged = self.sequence == "stages" and "staged" in scenario.capabilities
-        # load the scenario's compiled walk and edge check now, not inside the first query's budget
+        # load the scenario's compiled walk (and an arm's motion check with it) now, not inside the
+        # first query's budget; a walk to where it stands proves nothing
         q = scenario.bounds.mean(axis=1)
         self._extender(scenario).extend(q, q, math.inf, check="state")
-        scenario.certify_segments(q[None], q[None])
 
     def _extender(self, source: Any) -> ConstrainedExtender:
         return ConstrainedExtender(self.scenario, projector(source, self._tol, self.max_iterations), self._step,

@@ -111,7 +111,9 @@ TIME_MARGIN_S = 0.05
 
 
 class _RowsConstraint(ob.Constraint):
-    """``F`` and ``∂F/∂q`` of a scenario or stage; OMPL projects with its Newton loop.
+    """``F`` and ``∂F/∂q`` of a scenario or stage; OMPL projects with its Newton loop. A source
+    with compiled callbacks that write into OMPL's arrays (an arm's ``rows_into``) is called
+    through them: one compiled call per callback, as the chain's own kernels are.
 
     Past ``deadline[0]`` (a one-element list shared with the planner) ``F`` is NaN, which ends
     OMPL's Newton loop at once with a failed projection: OMPL checks its termination condition
@@ -122,7 +124,17 @@ class _RowsConstraint(ob.Constraint):
                  deadline: list[float]) -> None:
         super().__init__(ambient_dim, co_dim, tolerance)
         self.setMaxIterations(max_iterations)
-        self._f, self._jac = source.constraint, source.constraint_jacobian
+        if hasattr(source, "rows_into"):      # compiled callbacks that write into OMPL's arrays
+            self._f, self._jac = source.rows_into()
+        else:
+            rows, jac = source.constraint, source.constraint_jacobian
+
+            def function(x, out):
+                out[:] = rows(x)
+
+            def jacobian(x, out):
+                out[:] = jac(x)
+            self._f, self._jac = function, jacobian
         self._deadline = deadline
         self.calls = {"function": 0, "jacobian": 0, "project": 0}
 
@@ -131,29 +143,37 @@ class _RowsConstraint(ob.Constraint):
             out[:] = np.nan
             return
         self.calls["function"] += 1
-        out[:] = self._f(x)
+        self._f(x, out)
 
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
         self.calls["jacobian"] += 1
-        out[:] = self._jac(x)
+        self._jac(x, out)
 
 
 class _ClosedFormConstraint(_RowsConstraint):
     """Like :class:`_RowsConstraint`, but ``project`` is the source's own one (which fails
-    past the deadline, for the same reason)."""
+    past the deadline, for the same reason); compiled and in place where the source has that
+    (an arm's ``projection_into``)."""
 
     def __init__(self, source: Any, ambient_dim: int, co_dim: int, tolerance: float, max_iterations: int,
                  deadline: list[float]) -> None:
         super().__init__(source, ambient_dim, co_dim, tolerance, max_iterations, deadline)
-        self._project = projector(source, tolerance, max_iterations)
+        if hasattr(source, "projection_into"):      # compiled, in place
+            self._project = source.projection_into(tolerance, max_iterations)
+        else:
+            project = projector(source, tolerance, max_iterations)
+
+            def into(x):
+                q, ok = project(x)
+                x[:] = q
+                return ok
+            self._project = into
 
     def project(self, x: np.ndarray) -> bool:
         if time.perf_counter() > self._deadline[0]:
             return False
         self.calls["project"] += 1
-        q, ok = self._project(x)
-        x[:] = q
-        return ok
+        return self._project(x)
 
 
 def _has_own_project(source: Any) -> bool:
@@ -170,10 +190,22 @@ def _validity_checker(scenario: Scenario, deadline: list[float]):
     numpy's per-call overhead on a [1, m] array is most of the cost (see
     ``benchmarks/ompl_profile.py``). Past ``deadline[0]`` every state is invalid: OMPL checks
     its termination condition only between iterations, and one extension of many slow checks
-    (an arm's collision queries) would otherwise overrun the budget."""
+    (an arm's collision queries) would otherwise overrun the budget. A scenario with a compiled
+    one-state check (an arm's ``valid_one``: bounds and collisions) gets the state's coordinates
+    and nothing else."""
     buf = np.empty((1, scenario.dim))
     box = tuple((i, float(lo), float(hi)) for i, (lo, hi) in enumerate(scenario.bounds))
     collision_free = scenario.collision_free if "obstacles" in scenario.capabilities else None
+    if hasattr(scenario, "valid_one"):       # bounds and collisions in one compiled call (an arm)
+        one, valid, dims = buf[0], scenario.valid_one, range(scenario.dim)
+
+        def compiled(state) -> bool:
+            if time.perf_counter() > deadline[0]:
+                return False
+            for i in dims:
+                one[i] = state[i]
+            return valid(one)
+        return compiled
 
     def check(state) -> bool:
         if time.perf_counter() > deadline[0]:

@@ -521,6 +521,16 @@ def classify_batch(qs, lo, hi, fb, ib, sf, si):
 
 
 @numba.njit(cache=True)
+def classify_one(q, lo, hi, fb, ib, sf, si):
+    """:func:`classify_batch` of one state ``q [J]`` (an OMPL validity callback: no arrays made)."""
+    for j in range(q.shape[0]):
+        if not (lo[j] <= q[j] <= hi[j]):
+            return OUT_OF_BOUNDS
+    m = unpack(fb, ib)
+    return _classify(q, m, scratch(sf, si, m[9]))
+
+
+@numba.njit(cache=True)
 def distances_batch(qs, cap, cap_hinged, fb, ib, sf, si):
     """``[N, 2]`` (one slot) or ``[N, 2 + n_slots]``: lower bounds on the exact checker's distance
     to the static boxes and link pairs, capped at ``cap``, to the hinged boxes, capped at

@@ -21,6 +21,7 @@ import torch
 
 from cmpbench.scenario import Scenario, as_batch
 from cmpbench.scenarios.arm.clearance import MARGIN as CLEARANCE_MARGIN, ArmGeometry, chunked
+from cmpbench.scenarios.arm import collision, task_kernels
 from cmpbench.scenarios.arm.collision import BAND, FREE, MARGIN
 from cmpbench.scenarios.arm.sphere_model import SphereModel
 from cmpbench.scenarios.arm.kinematics import Kinematics
@@ -181,6 +182,34 @@ class ArmScenario(Scenario):
         """:meth:`collision_free_exact`'s verdict, decided by the sphere model where it can and by
         the exact check only in the band between."""
         return self._decide(as_batch(q, self.dim), None, None)
+
+    def valid_one(self, q: np.ndarray) -> bool:
+        """:meth:`is_valid` of one state ``q [J]`` (a C-contiguous float array), as a single compiled
+        call — OMPL's validity callback."""
+        code = collision.classify_one(q, self._lo, self._hi, *self.spheres.buffers)
+        return code == FREE or (code == BAND and bool(self.collision_free_exact(q[None])[0]))
+
+    def rows_into(self):
+        """``(function, jacobian)``: ``F`` and ``∂F/∂q`` at ``x`` written into ``out``, each one
+        compiled call with no array made — OMPL's constraint callbacks."""
+        task, rows = self.task, task_kernels.rows
+        kind, params, chain = task.kind, task.params, self.kin.packed
+        f, jac = np.empty(task.rows), np.empty((task.rows, self.dim))
+
+        def function(x, out):
+            rows(kind, params, chain, x, out, jac, False)
+
+        def jacobian(x, out):
+            rows(kind, params, chain, x, f, out, True)
+        return function, jacobian
+
+    def projection_into(self, tol: float, max_iter: int):
+        """``x → converged``: :meth:`project` written into ``x`` (a writable C-contiguous float
+        array), one compiled call with no array made — OMPL's projection callback."""
+        task, into = self.task, task_kernels.project_into
+        kind, params, chain, lo, hi, k = task.kind, task.params, self.kin.packed, self._lo, self._hi, task.rows
+        f, jac, tol, max_iter = np.empty(k), np.empty((k, self.dim)), float(tol), int(max_iter)
+        return lambda x: into(kind, params, chain, x, lo, hi, k, tol, max_iter, f, jac)
 
     def _decide(self, q: np.ndarray, lo, hi) -> np.ndarray:
         codes, n_band = self.spheres.classify_counted(q, lo, hi)

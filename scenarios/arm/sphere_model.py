@@ -147,6 +147,7 @@ class SphereModel:
         q = np.zeros((2, chain.parent.shape[0]))
         self.classify(q)                            # compile now (cached on disk)
         self.distances(q, 1.0)
+        collision.classify_one(q[0], self._free_lo, self._free_hi, *self.buffers)
 
     def classify(self, q: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> np.ndarray:
         """``[N] int8`` codes (FREE, COLLIDING, BAND, OUT_OF_BOUNDS) for ``q [N, J]``."""

@@ -67,6 +67,12 @@ class TaskConstraint(abc.ABC):
             self.one(state, True)
             self.one(state, False)
             self.project(state, 1e-9, 2)
+        # and the in-place callbacks OMPL's arrays meet: F into a vector, ∂F/∂q into a column-major
+        # matrix (Eigen's), the projection into the state
+        f, jac = np.empty(self.rows), np.asfortranarray(np.empty((self.rows, len(q))))
+        task_kernels.rows(*self._args, frozen, f, jac, True)
+        task_kernels.rows(*self._args, frozen, f, np.empty((self.rows, len(q))), False)
+        task_kernels.project_into(*self._args, q.copy(), self._lo, self._hi, self.rows, 1e-9, 2, f, np.empty((self.rows, len(q))))
 
     # ------------------------------------------------------------------ compiled
     def one(self, q: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
