@@ -65,6 +65,7 @@ _BUILTIN_SCENARIOS = {
     "chain-l16-w0-e1-v2": _family("implicit_chain:ChainScenario", links=16, n_walls=0, extra=1, version=2),
     "chain-l20-w0-e1-v2": _family("implicit_chain:ChainScenario", links=20, n_walls=0, extra=1, version=2),
     "chain-l7-w2-e1-v2": _family("implicit_chain:ChainScenario", links=7, n_walls=2, extra=1, version=2),
+    "chain-l8-w2-e1-v2": _family("implicit_chain:ChainScenario", links=8, n_walls=2, extra=1, version=2),
     "parallel-l3-c4-v1": _family("implicit_parallel:ParallelScenario", links=3, n_chains=4, version=1),
     "parallel-l3-c4-v2": _family("implicit_parallel:ParallelScenario", links=3, n_chains=4, version=2),
     "torus-maze-n4-v1": _family("torus_maze:TorusMazeScenario", n_cells=4, query_seed=20261219, version=1),

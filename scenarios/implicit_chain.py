@@ -60,6 +60,7 @@ QUERY_SHA256 = {
     "chain-l16-w0-e1-v2": "85c4d237931995188767aec0853d3b4b75a56fff0e766eb45a097ba78d5effa9",
     "chain-l20-w0-e1-v2": "c77dbdea9bf8ff0ede56ad3666f5e6dc710ff692573128c242f2096f19334b31",
     "chain-l7-w2-e1-v2": "f2915d92384e2c86e1d2fe8b9af23929d36d98c6304b7d6b218a8de9da1b6689",
+    "chain-l8-w2-e1-v2": "3b9faaefe61c1b90924823c09c945e2fd690fc36e41583e234252f3fc9dbb1c7",
 }
 #: The class names the version-1 files were frozen under (part of their pinned bytes).
 FROZEN_CLASS_NAMES = {"chain-l4-w2-e1-v1": "ChainL4", "chain-l5-w2-e1-v1": "ChainL5", "chain-l5-w2-e2-v1": "ChainL5E2",
