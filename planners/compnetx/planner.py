@@ -100,6 +100,7 @@ class CoMPNetXPlanner(Planner):
         path = Path(self.checkpoint) if self.checkpoint else training.default_checkpoint_path(scenario.id)
         self.model, self.record = training.load_checkpoint(path, scenario)
         self._step = float(self.extend_step or self.record["config"]["extend_step"])
+        getattr(scenario, "motion_certifier", None)     # an arm's motion check: loaded now, not in a budget
 
     def training_query_ids(self) -> set[str]:
         record = getattr(self, "record", None)
@@ -177,6 +178,8 @@ class CoMPNetXPlanner(Planner):
         yet checked) and why they stopped: ``reached``, ``blocked`` (projection failed, no
         progress, or a jump) or ``more``."""
         eps, out = self._step, []
+        if hasattr(self.scenario, "project_steps"):     # an arm: the same steps, one compiled call
+            return self.scenario.project_steps(q, target, eps, k)
         for _ in range(k):
             gap = target - q
             dist = float(np.linalg.norm(gap))

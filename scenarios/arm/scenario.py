@@ -152,6 +152,18 @@ class ArmScenario(Scenario):
         finally:
             motion_kernel.CALLBACKS.pop()
 
+    def project_steps(self, q: np.ndarray, target: np.ndarray, eps: float, k: int) -> tuple[list[np.ndarray], str]:
+        """CoMPNetX's up to ``k`` projected steps of ``eps`` from ``q`` towards ``target`` (its
+        sampler's extension, :mod:`cmpbench.scenarios.arm.walk`) in one compiled call: the states
+        and why they stopped (``reached``, ``blocked``, ``more``)."""
+        from cmpbench.scenarios.arm import walk
+
+        out, task = np.empty((k, self.dim)), self.task
+        n, status = walk.steps(np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64),
+                               float(eps), out, task.kind, task.params, self.kin.packed, self._lo, self._hi, task.rows,
+                               1e-9, 50)
+        return list(out[:n]), ("reached", "blocked", "more")[status]
+
     def manifold_distance_numpy(self, q: np.ndarray) -> np.ndarray:
         return self.task.distance(self.kin.frames(q)[2])
 

@@ -17,6 +17,8 @@ from cmpbench.scenarios.arm.motion_kernel import band_free
 
 #: walk() stopped: blocked (or the target reached), or after ``max_steps`` steps (call again).
 DONE, MORE = 0, 1
+#: steps() stopped: at the target, blocked, or after all its steps.
+REACHED, BLOCKED, STEPPED = 0, 1, 2
 
 
 @numba.njit(cache=True)
@@ -70,3 +72,31 @@ def walk(q0, target, step, min_progress, max_length, walked, check_states, out, 
         q[:] = cand
         dist = new_dist
     return n, dist <= reach, projections, DONE, walked
+
+
+@numba.njit(cache=True)
+def steps(q0, target, eps, out, kind, params, chain, lo, hi, k, tol, max_iter):
+    """CoMPNetX's projected steps (:meth:`cmpbench.planners.compnetx.planner.CoMPNetXPlanner._steps`):
+    up to ``len(out)`` steps of ``eps`` from ``q0`` towards ``target`` into ``out``, each projected,
+    until the target is within a step (then it is the last state) or a step fails to project, to
+    get closer or jumps beyond ``2 eps``; returns ``(n, REACHED, BLOCKED or STEPPED)``."""
+    n_j = q0.shape[0]
+    f, jac = np.empty(k), np.empty((k, n_j))
+    q, cand = q0.copy(), np.empty(n_j)
+    for n in range(out.shape[0]):
+        gap = target - q
+        dist = math.sqrt(gap @ gap)
+        if dist < 1e-12:
+            return n, REACHED
+        if dist <= eps:
+            out[n] = target
+            return n + 1, REACHED
+        cand[:] = q + gap * (eps / dist)
+        ok = task_kernels.project_into(kind, params, chain, cand, lo, hi, k, tol, max_iter, f, jac)
+        d = target - cand
+        moved = cand - q
+        if not ok or math.sqrt(d @ d) >= dist or math.sqrt(moved @ moved) > 2 * eps:
+            return n, BLOCKED
+        out[n] = cand
+        q[:] = cand
+    return out.shape[0], STEPPED
