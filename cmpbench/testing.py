@@ -125,8 +125,19 @@ def scenario_checks(sc: Scenario, *, n: int = 8, seed: int = 0) -> list[CheckRes
         _expect(overrides("project") == ("own_projection" in sc.capabilities),
                 "add 'own_projection' to `capabilities` (it overrides project)" if overrides("project")
                 else "remove 'own_projection' from `capabilities` or override project")
-        _expect(not overrides("is_valid"), "override collision_free, not is_valid (is_valid is bounds and "
-                "collision_free for every scenario)")
+        if overrides("is_valid"):
+            # A faster path to the same verdict is allowed (the arms answer in one compiled call);
+            # another verdict is not: the judge and every planner read is_valid as exactly this.
+            span = sc.bounds[:, 1] - sc.bounds[:, 0]
+            q = rng.uniform(sc.bounds[:, 0] - 0.1 * span, sc.bounds[:, 1] + 0.1 * span, (64, sc.dim))
+            q[: n] = sc.sample_on_manifold(n, rng)
+            expected = sc.in_bounds(q)
+            expected[expected] = sc.collision_free(q[expected])
+            batched = np.asarray(sc.is_valid(q), dtype=bool)
+            one_at_a_time = [bool(np.asarray(sc.is_valid(x[None]))[0]) for x in q]
+            _expect(batched.tolist() == expected.tolist() == one_at_a_time,
+                    "an overridden is_valid must equal in_bounds and collision_free, batched and one state "
+                    "at a time (or override collision_free only)")
 
     def samples():
         q = sc.sample_on_manifold(n, rng)

@@ -114,17 +114,6 @@ def test_capabilities_are_declared(scenario_id):
     assert has_obstacles == ("obstacles" in tags), f"{scenario_id}: declare 'obstacles' iff it has obstacles"
     assert _overrides(cls, "project") == ("own_projection" in tags), \
         f"{scenario_id}: declare 'own_projection' iff it overrides project"
-    if _overrides(cls, "is_valid"):      # a faster path (the arms': one compiled call) of the same verdict
-        scenario = cls()
-        rng = np.random.default_rng(3)
-        span = scenario.bounds[:, 1] - scenario.bounds[:, 0]
-        q = rng.uniform(scenario.bounds[:, 0] - 0.1 * span, scenario.bounds[:, 1] + 0.1 * span, (200, scenario.dim))
-        inside = scenario.in_bounds(q)
-        expected = inside.copy()
-        expected[inside] = scenario.collision_free(q[inside])
-        assert (scenario.is_valid(q) == expected).all(), f"{scenario_id}: is_valid must be in_bounds and collision_free"
-        assert [bool(scenario.is_valid(x[None])[0]) for x in q[:50]] == expected[:50].tolist()
-        assert 0 < expected.sum() < len(q) and not inside.all()
     if "mesh_surface" in tags:
         scenario = cls()
         assert scenario.vertices.shape[1] == 3 and scenario.faces.shape[1] == 3

@@ -185,14 +185,21 @@ def test_arm_verdicts_do_not_depend_on_the_states_checked_before(cup):
     assert cup.certify_segments(a[None], b[None]) == make_scenario("cup-v1").certify_segments(a[None], b[None])
 
 
+#: A free cup segment whose pieces the sphere model's own bounds cannot all prove, so pybullet
+#: is asked (found among short random moves from the train endpoints; most need no pybullet).
+_ASKED_A = [0.5258377908, -0.8273161644, 1.6303518822, -0.803035717, 2.3941569707, 1.5707963276]
+_ASKED_B = [0.5286939044887925, -0.8303520328996074, 1.6311449333381776, -0.8037907019210637,
+            2.3942355783597162, 1.56940920241825]
+
+
 def test_arm_pybullet_answers_are_kept_and_a_small_cache_changes_no_verdict(cup, monkeypatch):
     import cmpbench.scenarios.arm.motion as motion
 
-    q = np.linspace(_NEAR_A, _NEAR_B, 9)
+    q = np.linspace(_ASKED_A, _ASKED_B, 9)
     certifier = motion.MotionCertifier(cup)
     first = certifier.certify(q[:-1], q[1:])
     asked = certifier.calls["exact_bounds"]
-    assert asked > 0                 # 0.13-0.73 mm from a board: only pybullet's bounds prove some pieces
+    assert asked > 0 and not any(first)       # certified, with pybullet's bounds for some pieces
     assert certifier.certify(q[:-1], q[1:]) == first and certifier.calls["exact_bounds"] == asked   # kept
     monkeypatch.setattr(motion, "CACHE_SIZE", 2)
     small = motion.MotionCertifier(cup)

@@ -44,6 +44,17 @@ def test_the_kit_reports_every_broken_part_with_a_fix():
         check_planner(BrokenParams(), "sphere-v1")
 
 
+def test_the_kit_refuses_an_is_valid_that_forgets_the_bounds():
+    from cmpbench.scenarios.sphere import SphereScenario
+
+    class ForgetsBounds(SphereScenario):
+        def is_valid(self, q):
+            return self.collision_free(np.atleast_2d(q))
+
+    with pytest.raises(ConformanceError, match=r"overridden is_valid must equal in_bounds and collision_free"):
+        check_scenario(ForgetsBounds())
+
+
 def test_the_kit_catches_a_planner_that_ignores_the_query_seed():
     from bench_test_planners import Unseeded
 

@@ -111,6 +111,7 @@ def test_every_cmpbench_command_parses_and_the_quick_ones_run(tmp_path, monkeypa
     monkeypatch.syspath_prepend(str(REPO / "examples"))   # the templates, as if installed (the walkthrough installs them)
     for registry, id, target in ((planners, "my-planner", "my_planner:MyPlanner"),
                                  (scenarios, "my-circle-v1", "my_scenario:MyCircleScenario")):
+        monkeypatch.setattr(registry, "_targets", dict(registry._entries()))   # undone after the test
         if id not in registry.ids():
             registry.register(id, target)
     monkeypatch.chdir(tmp_path)
