@@ -92,3 +92,22 @@ def test_bad_parameters_are_named():
 
 def test_conformance():
     check_planner(make_planner("cntfields-oracle", n_samples=2000, max_iterations=60), "sphere-v1")
+
+
+def test_components_the_nearest_neighbours_leave_apart_are_bridged():
+    """Two dense clusters on the sphere 0.3 rad apart, farther than any node's 12 nearest
+    neighbours reach: the k-NN graph has two components, the bridge joins them by a usable chord."""
+    from cmpbench.planners.cntfields.oracle import SampleGraph
+
+    scenario, rng = make_scenario("sphere-v1"), np.random.default_rng(0)
+
+    def cluster(centre, n=200):
+        q = centre + 0.02 * rng.uniform(-1, 1, size=(n, 3))
+        return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+    north = np.array([0.0, 0.6, 0.8])
+    tilted = np.array([0.0, np.sin(np.arccos(0.8) + 0.3), np.cos(np.arccos(0.8) + 0.3)])
+    nodes = np.concatenate([cluster(north), cluster(tilted)])
+    graph = SampleGraph(scenario, nodes, neighbours=12, sag=0.05, speed=lambda q: np.ones(len(q)))
+    assert graph.info["components_sampled"] == 2 and graph.info["bridges"] == 1
+    assert graph.info["nodes"] == 400 and graph.info["nodes_dropped"] == 0

@@ -56,6 +56,8 @@ from cmpbench.planners.cntfields.path_field import PathField, clearance_band
 
 #: Points checked along each chord (fractions of its length), besides its two ends.
 CHORD_CHECKS = (0.25, 0.5, 0.75)
+#: Chords tried from each node of a smaller component to its nearest nodes of the largest.
+BRIDGE_NEIGHBOURS = 8
 #: Lazy searches per query before the oracle gives up on a spine.
 MAX_SEARCHES = 200
 #: Elastic-band iterations of the clearance push (half the diagnostic's: each costs exact
@@ -87,8 +89,9 @@ class SampleGraph:
         ok, slowness = self.chords(nodes[pair[:, 0]], nodes[pair[:, 1]], speeds[pair[:, 0]], speeds[pair[:, 1]])
         pair, slowness = pair[ok], slowness[ok]
         weight = np.linalg.norm(nodes[pair[:, 0]] - nodes[pair[:, 1]], axis=1) * slowness
-        n_components, label = connected_components(
-            csr_matrix((np.ones(len(pair)), (pair[:, 0], pair[:, 1])), shape=(len(nodes), len(nodes))), directed=False)
+        n_components = self._components(len(nodes), pair)[0]
+        pair, weight, n_bridges = self._bridge(nodes, speeds, pair, weight)
+        label = self._components(len(nodes), pair)[1]
         largest = np.argmax(np.bincount(label))
         kept = np.flatnonzero(label == largest)
         index = np.full(len(nodes), -1)
@@ -99,8 +102,39 @@ class SampleGraph:
         self.tree = cKDTree(self.nodes)
         self.spacing = float(np.median(dist[:, 1]))
         self.n_edges = int(inside.sum())
-        self.info = {"nodes_sampled": len(nodes), "components_sampled": int(n_components), "nodes": len(kept),
-                     "nodes_dropped": len(nodes) - len(kept), "edges": self.n_edges, "spacing": self.spacing}
+        self.info = {"nodes_sampled": len(nodes), "components_sampled": int(n_components), "bridges": n_bridges,
+                     "nodes": len(kept), "nodes_dropped": len(nodes) - len(kept), "edges": self.n_edges,
+                     "spacing": self.spacing}
+
+    @staticmethod
+    def _components(n: int, pair: np.ndarray) -> tuple[int, np.ndarray]:
+        return connected_components(csr_matrix((np.ones(len(pair)), (pair[:, 0], pair[:, 1])), shape=(n, n)),
+                                    directed=False)
+
+    def _bridge(self, nodes, speeds, pair, weight):
+        """Join the smaller components to the largest by their shortest usable chords to it (a
+        larger connection radius where the k nearest neighbours left a narrow passage unjoined):
+        per component the shortest of its nodes' :data:`BRIDGE_NEIGHBOURS` chords into the
+        largest that passes :meth:`chords`, until one component is left or none joins. The
+        queries' lazy edge check verifies a bridge at the scenario's resolution as any edge."""
+        n_bridges = 0
+        while True:
+            n_components, label = self._components(len(nodes), pair)
+            if n_components == 1:
+                return pair, weight, n_bridges
+            largest = np.argmax(np.bincount(label))
+            main, other = np.flatnonzero(label == largest), np.flatnonzero(label != largest)
+            dist, near = cKDTree(nodes[main]).query(nodes[other], BRIDGE_NEIGHBOURS)
+            a, b = np.repeat(other, BRIDGE_NEIGHBOURS), main[near.ravel()]
+            ok, slowness = self.chords(nodes[a], nodes[b], speeds[a], speeds[b])
+            if not ok.any():
+                return pair, weight, n_bridges
+            a, b, length, slowness = a[ok], b[ok], dist.ravel()[ok], slowness[ok]
+            order = np.lexsort((length, label[a]))                 # per component, shortest first
+            first = order[np.unique(label[a][order], return_index=True)[1]]
+            pair = np.concatenate([pair, np.stack([np.minimum(a[first], b[first]), np.maximum(a[first], b[first])], 1)])
+            weight = np.concatenate([weight, length[first] * slowness[first]])
+            n_bridges += len(first)
 
     def chords(self, a: np.ndarray, b: np.ndarray, speed_a: np.ndarray, speed_b: np.ndarray):
         """Which chords ``a[i] → b[i]`` are usable (checked points valid where the graph is
@@ -240,14 +274,20 @@ class OracleFieldPlanner(Planner):
             out.append(q)
         out.append(b)
         out = np.array(out)
-        if not self._inside(out[1:-1]).all():
+        if not self._inside(out[1:-1], ends=out[[0, -1]]).all():
             return None
         return out if self.graph_kind == "labels" or scenario.is_valid(out).all() else None
 
-    def _inside(self, q: np.ndarray) -> np.ndarray:
-        """``[N]``: ``q`` keeps the bound margin from every joint limit."""
+    def _inside(self, q: np.ndarray, ends: np.ndarray | None = None) -> np.ndarray:
+        """``[N]``: ``q`` keeps the bound margin from every joint limit, or, on an edge whose
+        ``ends`` lie nearer a limit (a query's start or goal near it), keeps the nearer end's
+        distance from it: the edge that attaches such an end must be allowed to reach it."""
         lo, hi = self.scenario.bounds[:, 0], self.scenario.bounds[:, 1]
-        return np.all((q >= lo + self.bound_margin) & (q <= hi - self.bound_margin), axis=1)
+        lo_margin = hi_margin = self.bound_margin
+        if ends is not None:
+            lo_margin = np.clip(np.minimum(lo_margin, ends.min(axis=0) - lo), 0.0, None)
+            hi_margin = np.clip(np.minimum(hi_margin, hi - ends.max(axis=0)), 0.0, None)
+        return np.all((q >= lo + lo_margin) & (q <= hi - hi_margin), axis=1)
 
     def solve(self, query: Query, budget: Budget) -> PlanResult:
         """Deterministic given the graph: a lazy shortest-path search, then the eq. 14 loop."""
