@@ -1,36 +1,42 @@
 # How planning cost grows with dimension (`cmpbench run scaling`): the implicit chain of OMPL's
-# ConstrainedPlanningImplicitChain demo (Kingston, Moll & Kavraki, IJRR 2019) with L = 4 … 20
-# balls (ambient dimension 3L = 12 … 60), 2 walls and 1 extra constraint. The report's scaling
-# section plots success and median time against 3L per planner and fits a growth exponent.
+# ConstrainedPlanningImplicitChain demo (Kingston, Moll & Kavraki, IJRR 2019), 1 extra
+# constraint, on two dials:
 #
-# Sized to finish in about 25 minutes with --jobs 2 on a 2-core CPU: 2 test queries per
-# length, sampling planners 5 repetitions each (10 attempts per planner and length),
-# deterministic ones once; one budget of 10 s for every planner and length, so a failure costs
-# the same everywhere — and at the larger lengths most attempts are failures, which is what
-# bounds the suite's time (a failure costs the full budget). The learned planners run only on
-# the lengths with a committed checkpoint (trained on the CPU; the report names the lengths
-# without one and why).
-# The atlas and tangent-bundle rows use the range OMPL's constrained demos give RRT-Connect on
-# those spaces (range: rho_s, the atlas's sampling radius); the projected rows keep OMPL's default.
+# - walled: 2 walls, L = 4 … 8 balls (ambient dimension 3L = 12 … 24); every query crosses both
+#   walls through their gaps, as the demo's own query ompl-0 does. Longer walled chains are not
+#   here: no witness for a crossing query was found there (scenarios/docs/chain.md);
+# - wall-free: the same chain and the same kind of queries with no walls, L = 4 … 24 (ambient
+#   12 … 72), so that growth with dimension is separated from the walls' difficulty.
+#
+# 20 test queries per length, each with a certified witness path (scenarios/witnesses/), one
+# attempt per query with its own seed: 20 attempts per (scenario, planner) cell. One budget of
+# 10 s per query for every planner and length (not 30 s: see the imacs suite and
+# scenarios/docs/chain.md, "Budget"), so a failure costs the same everywhere. The report's dials
+# section gives success with Wilson intervals, time to solve with its IQR, the growth exponent
+# of median time with a bootstrap interval over queries and the largest dimension solved at
+# ≥ 50 % per planner. The learned planners run where a checkpoint is committed (trained on the
+# CPU; the report names the lengths without one and why).
 name: scaling
 split: test
 base_seed: 0
 threads: 1
 budget_s: 10
-queries: test-0:2
 groups:
-  - name: chain
-    scenarios: [chain-l4-w2-e1-v1, chain-l5-w2-e1-v1, chain-l6-w2-e1-v1, chain-l8-w2-e1-v1, chain-l12-w2-e1-v1,
-                chain-l16-w2-e1-v1, chain-l20-w2-e1-v1]
-    planners:
-      - {id: cbirrt, repetitions: 5}
-      - {id: cbirrt, params: {shortcut_iterations: 0}, repetitions: 5}
-      - {id: ompl-rrtconnect, params: {space: projected}, repetitions: 5}
-      - {id: ompl-rrtconnect, params: {space: atlas, range: rho_s}, repetitions: 5}
-      - {id: ompl-rrtconnect, params: {space: tangent-bundle, range: rho_s}, repetitions: 5}
+  - name: walled
+    scenarios: [chain-l4-w2-e1-v2, chain-l5-w2-e1-v2, chain-l6-w2-e1-v2, chain-l7-w2-e1-v2, chain-l8-w2-e1-v2]
+    planners: &planners
+      - {id: cbirrt}
+      - {id: cbirrt, params: {shortcut_iterations: 0}}
+      - {id: ompl-rrtconnect, params: {space: projected}}
+      - {id: ompl-rrtconnect, params: {space: atlas, range: rho_s}}
+      - {id: ompl-rrtconnect, params: {space: tangent-bundle, range: rho_s}}
       - {id: euclid-tangent}
-  - name: chain-learned
-    scenarios: [chain-l4-w2-e1-v1]
+  - name: wall-free
+    scenarios: [chain-l4-w0-e1-v2, chain-l5-w0-e1-v2, chain-l6-w0-e1-v2, chain-l8-w0-e1-v2, chain-l12-w0-e1-v2,
+                chain-l16-w0-e1-v2, chain-l20-w0-e1-v2, chain-l24-w0-e1-v2]
+    planners: *planners
+  - name: learned
+    scenarios: [chain-l5-w2-e1-v2]
     planners:
       - {id: cntfields}
-      - {id: compnetx, repetitions: 5}
+      - {id: compnetx}
