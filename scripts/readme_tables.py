@@ -88,6 +88,44 @@ def suite_table(suite: str) -> str:
     return f"Successes / attempts, median time to success; measured on {_machine(suite)}.\n\n" + "\n".join(lines) + "\n"
 
 
+#: C-NTFields on the arms: the scenarios with obstacles, the suite each is published in, and the
+#: configurations that tell the planning rule, the field and the labels apart.
+ARM_TASKS = (("cup-v1", "paper"), ("panda-tray-v1", "manipulation"), ("dual-ur5e-box-v1", "manipulation"))
+ARM_CONFIGS = (("cntfields", "C-NTFields (its committed checkpoint)"),
+               ("cntfields-oracle[clearance_target=0.08]", "the same loop on the free manifold's graph geodesic"),
+               ("cntfields-oracle[graph=labels]", "the same loop on the speed labels' own least-time path"),
+               ("euclid-tangent", "the same loop with no field"), ("cbirrt", "CBiRRT"))
+DIAGNOSTIC = REPO / "planners" / "cntfields" / "diagnostic.csv"
+
+
+def cntfields_arms() -> str:
+    """README and docs/paper.md: where C-NTFields fails on the arms, and why, from the published
+    test rows and the planning-rule diagnostic (``benchmarks/cntfields_diagnostic.py``)."""
+    diagnostic = pd.read_csv(DIAGNOSTIC) if DIAGNOSTIC.exists() else pd.DataFrame(columns=["scenario", "outcome"])
+    lines = ["| test queries | " + " | ".join(f"`{sid}`" for sid, _ in ARM_TASKS) + " |",
+             "|---" * (len(ARM_TASKS) + 1) + "|"]
+    cells = []
+    for sid, _ in ARM_TASKS:
+        rows = diagnostic[diagnostic["scenario"] == sid]
+        cells.append(f"{int((rows['outcome'] == 'success').sum())}/{len(rows)}" if len(rows) else "–")
+    lines.append("| the loop on a field known to be right (diagnostic) | " + " | ".join(cells) + " |")
+    summaries = {suite: _summary(suite) for suite in {suite for _, suite in ARM_TASKS}}
+    for cfg, label in ARM_CONFIGS:
+        row = []
+        for sid, suite in ARM_TASKS:
+            summary = summaries[suite]
+            match = summary[(summary["scenario"] == sid) & (summary["config"] == cfg) & ~summary["group"].str.startswith("hard-")]
+            row.append(f"{int(match['n_success'].iloc[0])}/{int(match['n'].iloc[0])}" if len(match) else "–")
+        lines.append(f"| {label}: `{cfg}` | " + " | ".join(row) + " |")
+    return ("C-NTFields on the arms with obstacles (successes / attempts on the test queries). The first row "
+            "plans each query with the unchanged eq. 14 loop and settings on the travel time along a "
+            "certified clearance path of that very query (a diagnostic, not a planner): where it plans, the "
+            "planning rule is sound and a failing learned field is wrong. The oracle rows plan with the same "
+            "loop on computed fields; the labels' row shows what a network that fitted the speed labels "
+            "perfectly would do. The measured causes are in `planners/cntfields/RESULTS.md` (round 4).\n\n"
+            + "\n".join(lines) + "\n")
+
+
 def placeholder(issue: int, what: str):
     """A block another issue fills: it stays empty (and so checked) until its generator is written."""
     def empty() -> str:
@@ -101,7 +139,7 @@ BLOCKS = {
     "manipulation-table": lambda: suite_table("manipulation"),
     "imacs-table": lambda: suite_table("imacs"),
     "scaling-table": lambda: suite_table("scaling"),
-    "cntfields-arms": placeholder(29, "a few sentences on C-NTFields on the arms, from results/"),
+    "cntfields-arms": cntfields_arms,
     "imacs-scaling-notes": placeholder(30, "a few sentences on the IMACS and scaling suites, from results/"),
 }
 

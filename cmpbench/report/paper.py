@@ -53,8 +53,9 @@ TABLE_NOTES = {
 }
 #: Where a learned planner's shortfall against the paper is explained (below every table).
 SHORTFALL_NOTE = ("Where C-NTFields or P-NTFields fall short of the paper, planners/cntfields/RESULTS.md gives the "
-                  "reasons found (training scale against the paper's GPU training, what the oracle field reaches "
-                  "with the same planning rule) and failures.md counts each failure's kind.")
+                  "reasons found (what the same planning rule does on a field known to be right, on the oracle "
+                  "field and on the speed labels' own optimum; training scale against the paper's GPU training) "
+                  "and failures.md counts each failure's kind.")
 
 
 def paper_tables() -> pd.DataFrame:
