@@ -109,5 +109,33 @@ def test_components_the_nearest_neighbours_leave_apart_are_bridged():
     tilted = np.array([0.0, np.sin(np.arccos(0.8) + 0.3), np.cos(np.arccos(0.8) + 0.3)])
     nodes = np.concatenate([cluster(north), cluster(tilted)])
     graph = SampleGraph(scenario, nodes, neighbours=12, sag=0.05, speed=lambda q: np.ones(len(q)))
-    assert graph.info["components_sampled"] == 2 and graph.info["bridges"] == 1
+    assert graph.info["components_sampled"] == 2 and graph.info["bridges"] == 3      # BRIDGES_PER_COMPONENT
     assert graph.info["nodes"] == 400 and graph.info["nodes_dropped"] == 0
+
+
+def test_a_component_no_chord_joins_is_joined_by_a_planned_path():
+    """Where the edge check refuses every bridging chord, the component is joined by the
+    planner's path between its nearest nodes, whose interior waypoints become a chain of nodes."""
+    from cmpbench.planners.cntfields.oracle import SampleGraph
+
+    scenario, rng = make_scenario("sphere-v1"), np.random.default_rng(0)
+
+    def cluster(centre, n=200):
+        q = centre + 0.02 * rng.uniform(-1, 1, size=(n, 3))
+        return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+    def arc(a, b):
+        q = np.linspace(a, b, 7)
+        return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+    north = np.array([0.0, 0.6, 0.8])
+    tilted = np.array([0.0, np.sin(np.arccos(0.8) + 0.3), np.cos(np.arccos(0.8) + 0.3)])
+    nodes = np.concatenate([cluster(north), cluster(tilted)])
+    graph = SampleGraph(scenario, nodes, neighbours=12, sag=0.05, speed=lambda q: np.ones(len(q)),
+                        edge_path=lambda a, b: None, connect=arc)
+    info = graph.info
+    assert info["bridges"] == 0 and info["planned_bridges"] == 1 and info["nodes_on_planned_bridges"] == 5
+    assert info["nodes"] == 405 and info["nodes_dropped"] == 0
+    refused = SampleGraph(scenario, nodes, neighbours=12, sag=0.05, speed=lambda q: np.ones(len(q)),
+                          edge_path=lambda a, b: None, connect=lambda a, b: None)
+    assert refused.info["nodes"] == 200 and refused.info["planned_bridges"] == 0

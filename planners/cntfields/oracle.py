@@ -56,8 +56,16 @@ from cmpbench.planners.cntfields.path_field import PathField, clearance_band
 
 #: Points checked along each chord (fractions of its length), besides its two ends.
 CHORD_CHECKS = (0.25, 0.5, 0.75)
-#: Chords tried from each node of a smaller component to its nearest nodes of the largest.
+#: Chords tried from each node of a smaller component to its nearest nodes of the largest; of
+#: those, the edge check follows at most BRIDGE_TRIES per component, shortest first, and keeps
+#: up to BRIDGES_PER_COMPONENT.
 BRIDGE_NEIGHBOURS = 8
+BRIDGE_TRIES = 64
+BRIDGES_PER_COMPONENT = 3
+#: A component no chord joins is joined by a planned path when it has at least this many nodes
+#: (a smaller one is a few samples in a pocket, left out as before), within BRIDGE_PLAN_S seconds.
+PLANNED_BRIDGE_MIN_NODES = 20
+BRIDGE_PLAN_S = 5.0
 #: Lazy searches per query before the oracle gives up on a spine.
 MAX_SEARCHES = 200
 #: Elastic-band iterations of the clearance push (half the diagnostic's: each costs exact
@@ -77,8 +85,9 @@ class SampleGraph:
     cost their slowness there)."""
 
     def __init__(self, scenario: Scenario, nodes: np.ndarray, *, neighbours: int, sag: float, speed,
-                 free: bool = True) -> None:
+                 free: bool = True, edge_path=None, connect=None) -> None:
         self.scenario, self.sag, self.speed, self.free = scenario, sag, speed, free
+        self.edge_path, self.connect = edge_path, connect
         speeds = speed(nodes)
         tree = cKDTree(nodes)
         dist, nbr = tree.query(nodes, neighbours + 1)
@@ -89,8 +98,8 @@ class SampleGraph:
         ok, slowness = self.chords(nodes[pair[:, 0]], nodes[pair[:, 1]], speeds[pair[:, 0]], speeds[pair[:, 1]])
         pair, slowness = pair[ok], slowness[ok]
         weight = np.linalg.norm(nodes[pair[:, 0]] - nodes[pair[:, 1]], axis=1) * slowness
-        n_components = self._components(len(nodes), pair)[0]
-        pair, weight, n_bridges = self._bridge(nodes, speeds, pair, weight)
+        n_components, n_sampled = self._components(len(nodes), pair)[0], len(nodes)
+        nodes, speeds, pair, weight, n_bridges, n_planned = self._bridge(nodes, speeds, pair, weight)
         label = self._components(len(nodes), pair)[1]
         largest = np.argmax(np.bincount(label))
         kept = np.flatnonzero(label == largest)
@@ -102,7 +111,8 @@ class SampleGraph:
         self.tree = cKDTree(self.nodes)
         self.spacing = float(np.median(dist[:, 1]))
         self.n_edges = int(inside.sum())
-        self.info = {"nodes_sampled": len(nodes), "components_sampled": int(n_components), "bridges": n_bridges,
+        self.info = {"nodes_sampled": n_sampled, "components_sampled": int(n_components), "bridges": n_bridges,
+                     "planned_bridges": n_planned, "nodes_on_planned_bridges": len(nodes) - n_sampled,
                      "nodes": len(kept), "nodes_dropped": len(nodes) - len(kept), "edges": self.n_edges,
                      "spacing": self.spacing}
 
@@ -112,29 +122,75 @@ class SampleGraph:
                                     directed=False)
 
     def _bridge(self, nodes, speeds, pair, weight):
-        """Join the smaller components to the largest by their shortest usable chords to it (a
-        larger connection radius where the k nearest neighbours left a narrow passage unjoined):
-        per component the shortest of its nodes' :data:`BRIDGE_NEIGHBOURS` chords into the
-        largest that passes :meth:`chords`, until one component is left or none joins. The
-        queries' lazy edge check verifies a bridge at the scenario's resolution as any edge."""
-        n_bridges = 0
+        """Join the smaller components to the largest (a larger connection radius where the k
+        nearest neighbours left a narrow passage unjoined): per component, of its nodes'
+        :data:`BRIDGE_NEIGHBOURS` chords into the largest that pass :meth:`chords`, the shortest
+        :data:`BRIDGES_PER_COMPONENT` that ``edge_path`` (the queries' own lazy edge check, where
+        given) follows — a single unverified bridge that the lazy check later refuses would cut
+        the component off again. A component of at least :data:`PLANNED_BRIDGE_MIN_NODES` that
+        no chord joins is joined by ``connect(a, b)``'s path (a constrained planner's, where
+        given) between its node nearest to the largest and that node, its waypoints added as
+        nodes along one chain: the passage between them is real but narrower or more curved
+        than a chord. Until one component is left or none joins."""
+        n_bridges = n_planned = 0
+        hopeless: set[int] = set()             # components (by their first node) nothing joined
         while True:
             n_components, label = self._components(len(nodes), pair)
             if n_components == 1:
-                return pair, weight, n_bridges
+                break
             largest = np.argmax(np.bincount(label))
             main, other = np.flatnonzero(label == largest), np.flatnonzero(label != largest)
             dist, near = cKDTree(nodes[main]).query(nodes[other], BRIDGE_NEIGHBOURS)
-            a, b = np.repeat(other, BRIDGE_NEIGHBOURS), main[near.ravel()]
-            ok, slowness = self.chords(nodes[a], nodes[b], speeds[a], speeds[b])
-            if not ok.any():
-                return pair, weight, n_bridges
-            a, b, length, slowness = a[ok], b[ok], dist.ravel()[ok], slowness[ok]
-            order = np.lexsort((length, label[a]))                 # per component, shortest first
-            first = order[np.unique(label[a][order], return_index=True)[1]]
-            pair = np.concatenate([pair, np.stack([np.minimum(a[first], b[first]), np.maximum(a[first], b[first])], 1)])
-            weight = np.concatenate([weight, length[first] * slowness[first]])
-            n_bridges += len(first)
+            a_all, b_all, d_all = np.repeat(other, BRIDGE_NEIGHBOURS), main[near.ravel()], dist.ravel()
+            ok, slowness = self.chords(nodes[a_all], nodes[b_all], speeds[a_all], speeds[b_all])
+            a, b, length, slowness = a_all[ok], b_all[ok], d_all[ok], slowness[ok]
+            new_pairs, new_weights, new_nodes = [], [], []
+            for component in np.unique(label[other]):
+                members = np.flatnonzero(label == component)
+                if members[0] in hopeless:
+                    continue
+                mine = np.flatnonzero(label[a] == component)
+                kept = 0
+                for k in mine[np.argsort(length[mine])][:BRIDGE_TRIES]:
+                    if self.edge_path is None or self.edge_path(nodes[a[k]], nodes[b[k]]) is not None:
+                        new_pairs.append((a[k], b[k]))
+                        new_weights.append(length[k] * slowness[k])
+                        kept += 1
+                        if kept == BRIDGES_PER_COMPONENT:
+                            break
+                if kept:
+                    n_bridges += kept
+                    continue
+                path = None
+                if self.connect is not None and len(members) >= PLANNED_BRIDGE_MIN_NODES:
+                    closest = np.flatnonzero(label[a_all] == component)
+                    k = closest[np.argmin(d_all[closest])]
+                    path = self.connect(nodes[a_all[k]], nodes[b_all[k]])
+                if path is None:
+                    hopeless.add(members[0])
+                    continue
+                first = len(nodes) + sum(len(p) for p in new_nodes)
+                chain = [a_all[k], *range(first, first + len(path) - 2), b_all[k]]
+                new_nodes.append(np.asarray(path[1:-1], dtype=np.float64))
+                new_pairs.extend(zip(chain[:-1], chain[1:]))
+                new_weights.extend([None] * (len(chain) - 1))
+                n_planned += 1
+            if not new_pairs:
+                break
+            if new_nodes:
+                added = np.concatenate(new_nodes)
+                nodes, speeds = np.concatenate([nodes, added]), np.concatenate([speeds, self.speed(added)])
+            new_pairs = np.array(new_pairs)
+            measured = np.array([w is not None for w in new_weights])
+            weights = np.zeros(len(new_pairs))
+            weights[measured] = [w for w in new_weights if w is not None]
+            if (~measured).any():
+                i, j = new_pairs[~measured, 0], new_pairs[~measured, 1]
+                _, slow = self.chords(nodes[i], nodes[j], speeds[i], speeds[j])
+                weights[~measured] = np.linalg.norm(nodes[i] - nodes[j], axis=1) * slow
+            pair = np.concatenate([pair, np.sort(new_pairs, axis=1)])
+            weight = np.concatenate([weight, weights])
+        return nodes, speeds, pair, weight, n_bridges, n_planned
 
     def chords(self, a: np.ndarray, b: np.ndarray, speed_a: np.ndarray, speed_b: np.ndarray):
         """Which chords ``a[i] → b[i]`` are usable (checked points valid where the graph is
@@ -257,8 +313,20 @@ class OracleFieldPlanner(Planner):
         inside = self._inside(nodes)
         nodes = nodes[inside]
         self.speed = lambda q: speed_labels(scenario, q, cfg)        # noqa: E731
-        self.graph = SampleGraph(scenario, nodes, neighbours=self.neighbours, sag=self.sag, speed=self.speed, free=free)
+        self.graph = SampleGraph(scenario, nodes, neighbours=self.neighbours, sag=self.sag, speed=self.speed, free=free,
+                                 edge_path=self._edge_path, connect=self._connect if free else None)
         self.graph_info = {**self.graph.info, "nodes_near_limits": int((~inside).sum()), "build_s": time.perf_counter() - t0}
+
+    def _connect(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+        """A path ``a → b`` on the free manifold by ``cbirrt`` (its certified edges, no
+        shortcutting), within :data:`BRIDGE_PLAN_S`; None if it finds none. It joins a
+        component of the sample graph that no chord reaches, never a query."""
+        from cmpbench.registry import make_planner
+
+        planner = make_planner("cbirrt", shortcut_iterations=0)
+        planner.setup(self.scenario, seed=self.seed)
+        result = planner.solve(Query("bridge", a, b, split="bridge", seed=self.seed), Budget(time_s=BRIDGE_PLAN_S))
+        return np.asarray(result.waypoints, dtype=np.float64) if result.claimed_solved else None
 
     def _edge_path(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         """The chord ``a → b`` at the scenario's resolution, each interior point projected onto the
