@@ -126,11 +126,46 @@ def cntfields_arms() -> str:
             + "\n".join(lines) + "\n")
 
 
-def placeholder(issue: int, what: str):
-    """A block another issue fills: it stays empty (and so checked) until its generator is written."""
-    def empty() -> str:
-        return f"<!-- issue {issue}: {what}; generate it here (scripts/readme_tables.py) -->\n"
-    return empty
+#: Fewer attempts per (scenario, planner) cell than this make a success rate a spot check.
+READABLE_ATTEMPTS = 20
+
+
+def _span(counts: pd.Series) -> str:
+    return f"{counts.min()}" if counts.min() == counts.max() else f"{counts.min()}–{counts.max()}"
+
+
+def imacs_scaling_notes() -> str:
+    """README: what the IMACS and scaling suites' published rows can carry — attempts per cell,
+    the null baseline's rate, and per dial the largest dimension each planner solves at >= 50 %
+    with its growth exponent's interval (``report/scaling_exponents.csv``)."""
+    lines, thin = [], False
+    for suite in ("imacs", "scaling"):
+        runs = pd.read_csv(RESULTS / suite / "runs.csv")
+        runs = runs[runs["split"] == "test"]
+        cells = runs.groupby(["scenario", "config"]).size()
+        queries = runs.groupby("scenario")["query_id"].nunique()
+        null = runs[runs["planner"] == "euclid-tangent"]
+        budgets = "/".join(f"{b:g}" for b in sorted(runs["budget_s"].unique()))
+        thin |= cells.min() < READABLE_ATTEMPTS
+        lines.append(f"- `{suite}`: {len(queries)} scenarios, {_span(queries)} test queries each, "
+                     f"{_span(cells)} attempts per (scenario, planner) cell at {budgets} s per query; "
+                     f"`euclid-tangent`, the straight-chord null baseline, solves {int((null['status'] == 'success').sum())}"
+                     f"/{len(null)}.")
+    if thin:
+        lines.append(f"- With fewer than {READABLE_ATTEMPTS} attempts in some cells these rows are spot checks: a "
+                     "rate moves by a whole query's luck, and the growth exponents are not to be read.")
+    else:
+        fits = pd.read_csv(RESULTS / "scaling" / "report" / "scaling_exponents.csv")
+        for series, rows in fits.groupby("series", sort=False):
+            parts = []
+            for r in rows.to_dict("records"):
+                largest = "none" if pd.isna(r["largest_dim_50"]) else f"{int(r['largest_dim_50'])}"
+                k = "" if pd.isna(r["exponent"]) else (f", time ∝ dim^{r['exponent']:.1f} [{r['ci_low']:.1f}, "
+                                                         f"{r['ci_high']:.1f}]" if not pd.isna(r["ci_low"]) else "")
+                parts.append(f"`{r['config']}` {largest}{k}")
+            lines.append(f"- `{series}`, the largest ambient dimension solved at ≥ 50 % (95 % bootstrap interval of "
+                         "the exponent): " + "; ".join(parts) + ".")
+    return "What the IMACS and scaling results can carry:\n\n" + "\n".join(lines) + "\n"
 
 
 BLOCKS = {
@@ -140,7 +175,7 @@ BLOCKS = {
     "imacs-table": lambda: suite_table("imacs"),
     "scaling-table": lambda: suite_table("scaling"),
     "cntfields-arms": cntfields_arms,
-    "imacs-scaling-notes": placeholder(30, "a few sentences on the IMACS and scaling suites, from results/"),
+    "imacs-scaling-notes": imacs_scaling_notes,
 }
 
 
