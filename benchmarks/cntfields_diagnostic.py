@@ -154,8 +154,11 @@ def main() -> None:
                         help="take the band's clearance gradient along a tangent basis (about 3x cheaper on the arms)")
     parser.add_argument("--max-iterations", type=int,
                         help="override cntfields' iteration cap (to test whether the cap is what fails)")
+    parser.add_argument("--queries", help="only these query ids, comma-separated (e.g. the failures of a run "
+                        "to try again with --max-iterations)")
     parser.add_argument("--out", type=Path, default=ROOT / "planners" / "cntfields" / "diagnostic.csv")
     args = parser.parse_args()
+    only = set(args.queries.split(",")) if args.queries else None
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     done = set()
     if args.out.exists():
@@ -172,7 +175,8 @@ def main() -> None:
             if args.max_iterations:
                 config = config.replace(max_iterations=args.max_iterations)
             found = witnesses(sid, args.split)
-            todo = [q for q in scenario.queries(args.split) if (sid, args.split, q.id) not in done]
+            todo = [q for q in scenario.queries(args.split)
+                    if (sid, args.split, q.id) not in done and (only is None or q.id in only)]
             for query in tqdm(todo, desc=sid, unit="query"):
                 row = {"scenario": sid, "split": args.split, "query_id": query.id}
                 if query.id in found:
