@@ -60,7 +60,7 @@ def rerun(rows: list[dict], *, both: bool) -> list[dict]:
             t0 = time.perf_counter()
             result = planners[key].solve(query, Budget(time_s=float(row["budget_s"])))
             time_s = time.perf_counter() - t0
-            waypoints = snap(result.waypoints, judge.bounds)   # judged as the runner judges it: on the grid
+            waypoints = snap(result.waypoints, judge)   # judged as the runner judges it: on its grid
             verdict = validate(judge, query, waypoints, result.claimed_solved)
             status = verdict.status if time_s <= float(row["budget_s"]) else "timeout"
             out.append({"config": row["config"], "scenario": sid, "split": row["split"], "query_id": row["query_id"],
