@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import os
 import time
 from pathlib import Path
@@ -38,6 +37,7 @@ from cmpbench import make_scenario
 from cmpbench.planners.cntfields.config import config_for
 from cmpbench.planners.cntfields.training import (Training, beta_schedule, build_model, save_checkpoint,
                                                  training_threads, validation_score)
+from cntfields_compute import parse_overrides   # the sweep's --set syntax (this folder is on sys.path)
 
 ROOT = Path(__file__).resolve().parent.parent
 FIELDS = ["scenario", "pair_passes", "epoch", "beta", "lr", "train_loss", "validation_success", "heldout",
@@ -45,16 +45,6 @@ FIELDS = ["scenario", "pair_passes", "epoch", "beta", "lr", "train_loss", "valid
           "speed_low", "contrast", "label_contrast", "data_s", "training_s", "n_parameters", "n_samples", "n_pairs"]
 #: Milestones: the run's total divided by these (each a doubling of the one before).
 DIVISORS = (16, 8, 4, 2, 1)
-
-
-def parse_overrides(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"bad --set {item!r}: write NAME=VALUE, e.g. width=128")
-        out[name] = json.loads(value)
-    return out
 
 
 def heldout_success(run: Training, state_dict) -> tuple[int, float]:
