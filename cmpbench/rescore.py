@@ -47,7 +47,7 @@ import numpy as np
 
 from cmpbench.grid import from_indices, grid_indices, grid_step, on_grid
 from cmpbench.registry import make_scenario
-from cmpbench.results import KEY_COLUMNS, read_paths, read_runs, row_key
+from cmpbench.results import KEY_COLUMNS, encode_path, read_paths, read_runs, row_key
 from cmpbench.types import CmpbenchError
 from cmpbench.validator import validate
 
@@ -228,11 +228,35 @@ def rescore(directory: Path, *, per_scenario: int | None = None) -> dict:
     return report
 
 
+def write_paths_jsonl(archive_dir: str | Path, run_dir: str | Path) -> Path:
+    """``run_dir/paths.jsonl`` from the archive in ``archive_dir/paths/`` (the inverse of
+    :func:`write_paths_archive`): a run committed part-way as its rows and archive is resumed
+    with its paths where ``cmpbench run --resume`` appends the rest."""
+    paths = read_paths_archive(archive_dir)
+    if not paths:
+        raise CmpbenchError(f"{archive_dir} has no path archive ({ARCHIVE}/*.npz)")
+    out = Path(run_dir) / "paths.jsonl"
+    if out.exists():
+        raise CmpbenchError(f"{out} exists; unarchive into a run directory without stored paths")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out, "w") as f:
+        for key, waypoints in paths.items():
+            f.write(json.dumps({"key": list(key), **encode_path(waypoints)}) + "\n")
+    return out
+
+
+USAGE = ("usage: python -m cmpbench.rescore archive RUN_DIR OUT_DIR   (paths.jsonl -> OUT_DIR/*.npz)\n"
+         "       python -m cmpbench.rescore unarchive DIR RUN_DIR    (DIR/paths/*.npz -> RUN_DIR/paths.jsonl)")
+
+
 def main(argv: list[str]) -> None:
-    if len(argv) != 3 or argv[0] != "archive":
-        raise SystemExit("usage: python -m cmpbench.rescore archive RUN_DIR OUT_DIR")
-    for file in write_paths_archive(argv[1], argv[2]):
-        print(f"{file} ({file.stat().st_size / 1e6:.2f} MB)")
+    if len(argv) != 3 or argv[0] not in ("archive", "unarchive"):
+        raise SystemExit(USAGE)
+    if argv[0] == "archive":
+        for file in write_paths_archive(argv[1], argv[2]):
+            print(f"{file} ({file.stat().st_size / 1e6:.2f} MB)")
+    else:
+        print(write_paths_jsonl(argv[1], argv[2]))
 
 
 if __name__ == "__main__":

@@ -33,7 +33,9 @@ RUN = {
     "cmpbench queries sphere-v1",
 }
 #: Lines that are not commands of this checkout (the plugin's own install, emulated elsewhere).
-NOT_RUN = {".venv/bin/pip install -e ../my_package"}
+NOT_RUN = {".venv/bin/pip install -e ../my_package",
+           # tests/test_rescore.py runs it on a committed run's archive
+           ".venv/bin/python -m cmpbench.rescore unarchive runs/scaling runs/scaling"}
 #: Numbers in prose that are settings or definitions, not results.
 CONSTANTS = {"95 %"}
 

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from cmpbench import make_scenario, validate
-from cmpbench.rescore import read_paths_archive, rescore, write_paths_archive
+from cmpbench.rescore import read_paths_archive, rescore, write_paths_archive, write_paths_jsonl
 from cmpbench.results import ResultStore, read_paths
 
 PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
@@ -40,6 +40,18 @@ def test_archive_is_lossless_and_rescoring_from_it_reproduces_the_rows(run_dir, 
     (published / "runs.csv").write_bytes((run_dir / "runs.csv").read_bytes())
     report = rescore(published)
     assert report["n"] == report["same"] == 3 and not report["differ"] and report["missing"] == 0
+
+
+def test_a_run_committed_as_rows_and_archive_resumes_with_its_paths(run_dir, tmp_path_factory):
+    committed = tmp_path_factory.mktemp("committed")
+    write_paths_archive(run_dir, committed / "paths")
+    (committed / "runs.csv").write_bytes((run_dir / "runs.csv").read_bytes())
+    write_paths_jsonl(committed, committed)
+    original, restored = read_paths(run_dir), read_paths(committed)
+    assert original.keys() == restored.keys() and all(np.array_equal(original[k], restored[k]) for k in original)
+    assert rescore(committed)["same"] == 3
+    with pytest.raises(Exception, match="exists"):
+        write_paths_jsonl(committed, committed)            # never over stored paths
 
 
 def test_a_tampered_row_is_reported(run_dir):
