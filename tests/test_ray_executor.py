@@ -11,7 +11,8 @@ SAME = ["config", "scenario", "query_id", "repetition", "seed", "status", "reaso
 
 
 def test_ray_rows_equal_local_rows(tmp_path):
-    suite = parse_suite({"name": "ray", "max_queries": 6, "budget_s": 5, "scenarios": ["sphere-v1"],
+    # a budget far above these planners' milliseconds: a loaded machine must not turn a row into a timeout
+    suite = parse_suite({"name": "ray", "max_queries": 6, "budget_s": 60, "scenarios": ["sphere-v1"],
                          "planners": ["great-circle", {"id": "straight-projection", "repetitions": 2}]})
     run_suite(suite, tmp_path / "local", progress=False)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
