@@ -35,7 +35,9 @@ RUN = {
 #: Lines that are not commands of this checkout (the plugin's own install, emulated elsewhere).
 NOT_RUN = {".venv/bin/pip install -e ../my_package",
            # tests/test_rescore.py runs it on a committed run's archive
-           ".venv/bin/python -m cmpbench.rescore unarchive runs/scaling runs/scaling"}
+           ".venv/bin/python -m cmpbench.rescore unarchive results/partial/scaling build/scaling",
+           "cp results/partial/scaling/runs.csv results/partial/scaling/manifest.json build/scaling/",
+           "git rm -r results/partial/scaling"}
 #: Numbers in prose that are settings or definitions, not results.
 CONSTANTS = {"95 %"}
 
