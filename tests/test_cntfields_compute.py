@@ -66,7 +66,18 @@ def test_the_section_writes_its_table_and_figure_and_is_empty_without_data(tmp_p
                  label_contrast=20.0, final_train_loss=1.0, checkpoint="x.pt")
             for p, s, c in ((94000, 0.0, 1.1), (375000, 0.0, 1.3), (1500000, 0.0, 2.7))]
     pd.DataFrame(rows).to_csv(tmp_path / "compute.csv", index=False)
-    written = write_cntfields_compute(tmp_path, pd.DataFrame(), tmp_path, table=tmp_path / "compute.csv")
+    written = write_cntfields_compute(tmp_path, pd.DataFrame(), tmp_path, table=tmp_path / "compute.csv",
+                                      long_runs=tmp_path / "no-long-runs")
     text = (tmp_path / "cntfields_compute.md").read_text()
-    assert "0/170" in text and "2.70 (20)" in text and "(pair passes)^" in text
+    assert "0/170" in text and "2.70 (20)" in text and "(pair passes)^" in text and "long run" not in text.split("\n", 3)[3]
     assert (tmp_path / "figures" / "cntfields_compute.png").exists() and len(written) == 2    # the table, the PNG
+    # a long run's milestones join the table as their own curve, with its own contrast trend
+    (tmp_path / "long" / "cup-v1").mkdir(parents=True)
+    pd.DataFrame([dict(scenario="cup-v1", pair_passes=p, n_parameters=164993, heldout=170, heldout_success_current=0.0,
+                       contrast=c, label_contrast=20.0, loss_beta1=0.5, training_s=p / 1000)
+                  for p, c in ((1.25e6, 1.6), (2.5e6, 2.0), (5e6, 3.9))]).to_csv(
+        tmp_path / "long" / "cup-v1" / "milestones.csv", index=False)
+    write_cntfields_compute(tmp_path, pd.DataFrame(), tmp_path, table=tmp_path / "compute.csv", long_runs=tmp_path / "long")
+    text = (tmp_path / "cntfields_compute.md").read_text()
+    assert "| cup-v1 | wide, long run (164,993 parameters) | 5e+06 | 0/170 | 0/170 | 3.90 (20) |" in text
+    assert "cup-v1, wide, long run (success still at the null baseline's)" in text

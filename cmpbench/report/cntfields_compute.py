@@ -27,6 +27,8 @@ from cmpbench.report.figures import plt, save
 from cmpbench.report.tables import to_markdown
 
 COMPUTE_CSV = Path(cmpbench.planners.__file__).resolve().parent / "cntfields" / "compute.csv"
+#: The long runs' milestones (``benchmarks/cntfields_long.py``), one folder per scenario.
+LONG_RUNS = COMPUTE_CSV.parent / "long_run"
 PNTFIELDS_PAIR_PASSES = 10_000 * 6 * 10_000
 
 
@@ -46,11 +48,31 @@ def contrast_trend(rows: pd.DataFrame) -> tuple[float, float] | None:
     return float(k), float(math.exp((math.log(target) - c) / k))
 
 
-def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, table: Path = COMPUTE_CSV) -> list[Path]:
+def long_run_rows(sweep: pd.DataFrame, folder: Path = LONG_RUNS) -> pd.DataFrame:
+    """The long runs' milestones as rows of the sweep's table (network ``wide, long run``): one
+    run measured at each doubling, on the sweep's held-out queries, so the null baseline's rate
+    is the sweep's for that scenario."""
+    frames = []
+    for file in sorted(folder.glob("*/milestones.csv")):
+        m = pd.read_csv(file)
+        null = sweep.loc[sweep["scenario"] == m["scenario"].iloc[0], "euclid_tangent_success"]
+        frames.append(pd.DataFrame({
+            "scenario": m["scenario"], "network": "wide, long run", "variant": "long run",
+            "n_parameters": m["n_parameters"], "pair_passes": m["pair_passes"], "heldout": m["heldout"],
+            "heldout_success": m["heldout_success_current"],
+            "euclid_tangent_success": null.iloc[0] if len(null) else float("nan"),
+            "contrast": m["contrast"], "label_contrast": m["label_contrast"], "loss_beta1": m["loss_beta1"],
+            "training_s": m["training_s"]}))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=sweep.columns)
+
+
+def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, table: Path = COMPUTE_CSV,
+                            long_runs: Path = LONG_RUNS) -> list[Path]:
     if not table.exists():
         return []
     data = pd.read_csv(table)
     data = data[data["variant"].fillna("recipe").isin(["recipe", "committed"])] if "variant" in data else data
+    data = pd.concat([data, long_run_rows(data, long_runs)], ignore_index=True)
     written = save_compute_figure(data, out / "figures" / "cntfields_compute")
     lines = ["# C-NTFields: held-out success against training compute", "",
              "Each row is one complete training with the scenario's cpu recipe, only the epochs changed "
@@ -59,14 +81,17 @@ def write_cntfields_compute(directory: Path, runs: pd.DataFrame, out: Path, tabl
              "that where S* < 0.1, on fresh samples; the labels' contrast is in brackets. *loss (β = 1)*: eq. 13 "
              "against the final labels on the same fresh samples. Training seconds are wall time on a shared "
              "2-core CPU, one torch thread, with other jobs running (each run's checkpoint records whether its "
-             "step was compiled: `compile_step`).", ""]
+             "step was compiled: `compile_step`). The *long run* rows are one training of the wide network on "
+             "10 000 configurations and 100 000 pairs (`benchmarks/cntfields_long.py`), measured at each doubling "
+             "of its pair passes.", ""]
     table_rows = []
     for r in data.sort_values(["scenario", "network", "pair_passes"]).to_dict("records"):
         committed = " (committed checkpoint)" if r.get("variant") == "committed" else ""
         table_rows.append({"scenario": r["scenario"], "network": f"{r['network']} ({r['n_parameters']:,} parameters)",
                            "pair passes": f"{r['pair_passes']:.3g}{committed}",
                            "held-out success": f"{round(r['heldout_success'] * r['heldout'])}/{r['heldout']}",
-                           "euclid-tangent": f"{round(r['euclid_tangent_success'] * r['heldout'])}/{r['heldout']}",
+                           "euclid-tangent": "–" if pd.isna(r["euclid_tangent_success"]) else
+                           f"{round(r['euclid_tangent_success'] * r['heldout'])}/{r['heldout']}",
                            "contrast": f"{r['contrast']:.2f} ({r['label_contrast']:.0f})",
                            "loss (β = 1)": f"{r['loss_beta1']:.3f}", "training (s)": f"{r['training_s']:.0f}"})
     lines += [to_markdown(pd.DataFrame(table_rows)), ""]
@@ -90,8 +115,9 @@ def save_compute_figure(data: pd.DataFrame, stem: Path) -> list[Path]:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.0, 2.8), sharex=True)
     for (scenario, network), rows in data.groupby(["scenario", "network"]):
         rows = rows.sort_values("pair_passes")
-        style = dict(c=f"C{sorted(data['scenario'].unique()).index(scenario)}", ls="-" if network == "cpu" else "--",
-                     marker="o" if network == "cpu" else "s", ms=3)
+        style = dict(c=f"C{sorted(data['scenario'].unique()).index(scenario)}",
+                     ls={"cpu": "-", "wide": "--"}.get(network, "-."),
+                     marker={"cpu": "o", "wide": "s"}.get(network, "^"), ms=3)
         label = f"{scenario}, {network}"
         ax.plot(rows["pair_passes"], 100 * rows["heldout_success"], label=label, **style)
         bx.plot(rows["pair_passes"], rows["contrast"], label=label, **style)
