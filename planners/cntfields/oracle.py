@@ -142,9 +142,9 @@ class SampleGraph:
             main, other = np.flatnonzero(label == largest), np.flatnonzero(label != largest)
             dist, near = cKDTree(nodes[main]).query(nodes[other], BRIDGE_NEIGHBOURS)
             a_all, b_all, d_all = np.repeat(other, BRIDGE_NEIGHBOURS), main[near.ravel()], dist.ravel()
-            ok, slowness = self.chords(nodes[a_all], nodes[b_all], speeds[a_all], speeds[b_all])
-            a, b, length, slowness = a_all[ok], b_all[ok], d_all[ok], slowness[ok]
-            new_pairs, new_weights, new_nodes = [], [], []
+            ok, _ = self.chords(nodes[a_all], nodes[b_all], speeds[a_all], speeds[b_all])
+            a, b, length = a_all[ok], b_all[ok], d_all[ok]
+            new_pairs, new_nodes = [], []
             for component in np.unique(label[other]):
                 members = np.flatnonzero(label == component)
                 if members[0] in hopeless:
@@ -154,7 +154,6 @@ class SampleGraph:
                 for k in mine[np.argsort(length[mine])][:BRIDGE_TRIES]:
                     if self.edge_path is None or self.edge_path(nodes[a[k]], nodes[b[k]]) is not None:
                         new_pairs.append((a[k], b[k]))
-                        new_weights.append(length[k] * slowness[k])
                         kept += 1
                         if kept == BRIDGES_PER_COMPONENT:
                             break
@@ -173,7 +172,6 @@ class SampleGraph:
                 chain = [a_all[k], *range(first, first + len(path) - 2), b_all[k]]
                 new_nodes.append(np.asarray(path[1:-1], dtype=np.float64))
                 new_pairs.extend(zip(chain[:-1], chain[1:]))
-                new_weights.extend([None] * (len(chain) - 1))
                 n_planned += 1
             if not new_pairs:
                 break
@@ -181,15 +179,10 @@ class SampleGraph:
                 added = np.concatenate(new_nodes)
                 nodes, speeds = np.concatenate([nodes, added]), np.concatenate([speeds, self.speed(added)])
             new_pairs = np.array(new_pairs)
-            measured = np.array([w is not None for w in new_weights])
-            weights = np.zeros(len(new_pairs))
-            weights[measured] = [w for w in new_weights if w is not None]
-            if (~measured).any():
-                i, j = new_pairs[~measured, 0], new_pairs[~measured, 1]
-                _, slow = self.chords(nodes[i], nodes[j], speeds[i], speeds[j])
-                weights[~measured] = np.linalg.norm(nodes[i] - nodes[j], axis=1) * slow
+            i, j = new_pairs[:, 0], new_pairs[:, 1]
+            _, slow = self.chords(nodes[i], nodes[j], speeds[i], speeds[j])    # every new edge weighed alike
             pair = np.concatenate([pair, np.sort(new_pairs, axis=1)])
-            weight = np.concatenate([weight, weights])
+            weight = np.concatenate([weight, np.linalg.norm(nodes[i] - nodes[j], axis=1) * slow])
         return nodes, speeds, pair, weight, n_bridges, n_planned
 
     def chords(self, a: np.ndarray, b: np.ndarray, speed_a: np.ndarray, speed_b: np.ndarray):
