@@ -27,8 +27,8 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from cmpbench import Budget, make_planner, make_scenario, validate
-from cmpbench.grid import snap
+from cmpbench import Budget, make_planner, make_scenario
+from cmpbench.validator import judge_on_grid
 
 #: The parameter that switches each planner to certified edges, and its published value.
 CERTIFIED = {"ompl-rrtconnect": {"motion_validator": "certified"}, "compnetx": {"edge_check": "certified"}}
@@ -60,8 +60,7 @@ def rerun(rows: list[dict], *, both: bool) -> list[dict]:
             t0 = time.perf_counter()
             result = planners[key].solve(query, Budget(time_s=float(row["budget_s"])))
             time_s = time.perf_counter() - t0
-            waypoints = snap(result.waypoints, judge)   # judged as the runner judges it: on its grid
-            verdict = validate(judge, query, waypoints, result.claimed_solved)
+            _, verdict = judge_on_grid(judge, query, result.waypoints, result.claimed_solved)   # as the runner judges
             status = verdict.status if time_s <= float(row["budget_s"]) else "timeout"
             out.append({"config": row["config"], "scenario": sid, "split": row["split"], "query_id": row["query_id"],
                         "seed": row["seed"], "published_reason": row["reason"], "variant": name, "status": status,

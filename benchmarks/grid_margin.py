@@ -2,9 +2,12 @@
 
 For each candidate margin ``b`` (``--bits``), every stored path of the published suites is moved
 onto the grid whose step is the largest power of two with ``sqrt(m) * h <= 2**-b * min(tolerance,
-goal_radius, resolution)`` (:func:`cmpbench.grid.grid_step` with ``MARGIN_BITS = b``) and judged
+goal_radius, resolution)`` (:func:`cmpbench.grid.grid_step` with margin ``b``) and judged
 again; a verdict that differs from the published one is a path the grid itself would have failed
-(or passed). The grid's ``MARGIN_BITS`` is the coarsest margin at which none does.
+(or passed). The fine grid's ``MARGIN_BITS`` is the coarsest margin at which none does; the
+coarse grid's ``COARSE_BITS`` (tried first, the fine grid where the judge refuses the coarse one)
+the coarsest at which no refused path is accepted (``--bits 2,4``: at ``2**-2`` two of the
+paper suite's refused OMPL paths on cup-v1 are accepted, at ``2**-4`` none of any suite's).
 
 Results are appended per suite, scenario and margin to ``--out`` (JSON lines), so a killed run
 continues where it stopped. About ten minutes of one core for the four published suites.
@@ -17,11 +20,10 @@ import argparse
 import json
 import time
 from pathlib import Path
-from unittest import mock
 
 from tqdm import tqdm
 
-import cmpbench.grid
+from cmpbench.grid import grid_step, snap
 from cmpbench.registry import make_scenario
 from cmpbench.rescore import read_paths_archive
 from cmpbench.results import read_runs, row_key
@@ -32,22 +34,21 @@ RESULTS = Path(__file__).resolve().parent.parent / "results"
 
 def rejudge(runs, paths, scenario, bits: int) -> dict:
     """Published verdicts of ``scenario``'s stored paths against those of the paths on the grid of margin ``bits``."""
-    queries, changed, n, worst = {}, [], 0, 0.0
-    with mock.patch.object(cmpbench.grid, "MARGIN_BITS", bits):
-        step = float(cmpbench.grid.grid_step(scenario)[0])
-        for row in runs.to_dict("records"):
-            key = row_key(row)
-            if row["status"] not in ("success", "invalid_path") or key not in paths:
-                continue
-            if row["split"] not in queries:
-                queries[row["split"]] = {q.id: q for q in scenario.queries(row["split"])}
-            verdict = validate(scenario, queries[row["split"]][str(row["query_id"])],
-                               cmpbench.grid.snap(paths[key], scenario))
-            n += 1
-            worst = max(worst, abs(verdict.length - float(row["length"])) / max(float(row["length"]), 1e-12))
-            if verdict.status != row["status"]:
-                changed.append(f"{'/'.join(key)}: {row['status']} -> {verdict.status} ({verdict.reason[:120]})")
-    return {"step": step, "paths": n, "changed": len(changed), "max_relative_length_change": worst,
+    queries, changed, n, worst, accepted = {}, [], 0, 0.0, 0
+    step = float(grid_step(scenario, bits)[0])
+    for row in runs.to_dict("records"):
+        key = row_key(row)
+        if row["status"] not in ("success", "invalid_path") or key not in paths:
+            continue
+        if row["split"] not in queries:
+            queries[row["split"]] = {q.id: q for q in scenario.queries(row["split"])}
+        verdict = validate(scenario, queries[row["split"]][str(row["query_id"])], snap(paths[key], scenario, bits))
+        n += 1
+        worst = max(worst, abs(verdict.length - float(row["length"])) / max(float(row["length"]), 1e-12))
+        if verdict.status != row["status"]:
+            changed.append(f"{'/'.join(key)}: {row['status']} -> {verdict.status} ({verdict.reason[:120]})")
+            accepted += row["status"] == "invalid_path"
+    return {"step": step, "paths": n, "changed": len(changed), "accepted": accepted, "max_relative_length_change": worst,
             "examples": changed[:10]}
 
 
@@ -77,7 +78,8 @@ def main() -> None:
     records = [json.loads(line) for line in args.out.read_text().splitlines()]
     for b in bits:
         mine = [r for r in records if r["bits"] == b and r["suite"] in suites]
-        print(f"margin 2**-{b}: {sum(r['changed'] for r in mine)} of {sum(r['paths'] for r in mine)} verdicts change")
+        print(f"margin 2**-{b}: {sum(r['changed'] for r in mine)} of {sum(r['paths'] for r in mine)} verdicts change, "
+              f"{sum(r.get('accepted', 0) for r in mine)} of them refused paths accepted")
         for r in mine:
             for line in r["examples"]:
                 print("   ", line)

@@ -20,6 +20,17 @@ paths that graze an obstacle closer than the move); at 2**-10 and 2**-12, none d
 coarsest of those that the certifier judges like the original, and each halving of the step
 saves about a tenth of an archive.
 
+**Two grids.** The runner first moves a path to a coarse grid, of margin ``2**-COARSE_BITS``, and
+judges it there; only a path the certifier does not accept on the coarse grid is moved to the fine
+grid (``MARGIN_BITS``) instead and judged again (:func:`cmpbench.validator.judge_on_grid`). Each
+stored path is thus on the coarsest of the two grids at which the judge accepts it, and a
+coarse path costs an archive about ``MARGIN_BITS - COARSE_BITS`` bits less per coordinate (the
+archive finds the grid of each path itself). A path counts as a success when either of its two
+snaps is certified: one within ``2**-COARSE_BITS`` of the judge's finest length of a certified
+path, where the fine grid alone allowed ``2**-MARGIN_BITS``. That margin was measured too
+(``benchmarks/grid_margin.py --bits 2,4``): of the published paths the judge refused on the fine
+grid, none is accepted on the grid of margin ``2**-4``, and two (of 1 046) on that of ``2**-2``.
+
 Because ``h`` is a power of two, ``q / h`` and ``k * h`` are exact in float64: the integer
 indices ``k`` and the floats ``k * h`` determine each other bit for bit, on every machine.
 Archives record their step, so paths stored under an earlier grid read back exactly as they
@@ -34,6 +45,8 @@ import numpy as np
 #: A snapped state lies within ``2**-MARGIN_BITS`` of ``min(tolerance, goal_radius, resolution)``
 #: of the state a planner returned (see the module docstring for how it was chosen).
 MARGIN_BITS = 10
+#: The coarse grid the runner judges a path on first (a state moves by at most a sixteenth of that length).
+COARSE_BITS = 4
 
 
 def judged_scale(scenario) -> float:
@@ -41,13 +54,14 @@ def judged_scale(scenario) -> float:
     return float(min(scenario.tolerance, scenario.goal_radius, scenario.resolution))
 
 
-def grid_step(scenario) -> np.ndarray:
-    """The step ``h`` of every coordinate (float64 ``[m]``, one power of two) of ``scenario``'s grid."""
+def grid_step(scenario, margin_bits: int = MARGIN_BITS) -> np.ndarray:
+    """The step ``h`` of every coordinate (float64 ``[m]``, one power of two) of ``scenario``'s grid
+    of margin ``2**-margin_bits`` (the fine grid unless told)."""
     scale = judged_scale(scenario)
     if not (math.isfinite(scale) and scale > 0):
         raise ValueError(f"{scenario.id}: the waypoint grid needs a positive, finite tolerance, goal_radius and "
                          f"resolution; got {scale}")
-    exponent = math.floor(math.log2(scale * 2.0 ** -MARGIN_BITS / math.sqrt(scenario.dim)))
+    exponent = math.floor(math.log2(scale * 2.0 ** -margin_bits / math.sqrt(scenario.dim)))
     return np.full(scenario.dim, math.ldexp(1.0, exponent))
 
 
@@ -78,11 +92,11 @@ def from_indices(k: np.ndarray, step: np.ndarray) -> np.ndarray:
     return np.asarray(k, dtype=np.int64).astype(np.float64) * np.asarray(step, dtype=np.float64)
 
 
-def snap(waypoints, scenario):
-    """``waypoints`` moved to ``scenario``'s grid (float64 ``[T, m]``), or unchanged when
-    :func:`on_grid` says they cannot be (wrong shape, NaN or inf): the validator rejects those as
-    they are."""
-    step = grid_step(scenario)
+def snap(waypoints, scenario, margin_bits: int = MARGIN_BITS):
+    """``waypoints`` moved to ``scenario``'s grid of margin ``2**-margin_bits`` (float64 ``[T, m]``),
+    or unchanged when :func:`on_grid` says they cannot be (wrong shape, NaN or inf): the validator
+    rejects those as they are."""
+    step = grid_step(scenario, margin_bits)
     if waypoints is None or not on_grid(waypoints, step):
         return waypoints
     return from_indices(grid_indices(waypoints, step, scenario.bounds), step)

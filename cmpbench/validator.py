@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from cmpbench.grid import COARSE_BITS, snap
 from cmpbench.scenario import Scenario
 from cmpbench.types import Query
 
@@ -104,6 +105,20 @@ def validate(scenario: Scenario, query: Query, waypoints: np.ndarray | None, cla
                 return Validation("invalid_path", f"segment {i} of {len(wp) - 1} {reason}", **common)
         start, chunk = stop, 4 * chunk
     return Validation("success", "", **common)
+
+
+def judge_on_grid(scenario: Scenario, query: Query, waypoints, claimed_solved: bool = True
+                  ) -> tuple[np.ndarray | None, Validation]:
+    """The runner's judgement of a returned path, and the path to store (the judged array, bit
+    for bit): the path moved to the coarse waypoint grid if the judge accepts it there, else the
+    path moved to the fine grid and its verdict (:mod:`cmpbench.grid`, "Two grids"). The second
+    judgement is made only for a path refused on the coarse grid, so a valid path costs one."""
+    coarse = snap(waypoints, scenario, COARSE_BITS)
+    verdict = validate(scenario, query, coarse, claimed_solved)
+    if verdict.status != "invalid_path" or coarse is waypoints:      # success, no path, or not snappable
+        return coarse, verdict
+    fine = snap(waypoints, scenario)
+    return fine, validate(scenario, query, fine, claimed_solved)
 
 
 def _endpoint_gap(scenario: Scenario, query: Query, wp: np.ndarray) -> str:

@@ -27,8 +27,9 @@ def test_manifest_records_provenance(results, sphere):
         assert key in batch
     assert batch["packages"]["torch"].startswith("2.13.0") and "sphere-v1.json" in batch["query_files"]
     assert batch["status_counts"] and batch["rows_written"] == 16
-    from cmpbench.grid import MARGIN_BITS, grid_step                          # the grid its paths are on
-    assert batch["waypoint_grid"] == {"margin_bits": MARGIN_BITS, "step": {"sphere-v1": grid_step(sphere)[0]}}
+    from cmpbench.grid import COARSE_BITS, MARGIN_BITS, grid_step             # the grids its paths are on
+    assert batch["waypoint_grid"] == {"margin_bits": MARGIN_BITS, "step": {"sphere-v1": grid_step(sphere)[0]},
+                                      "coarse_margin_bits": COARSE_BITS}
 
 
 def test_report_writes_tables_and_figures(results):

@@ -6,11 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cmpbench import make_scenario, validate
+from cmpbench import Budget, make_planner, make_scenario, validate
 from cmpbench.execution import run_suite
-from cmpbench.grid import MARGIN_BITS, grid_step, judged_scale, snap
+from cmpbench.grid import COARSE_BITS, MARGIN_BITS, grid_step, judged_scale, snap
 from cmpbench.rescore import FORMAT, read_paths_archive, rescore, write_paths_archive, write_scenario_archive
 from cmpbench.results import read_paths
+from cmpbench.validator import judge_on_grid
 from cmpbench.suite import parse_suite
 
 
@@ -65,6 +66,9 @@ def test_snapped_paths_round_trip_through_the_archive_bit_for_bit(tmp_path):
     paths = {("p", "s", "test", str(i), "0"): snap(np.cumsum(rng.normal(scale=0.01, size=(n, 3)), axis=0), BOX)
              for i, n in enumerate([2, 1, 0, 300, 57])}
     paths[("p", "s", "test", "far", "0")] = snap(np.array([[1e6, -1e6, 5.0], [0.0, 0.0, 0.0]]), BOX)
+    coarse = snap(np.cumsum(rng.normal(scale=0.01, size=(80, 3)), axis=0), BOX, COARSE_BITS)
+    coarse[:, 1] = 0.0                                                        # a column of zeros: shift 0
+    paths[("p", "s", "test", "coarse", "0")] = coarse
     paths[("p", "s", "test", "nan", "0")] = np.array([[0.0, np.nan, 1.0], [1.0, 2.0, 3.0]])      # kept raw
     paths[("p", "s", "test", "off-grid", "0")] = np.array([[0.1, 0.2, 0.3], [-0.0, 0.5, 0.7]])   # kept raw
     (tmp_path / "paths").mkdir()
@@ -75,6 +79,8 @@ def test_snapped_paths_round_trip_through_the_archive_bit_for_bit(tmp_path):
         assert back[key].shape == wp.shape and np.array_equal(bits(back[key]), bits(wp)), key
     with np.load(tmp_path / "paths" / "s.npz") as data:
         assert str(data["format"]) == FORMAT and (data["orders"] == -1).all(axis=1).sum() == 2
+        row = sorted(paths).index(("p", "s", "test", "coarse", "0"))        # stored as indices of its own grid
+        assert data["shifts"][row].tolist() == [MARGIN_BITS - COARSE_BITS, 0, MARGIN_BITS - COARSE_BITS]
     first = (tmp_path / "paths" / "s.npz").read_bytes()
     write_scenario_archive(paths, BOX, tmp_path / "again.npz")                # no dates: the same bytes
     assert (tmp_path / "again.npz").read_bytes() == first
@@ -85,11 +91,18 @@ def test_the_reader_decodes_a_hand_built_archive_of_each_format(tmp_path):
     # Grid deltas, step (0.5, 0.25): path A has indices [[2, 4], [3, 4], [5, 4]], coordinate 0 as
     # first differences (2, 1, 2), coordinate 1 as second differences (4, 0, 0); zigzag doubles
     # them. Path B is raw.
-    np.savez(tmp_path / "paths" / "new.npz", format=np.array(FORMAT),
+    np.savez(tmp_path / "paths" / "v1.npz", format=np.array("cmpbench-grid-deltas/1"),
              keys=np.array([json.dumps(["a", "new", "test", "A", "0"]), json.dumps(["a", "new", "test", "B", "0"])]),
              shapes=np.array(["[3, 2]", "[2, 2]"]), step=np.array([0.5, 0.25]),
              orders=np.array([[1, 2], [-1, -1]], dtype=np.int8),
              planes=np.array([[4, 2, 4, 8, 0, 0]], dtype=np.uint8), raw=np.array([0.1, 0.2, 0.3, 0.4]))
+    # Format 2 adds shifts: path D has indices [[4, 8], [6, 8]] = [[2, 1], [3, 1]] * 2**(1, 3), both
+    # coordinates as first differences, (2, 1) and (1, 0), zigzag-coded (4, 2) and (2, 0).
+    np.savez(tmp_path / "paths" / "v2.npz", format=np.array(FORMAT),
+             keys=np.array([json.dumps(["a", "v2", "test", "D", "0"])]), shapes=np.array(["[2, 2]"]),
+             step=np.array([0.5, 0.25]), orders=np.array([[1, 1]], dtype=np.int8),
+             shifts=np.array([[1, 3]], dtype=np.int8), planes=np.array([[4, 2, 2, 0]], dtype=np.uint8),
+             raw=np.zeros(0))
     # Before the grid: the 8 byte planes of the float64 values.
     old = np.array([[1.0, -2.5], [0.1, 3.0]])
     np.savez(tmp_path / "paths" / "old.npz", keys=np.array([json.dumps(["a", "old", "test", "C", "0"])]),
@@ -97,6 +110,7 @@ def test_the_reader_decodes_a_hand_built_archive_of_each_format(tmp_path):
     got = read_paths_archive(tmp_path)
     assert got[("a", "new", "test", "A", "0")].tolist() == [[1.0, 1.0], [1.5, 1.0], [2.5, 1.0]]
     assert got[("a", "new", "test", "B", "0")].tolist() == [[0.1, 0.2], [0.3, 0.4]]
+    assert got[("a", "v2", "test", "D", "0")].tolist() == [[2.0, 2.0], [3.0, 2.0]]
     assert got[("a", "old", "test", "C", "0")].tolist() == old.tolist()
 
 
@@ -118,9 +132,33 @@ def test_the_runner_judges_exactly_the_path_it_stores(run, sphere):
     for row in planned.to_dict("records"):
         wp = paths[tuple(str(row[c]) for c in ("config", "scenario", "split", "query_id", "repetition"))]
         assert np.array_equal(bits(snap(wp, sphere)), bits(wp))               # stored on the grid
+        if row["status"] == "success":                                        # the coarse one: judged there first
+            assert np.array_equal(bits(snap(wp, sphere, COARSE_BITS)), bits(wp))
         verdict = validate(sphere, queries[row["query_id"]], wp)
         assert (verdict.status, verdict.length, verdict.margin, verdict.max_margin) == \
             (row["status"], float(row["length"]), float(row["margin"]), float(row["max_margin"]))
+
+
+def test_a_path_the_judge_refuses_on_the_coarse_grid_is_judged_again_on_the_fine_one(sphere):
+    """A path ending just inside the goal radius, where the coarse grid's move takes it out and
+    the fine grid's does not: the runner stores the fine path, and its success."""
+    query = sphere.queries("test")[0]
+    planner = make_planner("great-circle")
+    planner.setup(sphere, seed=0)
+    path = planner.solve(query, Budget(time_s=5)).waypoints
+    coarse_step, rng = grid_step(sphere, COARSE_BITS), np.random.default_rng(0)
+    for _ in range(500):                      # an end the coarse snap moves past goal_radius
+        u = sphere.tangent_projection(query.goal[None], rng.normal(size=(1, 3)))[0]     # along the manifold
+        end = query.goal + (sphere.goal_radius - 0.05 * coarse_step[0]) * u / np.linalg.norm(u)
+        if np.linalg.norm(snap(end[None], sphere, COARSE_BITS)[0] - query.goal) > sphere.goal_radius:
+            break
+    path[-1] = end
+    stored, verdict = judge_on_grid(sphere, query, path)
+    coarse_verdict = validate(sphere, query, snap(path, sphere, COARSE_BITS))
+    assert coarse_verdict.status == "invalid_path" and "goal_radius" in coarse_verdict.reason
+    assert verdict.status == "success" and np.array_equal(bits(stored), bits(snap(path, sphere)))
+    kept, good = judge_on_grid(sphere, query, path[:-1])          # the same path without that end: coarse
+    assert good.status == "success" and np.array_equal(bits(kept), bits(snap(path[:-1], sphere, COARSE_BITS)))
 
 
 def test_a_published_archive_re_judges_every_row_of_a_run(run, tmp_path):
@@ -129,7 +167,11 @@ def test_a_published_archive_re_judges_every_row_of_a_run(run, tmp_path):
     original, restored = read_paths(run), read_paths_archive(tmp_path)
     assert original.keys() == restored.keys()
     assert all(np.array_equal(bits(original[k]), bits(restored[k])) for k in original)
-    with np.load(next((tmp_path / "paths").glob("*.npz"))) as data:
-        assert (data["orders"] > 0).all()                                     # nothing fell back to raw
+    files = sorted((tmp_path / "paths").rglob("*.npz"))                       # one per scenario and configuration
+    assert [f.relative_to(tmp_path / "paths").as_posix() for f in files] == \
+        ["sphere-v1/great-circle.npz", "sphere-v1/straight-projection.npz"]
+    for file in files:
+        with np.load(file) as data:
+            assert (data["orders"] > 0).all()                                 # nothing fell back to raw
     report = rescore(tmp_path)
     assert report["n"] == report["same"] == len(original) and report["missing"] == 0

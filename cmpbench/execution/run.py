@@ -22,7 +22,7 @@ from tqdm import tqdm
 from cmpbench.execution.executors import Executor, LocalExecutor
 from cmpbench.execution.messages import Ready, SetupFailed
 from cmpbench.execution.shard import ShardWork, kill_live_workers
-from cmpbench.grid import MARGIN_BITS, grid_step
+from cmpbench.grid import COARSE_BITS, MARGIN_BITS, grid_step
 from cmpbench.provenance import append_batch, batch_record, checkpoint_digests, finish_batch, update_batch
 from cmpbench.registry import import_target
 from cmpbench.results import RETRIED_STATUSES, ResultStore, check_results_file, check_writable, row_key
@@ -179,7 +179,7 @@ def run_suite(suite: Suite, out: str | Path, *, resume: bool = False, executor: 
     total = sum(len(w.tasks) for w in work)
     append_batch(out, batch_record(suite, argv or sys.argv, files) | {
         "rows_todo": total, "rows_done_before": len(done),
-        "waypoint_grid": {"margin_bits": MARGIN_BITS, "step": steps}})
+        "waypoint_grid": {"margin_bits": MARGIN_BITS, "step": steps, "coarse_margin_bits": COARSE_BITS}})
     os.environ.setdefault("OMP_NUM_THREADS", str(suite.threads))
     bar = tqdm(total=total, desc=f"{suite.name}", unit="run", disable=not progress, dynamic_ncols=True)
     lock = threading.Lock()

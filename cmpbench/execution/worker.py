@@ -5,7 +5,8 @@ The planner and the validator get *separate* scenario instances, so nothing a pl
 its scenario (caches, monkey-patching, a pybullet state it leaves behind) can change how its
 paths are judged. The worker announces :class:`Solved` the moment ``solve`` returns, so the
 parent's hard timeout covers planning only, never validation. Returned waypoints are moved to
-the scenario's waypoint grid (:mod:`cmpbench.grid`) *before* they are judged, and exactly the
+the scenario's waypoint grid (:mod:`cmpbench.grid`: the coarse one, or the fine one where the
+judge refuses the coarse) *before* they are judged, and exactly the
 judged array is sent back to be stored, so re-judging a stored path repeats the verdict bit for
 bit, from ``paths.jsonl`` or from the compact archive. It ignores SIGINT: only the
 parent decides how a run stops, so an interrupted query gets no row at all.
@@ -88,8 +89,7 @@ def worker_main(conn, shard, threads: int, device: str, sys_path: list[str] | No
     import numpy as np
     import torch
 
-    from cmpbench.grid import snap
-    from cmpbench.validator import check_query, validate
+    from cmpbench.validator import check_query, judge_on_grid
 
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
@@ -128,9 +128,8 @@ def worker_main(conn, shard, threads: int, device: str, sys_path: list[str] | No
             conn.send(RowReady({"status": "crash", "reason": problem, "time_s": time_s}, None))
             continue
         t1 = time.perf_counter()
-        waypoints = snap(result.waypoints, judge)      # the judged path is the stored one
-        try:
-            verdict = validate(judge, query, waypoints, result.claimed_solved)
+        try:   # the judged path is the stored one
+            waypoints, verdict = judge_on_grid(judge, query, result.waypoints, result.claimed_solved)
         except Exception as err:   # a bug of the scenario's checks, not of the planner: a row, not a dead worker
             conn.send(RowReady({"status": "crash", "reason": f"the validator raised {one_line(err)}",
                                 "time_s": time_s}, None))
