@@ -121,3 +121,19 @@ def test_compiled_certified_distance_is_d_m_or_a_bound_that_proves_the_tolerance
     same = np.abs(got - exact) <= 1e-12
     assert (same | ((got >= exact) & (got <= door.tolerance))).all()
     assert (got - exact > 1e-9).sum() >= 10 and same.sum() >= 10          # both branches are exercised
+
+
+def test_the_compiled_pose_error_is_the_frame_distance_to_the_arc(door):
+    """``_pose_error`` (written out entry by entry, for speed) against the frames ``H(θ)`` of
+    :meth:`PoseOnArc.frames` and the angle of the relative rotation, on random tip frames."""
+    from cmpbench.scenarios.arm import arc, so3
+
+    task, rng = door.task, np.random.default_rng(3)
+    for theta in rng.uniform(0.0, task.theta_max, 20):
+        tip = np.eye(4)
+        tip[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        tip[:3, 3] = rng.normal(size=3)
+        h = task.frames(np.array(theta))
+        pos, ang = arc._pose_error(task.params, tip, theta)
+        assert pos == pytest.approx(np.linalg.norm(tip[:3, 3] - h[:3, 3]), rel=1e-12)
+        assert ang == pytest.approx(float(so3.angle(h[:3, :3].T @ tip[:3, :3])), rel=1e-9, abs=1e-12)

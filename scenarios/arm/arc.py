@@ -74,16 +74,30 @@ def _rows(params, chain, q, f, jac, with_jacobian):
     return 0.0 <= wrapped <= params[5]
 
 
+@numba.njit(cache=True, inline="always")
+def _rel(params, t, c, s, i, j):
+    """Entry ``(i, j)`` of ``H(θ)``'s rotation transposed times the tip's, ``R0ᵀ Rz(θ)ᵀ R``, for
+    ``c, s = cos θ, sin θ``: written out, since the nearest-angle search evaluates it ~10² times
+    per state and small arrays made there cost more than the arithmetic."""
+    u0 = c * t[0, j] + s * t[1, j]                          # (Rz(θ)ᵀ R)[0, j]
+    u1 = c * t[1, j] - s * t[0, j]
+    return params[6 + i] * u0 + params[9 + i] * u1 + params[12 + i] * t[2, j]
+
+
 @numba.njit(cache=True)
 def _pose_error(params, t, theta):
-    """Position error (m) and rotation angle (rad) between the tip frame ``t`` and ``H(θ)``."""
+    """Position error (m) and rotation angle (rad) between the tip frame ``t`` and ``H(θ)``
+    (the angle as :func:`so3.angle_of` gives it, from the entries of :func:`_rel`)."""
     c, s = math.cos(theta), math.sin(theta)
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    h_rot = rz @ params[6:15].reshape(3, 3)
     hx = params[0] + (c * params[15] - s * params[16])
     hy = params[1] + (s * params[15] + c * params[16])
     dx, dy, dz = t[0, 3] - hx, t[1, 3] - hy, t[2, 3] - params[4]
-    return math.sqrt(dx * dx + dy * dy + dz * dz), so3.angle_of(h_rot.T @ np.ascontiguousarray(t[:3, :3]))
+    vx = _rel(params, t, c, s, 2, 1) - _rel(params, t, c, s, 1, 2)
+    vy = _rel(params, t, c, s, 0, 2) - _rel(params, t, c, s, 2, 0)
+    vz = _rel(params, t, c, s, 1, 0) - _rel(params, t, c, s, 0, 1)
+    trace = _rel(params, t, c, s, 0, 0) + _rel(params, t, c, s, 1, 1) + _rel(params, t, c, s, 2, 2)
+    return (math.sqrt(dx * dx + dy * dy + dz * dz),
+            math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz) / 2, (trace - 1) / 2))
 
 
 @numba.njit(cache=True)
