@@ -247,3 +247,16 @@ def test_max_iterations_reaches_the_planner_budget_from_the_suite_and_the_comman
                            "--max-iterations", 3, "--queries", "0:1", "--out", tmp_path / "cli")
     assert code == 0, err
     assert json.loads(rows(tmp_path / "cli")[0]["planner_extras"]) == {"max_iterations": 3}
+
+
+def test_the_worker_warms_the_judge_up_before_the_first_row(sphere, monkeypatch):
+    """A standing-still path through every check of the validator, certification included, at
+    the worker's start: the compile of a judge's kernels lands in ``worker_start_s``, never in
+    the first row's ``validate_s``."""
+    from cmpbench.execution.worker import _warm_up
+
+    certified = []
+    real = type(sphere).certify_segments
+    monkeypatch.setattr(type(sphere), "certify_segments", lambda self, a, b: certified.append(len(a)) or real(self, a, b))
+    _warm_up(sphere, {q.id: q for q in sphere.queries("test")})
+    assert certified == [1]

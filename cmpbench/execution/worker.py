@@ -54,6 +54,26 @@ def _unusable(result) -> str | None:
     return None
 
 
+def _warm_up(judge, queries: dict) -> None:
+    """Judge one standing-still path (a query's start, twice, for a goal at the start) and discard
+    the verdict: the judge's compiled kernels are built, or loaded from numba's cache, at the
+    worker's start (its ``worker_start_s``), so that no row's ``validate_s`` carries a compile
+    (20-25 s for an arm's certified check in a fresh clone). A judge that raises here raises on
+    the rows too, where each gets a ``crash`` row with the reason."""
+    import numpy as np
+
+    from cmpbench.validator import validate
+
+    query = next(iter(queries.values()), None)
+    if query is None:
+        return
+    still = np.stack([query.start, query.start])
+    try:
+        validate(judge, dataclasses.replace(query, goal=query.start.copy()), still)
+    except Exception:
+        pass
+
+
 def _set_up(shard, device: str):
     """(planner, judge scenario, queries by id, Ready) or a :class:`SetupFailed`."""
     from cmpbench.planner import recording_checkpoints
@@ -72,6 +92,7 @@ def _set_up(shard, device: str):
         setup_s = time.perf_counter() - t0
         seen = tuple(sorted(planner.training_query_ids())) if planner.learned else ()
         queries = {q.id: q for q in judge.queries(shard.split)}
+        _warm_up(judge, queries)
     except CmpbenchError as err:  # bad input the user can fix: setup_error rows
         return SetupFailed("bad_input", str(err).replace("\n", " "))
     except Exception as err:  # a bug: crash rows; the batch goes on
