@@ -45,6 +45,15 @@ extension of a few hundred slow projections (door-v1's take milliseconds each) o
 budget by up to 19 s, so past the deadline the callbacks fail at once (validity false, ``F``
 NaN, ``project`` false) and the iteration unwinds.
 
+**Why projected is slower than atlas on the arms.** Not the callbacks: they are compiled, one
+call each. On four cup-v1 test queries (``benchmarks/ompl_profile.py cup-v1 --space projected``
+against ``--space atlas``) the projected space made 1.58 million projections, ~400 000 per
+query (every ``delta`` step of every discrete geodesic, over RRT-Connect's default range of a
+fifth of the joint box), where the atlas made 25 700 ``F`` evaluations in all; OMPL's own code
+alone, without any callback, took 7.8 times as long as the atlas's whole solves. Closing that
+gap takes fewer projections (a larger ``delta`` or a shorter ``range``): another configuration
+of the planner, not a faster adapter.
+
 **Range.** RRT-Connect's longest extension is OMPL's default (``range=0``: 20 % of the
 ambient space's extent) unless given. ``range="rho_s"`` is what OMPL's constrained-planning
 demos (``ConstrainedPlanningCommon.h``) give RRT-Connect on the atlas and tangent-bundle spaces:
