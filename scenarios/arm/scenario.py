@@ -187,8 +187,12 @@ class ArmScenario(Scenario):
 
     def is_valid(self, q: np.ndarray) -> np.ndarray:
         """Bounds and collisions (:meth:`cmpbench.scenario.Scenario.is_valid`) in one compiled call:
-        planners ask one state at a time, where numpy's per-call cost on the bounds was most of it."""
-        return self._decide(as_batch(q, self.dim), self._lo, self._hi)
+        planners ask one state at a time, where numpy's per-call cost on the bounds was most of it,
+        and a batch of one goes to :meth:`valid_one`, which makes no arrays in the kernel."""
+        q = as_batch(q, self.dim)
+        if len(q) == 1:
+            return np.array([self.valid_one(np.ascontiguousarray(q[0]))])
+        return self._decide(q, self._lo, self._hi)
 
     def collision_free(self, q: np.ndarray) -> np.ndarray:
         """:meth:`collision_free_exact`'s verdict, decided by the sphere model where it can and by
