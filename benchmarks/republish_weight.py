@@ -22,6 +22,7 @@ formats: what a rerun adds once the published archives are already in them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shutil
 import subprocess
 import sys
@@ -33,11 +34,9 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from cmpbench.registry import make_scenario
 from cmpbench.report import write_report
-from cmpbench.rescore import ARCHIVE, read_paths_archive, write_archive
-from cmpbench.results import row_key
-from cmpbench.validator import judge_on_grid
+from cmpbench.rescore import ARCHIVE, planned_rows, read_paths_archive, write_archive
+from cmpbench.validator import Validation, judge_on_grid
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -78,27 +77,19 @@ def on_todays_grid(runs: pd.DataFrame, paths: dict, name: str) -> dict:
     (:func:`cmpbench.validator.judge_on_grid`: on the coarse grid first), the stored path and the
     row's metrics replaced by that judgement's. A verdict that differs from the published one
     stops the measurement: it would not be a republish of the same results."""
-    scenarios, queries, out = {}, {}, dict(paths)
-    judged = [c for c in runs.columns if c in ("length", "margin", "max_margin", "n_waypoints", "n_checked", "sampled_status")]
+    out = dict(paths)
+    judged = [f.name for f in dataclasses.fields(Validation) if f.name not in ("status", "reason")]
     runs[judged] = runs[judged].astype(object)
-    planned = [i for i, status in enumerate(runs["status"]) if status in ("success", "invalid_path")]
-    for i in tqdm(planned, desc=f"{name}: judge on today's grid", leave=False):
-        row = runs.iloc[i]
-        key = row_key(row)
-        if key not in paths:
+    for i, row, key, scenario, query in tqdm(list(planned_rows(runs, paths)), desc=f"{name}: judge on today's grid",
+                                              leave=False):
+        if scenario is None:
             continue
-        sid = row["scenario"]
-        if sid not in scenarios:
-            scenarios[sid] = make_scenario(sid)
-        if (sid, row["split"]) not in queries:
-            queries[(sid, row["split"])] = {q.id: q for q in scenarios[sid].queries(row["split"])}
-        stored, verdict = judge_on_grid(scenarios[sid], queries[(sid, row["split"])][str(row["query_id"])], paths[key])
+        stored, verdict = judge_on_grid(scenario, query, paths[key])
         if verdict.status != row["status"]:
             raise SystemExit(f"{'/'.join(key)}: published {row['status']}, judged on today's grid {verdict.status}")
         out[key] = stored
-        for column, value in verdict.as_row().items():
-            if column in judged:
-                runs.iat[i, runs.columns.get_loc(column)] = value
+        for column in judged:
+            runs.iat[i, runs.columns.get_loc(column)] = getattr(verdict, column)
     return out
 
 

@@ -226,18 +226,36 @@ def stored_paths(directory: str | Path) -> dict[tuple, np.ndarray]:
     return read_paths(directory) if (directory / "paths.jsonl").exists() else read_paths_archive(directory)
 
 
+def planned_rows(runs, paths: dict[tuple, np.ndarray]):
+    """``(position, row, key, scenario, query)`` for each planned row of ``runs`` (``success`` or
+    ``invalid_path``, in order): its position, the row as a dict, its key and, where ``paths``
+    holds its path, the scenario and query to judge it against (each scenario and query file
+    loaded once), else ``None`` for both."""
+    scenarios, queries = {}, {}
+    for position, row in enumerate(runs.to_dict("records")):
+        if row["status"] not in _PLANNED:
+            continue
+        key = row_key(row)
+        if key not in paths:
+            yield position, row, key, None, None
+            continue
+        sid = row["scenario"]
+        if sid not in scenarios:
+            scenarios[sid] = make_scenario(sid)
+        if (sid, row["split"]) not in queries:
+            queries[(sid, row["split"])] = {q.id: q for q in scenarios[sid].queries(row["split"])}
+        yield position, row, key, scenarios[sid], queries[(sid, row["split"])][str(row["query_id"])]
+
+
 def rescore(directory: Path, *, per_scenario: int | None = None) -> dict:
     """Re-judge every planned row (``per_scenario``: only the first that many rows with a path
     per scenario, for a quick check). A row agrees when status, length and, where recorded, the
     sampled diagnostic come out the same."""
     runs, paths = read_runs(directory), stored_paths(directory)
-    scenarios, queries, taken = {}, {}, {}
+    taken = {}
     report = {"n": 0, "same": 0, "differ": [], "missing": 0}
-    for row in runs.to_dict("records"):
-        if row["status"] not in _PLANNED:
-            continue
-        key = row_key(row)
-        if key not in paths:
+    for _, row, key, scenario, query in planned_rows(runs, paths):
+        if scenario is None:
             report["missing"] += 1
             continue
         sid = row["scenario"]
@@ -245,11 +263,7 @@ def rescore(directory: Path, *, per_scenario: int | None = None) -> dict:
             taken[sid] = taken.get(sid, 0) + 1
             if taken[sid] > per_scenario:
                 continue
-        if sid not in scenarios:
-            scenarios[sid] = make_scenario(sid)
-        if (sid, row["split"]) not in queries:
-            queries[(sid, row["split"])] = {q.id: q for q in scenarios[sid].queries(row["split"])}
-        verdict = validate(scenarios[sid], queries[(sid, row["split"])][str(row["query_id"])], paths[key])
+        verdict = validate(scenario, query, paths[key])
         report["n"] += 1
         same = (verdict.status == row["status"]
                 and math.isclose(verdict.length, float(row["length"]), rel_tol=1e-9, abs_tol=1e-12)
